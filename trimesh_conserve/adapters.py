@@ -1,0 +1,366 @@
+"""
+Adapters between trimesh objects and the neighbourhood tables.
+
+* :class:`MeshAdapter`: ``Trimesh -> SurfaceTable -> Trimesh``. Vertices duplicated at
+  UV seams (or normal splits) are welded by position for topology; results are written
+  back as a displacement of every original vertex, so duplicates move together and a
+  mesh in which nothing moved comes back bit-identical. Face and vertex order are kept.
+* :class:`PathAdapter`: ``Path2D -> CurveTable -> Path2D``. Closed loops come from
+  ``Path2D.paths`` (holes and islands, either orientation), open curves from the
+  dangling entities. ``Line`` entities map point for point to ``Path2D.vertices``
+  through ``entity.points``; ``Arc``, ``Bezier`` and ``BSpline`` entities are
+  discretised with ``entity.discrete`` and come back as ``Line`` entities through the
+  discretised points, so the conserved area is that of the discretised polygon.
+  Vertices used by more than one curve (loops that touch) stay fixed.
+* :func:`plane_basis`, :func:`to_plane`, :func:`from_plane`: a planar polygon in 3-D
+  to 2-D coordinates in its plane and back (thesis section 3.3).
+
+The input object is never modified.
+"""
+
+import numpy as np
+import trimesh
+from trimesh import grouping
+
+from .tables import CurveTable, SurfaceTable
+
+__all__ = ["MeshAdapter", "PathAdapter", "plane_basis", "to_plane", "from_plane"]
+
+
+def _finite(array, what):
+    if not np.isfinite(array).all():
+        bad = int(np.count_nonzero(~np.isfinite(array).all(axis=1)))
+        raise ValueError(
+            f"{what} contain NaN or inf in {bad} rows: remove or repair them first "
+            "(e.g. `mesh.remove_infinite_values()`)"
+        )
+
+
+class MeshAdapter:
+    """
+    Weld a Trimesh for topology and write results back.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    weld : bool
+      Merge vertices at the same position (to ``digits`` decimals) for topology.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+      The input, not modified.
+    table : SurfaceTable
+      Topology of the welded mesh.
+    vertices : (n, 3) float64
+      Welded vertex positions (the first of every group of duplicates).
+    inverse : (N,) int64
+      Welded vertex of every original vertex.
+    """
+
+    def __init__(self, mesh, weld=True, digits=None):
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise ValueError(
+                f"expected a trimesh.Trimesh, got {type(mesh).__name__}: load meshes with "
+                "`trimesh.load(path, force='mesh')`"
+            )
+        original = np.asarray(mesh.vertices, dtype=np.float64)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        if len(faces) == 0:
+            raise ValueError("the mesh has no faces: there is nothing to smooth")
+        if original.ndim != 2 or original.shape[1] != 3:
+            raise ValueError(f"mesh vertices must have shape (n, 3), got {original.shape}")
+        _finite(original, "mesh vertices")
+        if faces.min() < 0 or faces.max() >= len(original):
+            raise ValueError(
+                f"face indices must lie in [0, {len(original)}), got "
+                f"[{faces.min()}, {faces.max()}]: the faces reference missing vertices"
+            )
+        if weld:
+            if digits is None:
+                digits = trimesh.util.decimal_to_digits(trimesh.tol.merge)
+            unique, inverse = grouping.unique_rows(original, digits=digits)
+            inverse = np.asarray(inverse, dtype=np.int64)
+            # renumber so welded vertices keep the order of their first occurrence
+            order = np.argsort(unique)
+            rank = np.zeros(len(unique), dtype=np.int64)
+            rank[order] = np.arange(len(unique))
+            inverse = rank[inverse]
+            first = np.sort(unique)
+        else:
+            inverse = np.arange(len(original), dtype=np.int64)
+            first = inverse
+        self.mesh = mesh
+        self.original = original
+        self.inverse = inverse
+        self.first = first
+        self.vertices = original[first].copy()
+        self.table = SurfaceTable(inverse[faces], len(first))
+        self.welded = len(first) != len(original)
+
+    def map_vertex_indices(self, indices, what="fixed"):
+        """Welded indices of original vertex indices, with a range check."""
+        idx = np.asarray(indices)
+        if idx.dtype == bool:
+            if idx.shape != (len(self.original),):
+                raise ValueError(
+                    f"`{what}` as a mask must have shape ({len(self.original)},), "
+                    f"got {idx.shape}")
+            idx = np.flatnonzero(idx)
+        idx = idx.astype(np.int64, copy=False).ravel()
+        if len(idx) and (idx.min() < 0 or idx.max() >= len(self.original)):
+            raise ValueError(
+                f"`{what}` vertex indices must lie in [0, {len(self.original)}), got "
+                f"[{idx.min()}, {idx.max()}]")
+        return np.unique(self.inverse[idx])
+
+    def displaced(self, positions):
+        """Original vertices moved by the welded displacement."""
+        positions = np.asarray(positions, dtype=np.float64)
+        return self.original + (positions - self.vertices)[self.inverse]
+
+    def to_trimesh(self, positions):
+        """
+        A new Trimesh with the welded ``positions`` written back.
+
+        Faces, vertex order, visuals and metadata are those of the input.
+        """
+        out = self.mesh.copy()
+        out.vertices = self.displaced(positions)
+        return out
+
+
+# ---------------------------------------------------------------- paths
+
+_LINE = "Line"
+
+
+def _entity_chain(entity, vertices, scale):
+    """Point indices (or -1 for new points) and coordinates of one entity."""
+    idx = np.asarray(entity.points, dtype=np.int64)
+    if type(entity).__name__ == _LINE:
+        return idx, vertices[idx]
+    pts = np.asarray(entity.discrete(vertices, scale=scale), dtype=np.float64)
+    out = np.full(len(pts), -1, dtype=np.int64)
+    # the end points of a curve entity are its first and last control points
+    out[0], out[-1] = idx[0], idx[-1]
+    pts = pts.copy()
+    pts[0], pts[-1] = vertices[idx[0]], vertices[idx[-1]]
+    return out, pts
+
+
+class PathAdapter:
+    """
+    Turn a Path2D into a CurveTable and write results back.
+
+    Parameters
+    ----------
+    path : trimesh.path.Path2D
+
+    Attributes
+    ----------
+    curves : CurveTable
+    vertex_index : (p,) int64
+      Index into ``path.vertices`` of every curve point, -1 for points that
+      discretise an Arc/Bezier/BSpline.
+    shared : (p,) bool
+      Points whose vertex is used by more than one curve point; they stay fixed.
+    """
+
+    def __init__(self, path):
+        from trimesh.path import Path2D
+
+        if not isinstance(path, Path2D):
+            raise ValueError(
+                f"expected a trimesh.path.Path2D, got {type(path).__name__}: load 2-D "
+                "drawings with `trimesh.load(path)` (DXF, SVG) or build one with "
+                "`trimesh.load_path(...)`"
+            )
+        vertices = np.asarray(path.vertices, dtype=np.float64)
+        if len(path.entities) == 0 or len(vertices) == 0:
+            raise ValueError("the path has no entities: there is nothing to smooth")
+        _finite(vertices, "path vertices")
+        # Path2D.paths reverses entities in place: work on a copy
+        work = path.copy()
+        scale = work.scale
+        geometric = [
+            i for i, e in enumerate(work.entities)
+            if type(e).__name__ in (_LINE, "Arc", "Bezier", "BSpline")
+        ]
+        idx_chunks, pt_chunks, closed = [], [], []
+        entity_of_chunk = []  # list of (entity index, slice into the chunk) per entity
+        in_loops = set()
+        for loop in work.paths:
+            ids, pts, spans = [], [], []
+            for e in loop:
+                i, p = _entity_chain(work.entities[e], vertices, scale)
+                spans.append((e, len(np.concatenate(ids)) if ids else 0, len(i)))
+                ids.append(i[:-1])
+                pts.append(p[:-1])
+                in_loops.add(int(e))
+            i = np.concatenate(ids)
+            p = np.concatenate(pts)
+            # a single closed entity repeats its first point: already dropped above
+            idx_chunks.append(i)
+            pt_chunks.append(p)
+            closed.append(True)
+            entity_of_chunk.append(spans)
+        dangling = [e for e in geometric if e not in in_loops]
+        for e in dangling:
+            i, p = _entity_chain(work.entities[e], vertices, scale)
+            if len(i) > 1 and i[0] == i[-1] and i[0] >= 0:
+                # a closed entity that closed_paths did not list
+                idx_chunks.append(i[:-1])
+                pt_chunks.append(p[:-1])
+                closed.append(True)
+                entity_of_chunk.append([(e, 0, len(i))])
+                continue
+            idx_chunks.append(i)
+            pt_chunks.append(p)
+            closed.append(False)
+            entity_of_chunk.append([(e, 0, len(i))])
+        if not idx_chunks:
+            raise ValueError("the path has no Line, Arc, Bezier or BSpline entities to smooth")
+        sizes = np.array([len(c) for c in idx_chunks], dtype=np.int64)
+        offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=offsets[1:])
+        vertex_index = np.concatenate(idx_chunks)
+        points = np.concatenate(pt_chunks)
+        use = np.bincount(vertex_index[vertex_index >= 0], minlength=len(vertices))
+        shared = np.zeros(len(vertex_index), dtype=bool)
+        shared[vertex_index >= 0] = use[vertex_index[vertex_index >= 0]] > 1
+
+        self.path = path
+        self._work = work
+        self._spans = entity_of_chunk
+        self.vertices = vertices
+        self.vertex_index = vertex_index
+        self.shared = shared
+        self.curves = CurveTable(points, offsets, np.array(closed, dtype=bool))
+        self.discretised = bool((vertex_index < 0).any())
+
+    def map_vertex_indices(self, indices, what="fixed"):
+        """Curve points that correspond to the given ``path.vertices`` indices."""
+        idx = np.asarray(indices)
+        if idx.dtype == bool:
+            if idx.shape != (len(self.vertices),):
+                raise ValueError(
+                    f"`{what}` as a mask must have shape ({len(self.vertices)},), "
+                    f"got {idx.shape}")
+            idx = np.flatnonzero(idx)
+        idx = idx.astype(np.int64, copy=False).ravel()
+        if len(idx) and (idx.min() < 0 or idx.max() >= len(self.vertices)):
+            raise ValueError(
+                f"`{what}` vertex indices must lie in [0, {len(self.vertices)}), got "
+                f"[{idx.min()}, {idx.max()}]")
+        mask = np.zeros(len(self.vertices), dtype=bool)
+        mask[idx] = True
+        vi = self.vertex_index
+        return np.flatnonzero((vi >= 0) & mask[np.maximum(vi, 0)])
+
+    def to_path2d(self, points):
+        """
+        A new Path2D with the curve ``points`` written back.
+
+        Line entities keep their vertex indices; discretised entities become Line
+        entities through new vertices appended after the original ones. Other entities
+        (e.g. Text) are kept as they are.
+        """
+        from trimesh.path.entities import Line
+
+        points = np.asarray(points, dtype=np.float64)
+        out = self._work.copy()
+        vi = self.vertex_index
+        new_vertices = self.vertices.copy()
+        known = vi >= 0
+        new_vertices[vi[known]] = points[known]
+        extra = np.flatnonzero(~known)
+        if len(extra) == 0:
+            out.vertices = new_vertices
+            return out
+        # indices of every curve point in the output vertex array
+        out_index = vi.copy()
+        out_index[extra] = len(new_vertices) + np.arange(len(extra))
+        new_vertices = np.vstack((new_vertices, points[extra]))
+        entities = list(out.entities)
+        offsets = self.curves.offsets
+        for c, spans in enumerate(self._spans):
+            start, stop = offsets[c], offsets[c + 1]
+            chunk = out_index[start:stop]
+            if self.curves.closed[c]:
+                chunk = np.append(chunk, chunk[0])
+            for e, lo, count in spans:
+                if type(entities[e]).__name__ == _LINE:
+                    continue
+                entities[e] = Line(points=chunk[lo:lo + count].copy())
+        out.entities = entities
+        out.vertices = new_vertices
+        return out
+
+
+# --------------------------------------------------------------- planar 3-D
+
+def plane_basis(points, rtol=1e-9):
+    """
+    Orthonormal basis (n, u, v) of the plane of a polygon in 3-D (thesis section 3.3).
+
+    ``n`` is the polygon's (Newell) normal, so the polygon runs counter-clockwise in
+    (u, v); ``u`` points from the first point to the second, ``v = n x u``.
+
+    Parameters
+    ----------
+    points : (p, 3) float
+    rtol : float
+      Largest distance from the plane allowed, relative to the polygon's size.
+
+    Returns
+    -------
+    origin : (3,) float64
+    basis : (3, 3) float64
+      Rows n, u, v.
+
+    Raises
+    ------
+    ValueError
+      If the points are not planar, or are collinear.
+    """
+    x = np.asarray(points, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise ValueError(f"`points` must have shape (p, 3), got {x.shape}")
+    if len(x) < 3:
+        raise ValueError(f"a polygon needs at least 3 points, got {len(x)}")
+    _finite(x, "polygon points")
+    origin = x.mean(axis=0)
+    r = x - origin
+    normal = np.cross(r, np.roll(r, -1, axis=0)).sum(axis=0)  # Newell's normal
+    size = np.ptp(x, axis=0).max()
+    if np.linalg.norm(normal) <= 1e-14 * max(size, 1e-300) ** 2:
+        raise ValueError("the polygon's points are collinear or enclose no area: it has no plane")
+    n = normal / np.linalg.norm(normal)
+    off = np.abs(r @ n).max()
+    if off > rtol * size:
+        raise ValueError(
+            f"the polygon is not planar: a point lies {off:.3g} from its best plane "
+            f"(size {size:.3g}); project it onto a plane first"
+        )
+    u = x[1] - x[0]
+    u = u - (u @ n) * n
+    if np.linalg.norm(u) == 0:
+        u = np.cross(n, [1.0, 0.0, 0.0])
+        if np.linalg.norm(u) < 1e-6:
+            u = np.cross(n, [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    return origin, np.vstack((n, u, v))
+
+
+def to_plane(points, origin, basis):
+    """2-D coordinates ``((X - origin) . u, (X - origin) . v)`` of points in the plane."""
+    r = np.asarray(points, dtype=np.float64) - origin
+    return np.column_stack((r @ basis[1], r @ basis[2]))
+
+
+def from_plane(uv, origin, basis, height=0.0):
+    """Points ``origin + height n + x u + y v`` back in 3-D."""
+    uv = np.asarray(uv, dtype=np.float64)
+    return origin + height * basis[0] + uv[:, :1] * basis[1] + uv[:, 1:2] * basis[2]

@@ -1,0 +1,496 @@
+"""
+numba kernels. Every function has a twin of the same name and signature in
+``_numpy.py``; both run the batches of a :class:`~trimesh_conserve.schedule.Schedule`
+one after another and the operations of a batch in parallel (``prange``).
+
+Arguments shared by the sweep kernels
+-------------------------------------
+P : (n, d) float64
+  Positions, updated in place.
+order, offsets : int64
+  Operations sorted by batch; batch ``j`` is ``order[offsets[j]:offsets[j + 1]]``.
+relax : float
+  Under-relaxation factor in (0, 1].
+guard : bool
+  Reject a move that would flip or collapse an incident face (surfaces) or make a
+  moved segment cross a neighbouring one (curves).
+moved : (len(order),) float64
+  Output: length of the applied move of each operation (0 when skipped).
+rejected : (len(order),) int8
+  Output: 1 where the guard rejected the move.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+_TINY = 1e-13
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, az, bx, by, bz):
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True)
+def _area_vector(P, i, vf_off, vf_next, vf_prev):
+    """Sum over faces (i, b, c) of (Xb - Xi) x (Xc - Xi)."""
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        c = vf_prev[s]
+        cx, cy, cz = _cross(P[b, 0] - xi0, P[b, 1] - xi1, P[b, 2] - xi2,
+                            P[c, 0] - xi0, P[c, 1] - xi1, P[c, 2] - xi2)
+        ax += cx
+        ay += cy
+        az += cz
+    return ax, ay, az
+
+
+@njit(cache=True)
+def _ring_sum(P, i, vv_off, vv_idx):
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for s in range(vv_off[i], vv_off[i + 1]):
+        j = vv_idx[s]
+        sx += P[j, 0]
+        sy += P[j, 1]
+        sz += P[j, 2]
+    return sx, sy, sz
+
+
+@njit(cache=True)
+def _faces_flip(P, i, vf_off, vf_next, vf_prev, j, nix, niy, niz, njx, njy, njz):
+    """
+    True if moving vertex i to (nix, niy, niz) and vertex j (or -1) to
+    (njx, njy, njz) flips or collapses a face around i.
+    """
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        c = vf_prev[s]
+        bx = P[b, 0]
+        by = P[b, 1]
+        bz = P[b, 2]
+        cx = P[c, 0]
+        cy = P[c, 1]
+        cz = P[c, 2]
+        ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
+        if ox * ox + oy * oy + oz * oz == 0.0:
+            continue
+        if b == j:
+            bx = njx
+            by = njy
+            bz = njz
+        if c == j:
+            cx = njx
+            cy = njy
+            cz = njz
+        mx, my, mz = _cross(bx - nix, by - niy, bz - niz, cx - nix, cy - niy, cz - niz)
+        if mx * ox + my * oy + mz * oz <= 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, parallel=True)
+def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
+                      cn0, cn1, relax, guard, moved, rejected):
+    """
+    Single-node volume-conserving relaxation (thesis Alg 4).
+
+    ``cn0[i], cn1[i]`` are the crease neighbours of vertex i (-1 when i is not on a
+    crease): such a vertex targets their midpoint and moves only along the crease
+    direction, made perpendicular to its area vector.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            i = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            xi0 = P[i, 0]
+            xi1 = P[i, 1]
+            xi2 = P[i, 2]
+            ax, ay, az = _area_vector(P, i, vf_off, vf_next, vf_prev)
+            aa = ax * ax + ay * ay + az * az
+            if aa == 0.0:
+                continue
+            if cn0[i] >= 0:
+                p = cn0[i]
+                q = cn1[i]
+                dx = 0.5 * (P[p, 0] + P[q, 0]) - xi0
+                dy = 0.5 * (P[p, 1] + P[q, 1]) - xi1
+                dz = 0.5 * (P[p, 2] + P[q, 2]) - xi2
+                tx = P[q, 0] - P[p, 0]
+                ty = P[q, 1] - P[p, 1]
+                tz = P[q, 2] - P[p, 2]
+                ta = (tx * ax + ty * ay + tz * az) / aa
+                tx -= ta * ax
+                ty -= ta * ay
+                tz -= ta * az
+                tt = tx * tx + ty * ty + tz * tz
+                if tt == 0.0:
+                    continue
+                dt = (dx * tx + dy * ty + dz * tz) / tt
+                dx = dt * tx
+                dy = dt * ty
+                dz = dt * tz
+            else:
+                deg = vv_off[i + 1] - vv_off[i]
+                sx, sy, sz = _ring_sum(P, i, vv_off, vv_idx)
+                dx = sx / deg - xi0  # thesis eq. 4.4: umbrella target
+                dy = sy / deg - xi1
+                dz = sz / deg - xi2
+                da = (dx * ax + dy * ay + dz * az) / aa  # thesis Alg 4: remove d.n n
+                dx -= da * ax
+                dy -= da * ay
+                dz -= da * az
+            dx *= relax
+            dy *= relax
+            dz *= relax
+            nx = xi0 + dx
+            ny = xi1 + dy
+            nz = xi2 + dz
+            if guard and _faces_flip(P, i, vf_off, vf_next, vf_prev, -1,
+                                     nx, ny, nz, 0.0, 0.0, 0.0):
+                rejected[t] = 1
+                continue
+            P[i, 0] = nx
+            P[i, 1] = ny
+            P[i, 2] = nz
+            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, parallel=True)
+def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
+                      vf_next, vf_prev, relax, guard, moved, rejected):
+    """
+    Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
+
+    For edge e = (E0[e], E1[e]) with wings W0[e] (face holding E0 -> E1) and W1[e].
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            i = E0[e]
+            j = E1[e]
+            n1 = vv_off[i + 1] - vv_off[i]
+            n2 = vv_off[j + 1] - vv_off[j]
+            s1x, s1y, s1z = _ring_sum(P, i, vv_off, vv_idx)
+            s2x, s2y, s2z = _ring_sum(P, j, vv_off, vv_idx)
+            # sums of the other neighbours
+            s1x -= P[j, 0]
+            s1y -= P[j, 1]
+            s1z -= P[j, 2]
+            s2x -= P[i, 0]
+            s2y -= P[i, 1]
+            s2z -= P[i, 2]
+            den = n1 * n2 - 1.0
+            # joint umbrella targets, thesis eq. 4.3 and 4.4
+            x1x = (n2 * s1x + s2x) / den
+            x1y = (n2 * s1y + s2y) / den
+            x1z = (n2 * s1z + s2z) / den
+            x2x = (x1x + s2x) / n2
+            x2y = (x1y + s2y) / n2
+            x2z = (x1z + s2z) / n2
+            # under-relaxed moves, thesis eq. 4.5
+            d1x = relax * (x1x - P[i, 0])
+            d1y = relax * (x1y - P[i, 1])
+            d1z = relax * (x1z - P[i, 2])
+            d2x = relax * (x2x - P[j, 0])
+            d2y = relax * (x2y - P[j, 1])
+            d2z = relax * (x2z - P[j, 2])
+            a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
+            a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
+            pa = W0[e]
+            pb = W1[e]
+            vx = P[pa, 0] - P[pb, 0]
+            vy = P[pa, 1] - P[pb, 1]
+            vz = P[pa, 2] - P[pb, 2]
+            cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
+            Ax = a1x + a2x + cx
+            Ay = a1y + a2y + cy
+            Az = a1z + a2z + cz
+            norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+            scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+                     + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
+            if norm_a <= _TINY * scale or norm_a == 0.0:
+                continue
+            wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
+            h = -(d1x * a1x + d1y * a1y + d1z * a1z
+                  + d2x * a2x + d2y * a2y + d2z * a2z
+                  + d2x * wx + d2y * wy + d2z * wz) / norm_a
+            ux = Ax / norm_a
+            uy = Ay / norm_a
+            uz = Az / norm_a
+            d1x += h * ux
+            d1y += h * uy
+            d1z += h * uz
+            d2x += h * ux
+            d2y += h * uy
+            d2z += h * uz
+            n1x = P[i, 0] + d1x
+            n1y = P[i, 1] + d1y
+            n1z = P[i, 2] + d1z
+            n2x = P[j, 0] + d2x
+            n2y = P[j, 1] + d2y
+            n2z = P[j, 2] + d2z
+            if guard and (
+                _faces_flip(P, i, vf_off, vf_next, vf_prev, j, n1x, n1y, n1z, n2x, n2y, n2z)
+                or _faces_flip(P, j, vf_off, vf_next, vf_prev, i, n2x, n2y, n2z,
+                               n1x, n1y, n1z)
+            ):
+                rejected[t] = 1
+                continue
+            P[i, 0] = n1x
+            P[i, 1] = n1y
+            P[i, 2] = n1z
+            P[j, 0] = n2x
+            P[j, 1] = n2y
+            P[j, 2] = n2z
+            moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                           np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+
+
+@njit(cache=True, parallel=True)
+def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
+                    vf_next, vf_prev, relax, guard, moved, rejected):
+    """
+    TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
+
+    Both end points get the same height along n = normalised(n1 + n2) above their
+    projections onto the plane through the edge midpoint; the common height is the
+    one that keeps the volume, which is linear in it.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            i = E0[e]
+            j = E1[e]
+            a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
+            a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
+            l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+            l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
+            if l1 == 0.0 or l2 == 0.0:
+                continue
+            # thesis eq. 5.2: the star normal equals the area vector direction
+            nx = a1x / l1 + a2x / l2
+            ny = a1y / l1 + a2y / l2
+            nz = a1z / l1 + a2z / l2
+            ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+            if ln <= _TINY:
+                continue
+            nx /= ln
+            ny /= ln
+            nz /= ln
+            # heights above the midpoint plane
+            hx = 0.5 * (P[i, 0] - P[j, 0])
+            hy = 0.5 * (P[i, 1] - P[j, 1])
+            hz = 0.5 * (P[i, 2] - P[j, 2])
+            h1 = hx * nx + hy * ny + hz * nz
+            h2 = -h1
+            g1 = nx * a1x + ny * a1y + nz * a1z
+            g2 = nx * a2x + ny * a2y + nz * a2z
+            den = g1 + g2
+            if abs(den) <= _TINY * (l1 + l2):
+                continue
+            h = (h1 * g1 + h2 * g2) / den
+            s1 = relax * (h - h1)
+            s2 = relax * (h - h2)
+            n1x = P[i, 0] + s1 * nx
+            n1y = P[i, 1] + s1 * ny
+            n1z = P[i, 2] + s1 * nz
+            n2x = P[j, 0] + s2 * nx
+            n2y = P[j, 1] + s2 * ny
+            n2z = P[j, 2] + s2 * nz
+            if guard and (
+                _faces_flip(P, i, vf_off, vf_next, vf_prev, j, n1x, n1y, n1z, n2x, n2y, n2z)
+                or _faces_flip(P, j, vf_off, vf_next, vf_prev, i, n2x, n2y, n2z,
+                               n1x, n1y, n1z)
+            ):
+                rejected[t] = 1
+                continue
+            P[i, 0] = n1x
+            P[i, 1] = n1y
+            P[i, 2] = n1z
+            P[j, 0] = n2x
+            P[j, 1] = n2y
+            P[j, 2] = n2z
+            moved[t] = max(abs(s1), abs(s2))
+
+
+@njit(cache=True, inline="always")
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(cache=True)
+def _cross_segments(p1x, p1y, p2x, p2y, p3x, p3y, p4x, p4y):
+    """True if the segments p1p2 and p3p4 cross properly."""
+    d1 = _orient(p3x, p3y, p4x, p4y, p1x, p1y)
+    d2 = _orient(p3x, p3y, p4x, p4y, p2x, p2y)
+    d3 = _orient(p1x, p1y, p2x, p2y, p3x, p3y)
+    d4 = _orient(p1x, p1y, p2x, p2y, p4x, p4y)
+    return d1 * d2 < 0.0 and d3 * d4 < 0.0
+
+
+@njit(cache=True, parallel=True)
+def sweep_area_node(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+    """Single-node area-conserving relaxation of curve points (thesis Alg 2)."""
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            k = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            p = prev[k]
+            q = nxt[k]
+            x0 = P[p, 0]
+            y0 = P[p, 1]
+            x2 = P[q, 0]
+            y2 = P[q, 1]
+            cx = x2 - x0
+            cy = y2 - y0
+            ll = cx * cx + cy * cy
+            if ll == 0.0:
+                continue
+            # (X2 - X0)^perp . (X1 - X0) = 2 A, thesis Alg 2
+            px = -cy
+            py = cx
+            a2 = px * (P[k, 0] - x0) + py * (P[k, 1] - y0)
+            tx = 0.5 * (x0 + x2) + a2 / ll * px
+            ty = 0.5 * (y0 + y2) + a2 / ll * py
+            dx = relax * (tx - P[k, 0])
+            dy = relax * (ty - P[k, 1])
+            nx = P[k, 0] + dx
+            ny = P[k, 1] + dy
+            if guard:
+                pp = prev[p]
+                qq = nxt[q]
+                bad = False
+                if pp >= 0 and pp != q:
+                    bad = _cross_segments(nx, ny, x2, y2, P[pp, 0], P[pp, 1], x0, y0)
+                if not bad and qq >= 0 and qq != p:
+                    bad = _cross_segments(x0, y0, nx, ny, x2, y2, P[qq, 0], P[qq, 1])
+                if bad:
+                    rejected[t] = 1
+                    continue
+            P[k, 0] = nx
+            P[k, 1] = ny
+            moved[t] = np.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, parallel=True)
+def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+    """
+    Edge area-conserving relaxation of curve points (thesis Alg 3 = TSUR 2-D, Alg 6).
+
+    Window (X0, X1, X2, X3) with X1 = point k: X1 and X2 go to 1/3 and 2/3 along
+    X0X3 at the common height that keeps the signed area of X0 X1 X2 X3; with
+    ``relax`` < 1 they go part of the way and a common shift along the normal of
+    X0X3 (the area is linear in it) restores the area.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            k = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            k2 = nxt[k]
+            p = prev[k]
+            q = nxt[k2]
+            x0 = P[p, 0]
+            y0 = P[p, 1]
+            x3 = P[q, 0] - x0
+            y3 = P[q, 1] - y0
+            x1 = P[k, 0] - x0
+            y1 = P[k, 1] - y0
+            x2 = P[k2, 0] - x0
+            y2 = P[k2, 1] - y0
+            ll = np.sqrt(x3 * x3 + y3 * y3)
+            if ll == 0.0:
+                continue
+            nx = -y3 / ll
+            ny = x3 / ll
+            # twice the signed area of X0 X1 X2 X3
+            d0 = (x1 * y2 - y1 * x2) + (x2 * y3 - y2 * x3)
+            h = -0.75 * d0 / ll  # thesis Alg 3: h = 3 A / (2 l)
+            t1x = x3 / 3.0 + h * nx
+            t1y = y3 / 3.0 + h * ny
+            t2x = 2.0 * x3 / 3.0 + h * nx
+            t2y = 2.0 * y3 / 3.0 + h * ny
+            q1x = x1 + relax * (t1x - x1)
+            q1y = y1 + relax * (t1y - y1)
+            q2x = x2 + relax * (t2x - x2)
+            q2y = y2 + relax * (t2y - y2)
+            # common normal shift c restoring the area exactly (linear in c)
+            dq = (q1x * q2y - q1y * q2x) + (q2x * y3 - q2y * x3)
+            slope = (q1x - q2x - x3) * ny - (q1y - q2y - y3) * nx
+            if abs(slope) <= _TINY * ll:
+                continue
+            c = (d0 - dq) / slope
+            q1x += c * nx
+            q1y += c * ny
+            q2x += c * nx
+            q2y += c * ny
+            if guard:
+                pp = prev[p]
+                qq = nxt[q]
+                bad = _cross_segments(0.0, 0.0, q1x, q1y, q2x, q2y, x3, y3)
+                if not bad and pp >= 0 and pp != q:
+                    ax = P[pp, 0] - x0
+                    ay = P[pp, 1] - y0
+                    bad = (_cross_segments(q1x, q1y, q2x, q2y, ax, ay, 0.0, 0.0)
+                           or _cross_segments(q2x, q2y, x3, y3, ax, ay, 0.0, 0.0))
+                if not bad and qq >= 0 and qq != p:
+                    bx = P[qq, 0] - x0
+                    by = P[qq, 1] - y0
+                    bad = (_cross_segments(0.0, 0.0, q1x, q1y, x3, y3, bx, by)
+                           or _cross_segments(q1x, q1y, q2x, q2y, x3, y3, bx, by))
+                if bad:
+                    rejected[t] = 1
+                    continue
+            dx1 = x0 + q1x - P[k, 0]
+            dy1 = y0 + q1y - P[k, 1]
+            dx2 = x0 + q2x - P[k2, 0]
+            dy2 = y0 + q2y - P[k2, 1]
+            P[k, 0] = x0 + q1x
+            P[k, 1] = y0 + q1y
+            P[k2, 0] = x0 + q2x
+            P[k2, 1] = y0 + q2y
+            moved[t] = max(np.sqrt(dx1 * dx1 + dy1 * dy1), np.sqrt(dx2 * dx2 + dy2 * dy2))
+
+
+@njit(cache=True, parallel=True)
+def signed_volume(P, faces, ox, oy, oz):
+    """Signed volume of the triangles as cones from (ox, oy, oz)."""
+    total = 0.0
+    for f in prange(len(faces)):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ax = P[a, 0] - ox
+        ay = P[a, 1] - oy
+        az = P[a, 2] - oz
+        cx, cy, cz = _cross(P[b, 0] - ox, P[b, 1] - oy, P[b, 2] - oz,
+                            P[c, 0] - ox, P[c, 1] - oy, P[c, 2] - oz)
+        total += ax * cx + ay * cy + az * cz
+    return total / 6.0

@@ -1,0 +1,167 @@
+"""
+Area-conserving smoothing of closed and open curves (thesis chapter 3 and 5.2).
+
+* ``area-node`` (thesis Alg 2): each point moves parallel to the chord of its two
+  neighbours, to the middle of it: the triangle (and so the enclosed area) keeps
+  its signed area.
+* ``area-edge`` (thesis Alg 3): two consecutive points move onto a trapezoid over the
+  chord X0X3, at 1/3 and 2/3 along it and a common height that keeps the signed area
+  of X0 X1 X2 X3. TSUR in 2-D (thesis Alg 6) is the same operation
+  (l = |X3 - X0| / 3, h = A / (2 l)), so ``tsur`` on curves runs this class.
+
+Every loop keeps its own signed area to round-off; an open curve keeps its end
+points (thesis Remark 3.1) and the area between itself and its chord. A window that
+would move an end point, a shared vertex or a ``fixed`` point is skipped.
+
+References
+----------
+.. [1] A. Kuprat, A. Khamayseh, D. George, L. Larkey, "Volume conserving smoothing
+   for piecewise linear curves, surfaces, and triple lines", J. Comput. Phys. 172
+   (2001) 99-118.
+"""
+
+import numpy as np
+
+from .. import schedule
+from ..adapters import from_plane, plane_basis, to_plane
+from ..tables import CurveTable
+from .base import Smoother
+
+__all__ = ["AreaNodeSmoother", "AreaEdgeSmoother", "smooth_polygon_3d"]
+
+
+class _AreaSmoother(Smoother):
+    kinds = ("curve",)
+
+    def __init__(self, geometry, *, fixed=None, relax=1.0, guard=True, backend="auto"):
+        super().__init__(geometry, fixed=fixed, relax=relax, guard=guard, backend=backend)
+        c = self.geometry.curves
+        if c.dimension != 2:
+            raise ValueError(
+                "area-conserving smoothing works on 2-D curves: for a planar polygon in "
+                "space use `smooth_polygon_3d`")
+        self._prev = np.ascontiguousarray(c.prev)
+        self._next = np.ascontiguousarray(c.next)
+        self.schedule = self._schedule()
+        self._moved = np.zeros(len(self.schedule.order))
+        self._rejected = np.zeros(len(self.schedule.order), dtype=np.int8)
+
+    def _sweep(self):
+        s = self.schedule
+        self._kernel()(self.geometry.positions, s.order, s.offsets, self._prev, self._next,
+                       self.relax, self.guard, self._moved, self._rejected)
+        return (self._moved.max() if len(self._moved) else 0.0), int(self._rejected.sum())
+
+
+class AreaNodeSmoother(_AreaSmoother):
+    """
+    Single-node area-conserving smoothing of curves (thesis Alg 2).
+
+    Parameters
+    ----------
+    geometry : trimesh.path.Path2D or CurveTable
+    fixed : (k,) int or (n,) bool, optional
+      Path vertices (indices into ``path.vertices``) that must not move.
+    relax : float in (0, 1]
+      Fraction of the move toward the target; any fraction conserves.
+    guard : bool
+      Skip a move that would make a moved segment cross a neighbouring segment.
+    backend : {"auto", "numba", "numpy"}
+
+    Notes
+    -----
+    Moves are tangential only: a regular star is left unchanged (thesis Remark 3.2);
+    use :class:`AreaEdgeSmoother` for that.
+    """
+
+    method = "area-node"
+
+    def _schedule(self):
+        c = self.geometry.curves
+        active = self.geometry.movable & (c.prev >= 0) & (c.next >= 0)
+        return schedule.curve_node_schedule(c, active)
+
+    def _kernel(self):
+        return self.kernels.sweep_area_node
+
+
+class AreaEdgeSmoother(_AreaSmoother):
+    """
+    Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 = TSUR 2-D).
+
+    Parameters as :class:`AreaNodeSmoother`. With ``relax`` < 1 both points go that
+    fraction of the way to the trapezoid and then shift together along the chord
+    normal by the amount that restores the area exactly.
+    """
+
+    method = "area-edge"
+
+    def _schedule(self):
+        c = self.geometry.curves
+        mov = self.geometry.movable
+        k2 = c.next
+        ok = mov & (k2 >= 0)
+        ok[ok] &= mov[k2[ok]]
+        # the window needs a fixed point before and after: X0 = prev(k), X3 = next(k2)
+        ok &= c.prev >= 0
+        ok[ok] &= c.next[k2[ok]] >= 0
+        # four distinct points
+        ok &= ~(c.closed[c.curve_of_point] & (c.sizes[c.curve_of_point] < 4))
+        return schedule.curve_edge_schedule(c, ok)
+
+    def _kernel(self):
+        return self.kernels.sweep_area_edge
+
+
+def smooth_polygon_3d(points, method="area-edge", sweeps=10, fixed=None, relax=1.0,
+                      guard=True, backend="auto", closed=True, rtol=1e-9):
+    """
+    Area-conserving smoothing of a planar polygon in 3-D (thesis section 3.3).
+
+    The polygon is mapped to 2-D coordinates in its plane (basis n, u, v), smoothed
+    there, and mapped back; the result stays in the plane and keeps its signed area.
+
+    Parameters
+    ----------
+    points : (p, 3) float
+      The polygon's points in order (closed: the first point is not repeated).
+    method : {"area-node", "area-edge", "tsur"}
+    sweeps : int
+    fixed : (k,) int, optional
+      Indices of points that must not move.
+    closed : bool
+      False for an open polyline (its end points stay).
+    rtol : float
+      Largest distance from the plane allowed, relative to the polygon's size.
+
+    Returns
+    -------
+    points : (p, 3) float64
+
+    Examples
+    --------
+    >>> import numpy as np, trimesh_conserve as tc
+    >>> tri = np.array([[1., 1, 1], [3, 3, 2], [2, 3, -1]])
+    >>> out = tc.smooth_polygon_3d(tri, "area-node", sweeps=1, fixed=[0, 2])
+    >>> np.round(out[1], 3)   # thesis Example 3.1, orientation kept
+    array([3.056, 3.111, 1.889])
+    """
+    from .. import checks
+
+    x = np.array(points, dtype=np.float64)
+    if x.ndim == 2 and x.shape[1] == 2:
+        raise ValueError("`points` are 2-D: smooth them with a Path2D or CurveTable instead")
+    if x.ndim == 2 and closed and len(x) > 3 and np.array_equal(x[0], x[-1]):
+        x = x[:-1]  # tolerate a repeated first point
+    classes = {"area-node": AreaNodeSmoother, "area-edge": AreaEdgeSmoother,
+               "tsur": AreaEdgeSmoother}
+    if method not in classes:
+        raise ValueError(
+            f"`method` for a polygon must be one of {sorted(classes)}, got {method!r}")
+    sweeps = checks.check_sweeps(sweeps)
+    origin, basis = plane_basis(x, rtol=rtol)
+    uv = to_plane(x, origin, basis)
+    curves = CurveTable(uv, [0, len(uv)], [bool(closed)])
+    s = classes[method](curves, fixed=fixed, relax=relax, guard=guard, backend=backend)
+    s.run(sweeps)
+    return from_plane(s.geometry.positions, origin, basis)

@@ -1,0 +1,170 @@
+"""
+Volume-conserving smoothing of triangle surfaces (thesis chapter 4 and 5.3).
+
+* ``volume-node`` (thesis Alg 4): X <- X + d - (d . n) n with d the move to the
+  umbrella centroid of the ring and n = A / |A|, A = sum of e_j x e_{j+1} over the
+  ring. Moving one vertex by d changes the volume by exactly d . A / 6.
+* ``volume-edge`` (thesis Alg 5): both ends of an edge move toward their joint
+  Laplacian targets, then by a common shift h n that makes the exact (quadratic)
+  volume change vanish: 6 dV = a . A1 + b . A2 + b . (v x a), v = Pa - Pb.
+* ``tsur`` (thesis section 5.3): vertex balance (the single-node method) then
+  undulation removal per edge, with the exact linear form of the volume constraint.
+
+A closed surface keeps its volume to round-off, every body on its own; an open
+surface keeps its boundary fixed and the signed cone volume from any fixed point.
+With ``feature_angle``, crease vertices move only along their crease (projected so
+that d . A = 0 still holds) and crease corners stay; edge operations use only
+vertices off the creases, and crease vertices are relaxed by node operations in
+the same sweep. The guard refuses any move that would flip or collapse a face.
+
+References
+----------
+.. [1] A. Kuprat, A. Khamayseh, D. George, L. Larkey, "Volume conserving smoothing
+   for piecewise linear curves, surfaces, and triple lines", J. Comput. Phys. 172
+   (2001) 99-118.
+.. [2] TSUR: trapezoidal sub-grid undulation removal for free-surface flow (thesis
+   chapter 5, its reference [12]).
+"""
+
+import numpy as np
+
+from .. import schedule
+from .base import Smoother
+
+__all__ = ["VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother"]
+
+
+class _Plan:
+    """One schedule and its output buffers."""
+
+    def __init__(self, sched):
+        self.schedule = sched
+        self.moved = np.zeros(len(sched.order))
+        self.rejected = np.zeros(len(sched.order), dtype=np.int8)
+
+    def summary(self):
+        return (self.moved.max() if len(self.moved) else 0.0), int(self.rejected.sum())
+
+
+class _VolumeSmoother(Smoother):
+    kinds = ("surface",)
+
+    def __init__(self, geometry, *, relax=1.0, fixed=None, feature_angle=None,
+                 guard=True, backend="auto", weld=True):
+        super().__init__(geometry, fixed=fixed, feature_angle=feature_angle, relax=relax,
+                         guard=guard, backend=backend, weld=weld)
+        t = self.geometry.table
+        self._t = t
+        self._e0 = np.ascontiguousarray(t.edges[:, 0])
+        self._e1 = np.ascontiguousarray(t.edges[:, 1])
+        self._w0 = np.ascontiguousarray(t.edge_wings[:, 0])
+        self._w1 = np.ascontiguousarray(t.edge_wings[:, 1])
+
+    def _node_plan(self, vertices):
+        return _Plan(schedule.node_schedule(self._t, vertices))
+
+    def _edge_plan(self):
+        free = self.geometry.free
+        active = free[self._e0] & free[self._e1] & ~self._t.boundary_edges
+        return _Plan(schedule.edge_schedule(self._t, active))
+
+    def _run_node(self, plan):
+        t, g, s = self._t, self.geometry, plan.schedule
+        self.kernels.sweep_volume_node(
+            g.positions, s.order, s.offsets, t.vv_offsets, t.vv_indices, t.vf_offsets,
+            t.vf_next, t.vf_prev, g.crease_n0, g.crease_n1, self.relax, self.guard,
+            plan.moved, plan.rejected)
+        return plan.summary()
+
+    def _run_edge(self, plan, kernel):
+        t, g, s = self._t, self.geometry, plan.schedule
+        kernel(g.positions, s.order, s.offsets, self._e0, self._e1, self._w0, self._w1,
+               t.vv_offsets, t.vv_indices, t.vf_offsets, t.vf_next, t.vf_prev,
+               self.relax, self.guard, plan.moved, plan.rejected)
+        return plan.summary()
+
+
+class VolumeNodeSmoother(_VolumeSmoother):
+    """
+    Single-node volume-conserving smoothing (thesis Alg 4).
+
+    Parameters
+    ----------
+    geometry : trimesh.Trimesh
+      Consistently wound; closed (positive volume) or open.
+    relax : float in (0, 1]
+      Fraction of the tangential move; any fraction conserves.
+    fixed : (k,) int or (N,) bool, optional
+      Vertices (indices of ``mesh.vertices``) that must not move.
+    feature_angle : float, optional
+      Dihedral angle in degrees above which an edge is a crease.
+    guard : bool
+      Refuse moves that would flip or collapse an incident face (counted in
+      ``history``).
+    backend : {"auto", "numba", "numpy"}
+
+    Examples
+    --------
+    >>> import trimesh, trimesh_conserve as tc
+    >>> m = trimesh.creation.icosphere(3)
+    >>> s = tc.VolumeNodeSmoother(m).run(5)
+    >>> abs(s.to_trimesh().volume / m.volume - 1) < 1e-12
+    True
+    """
+
+    method = "volume-node"
+
+    def __init__(self, geometry, **kwargs):
+        super().__init__(geometry, **kwargs)
+        self._nodes = self._node_plan(self.geometry.movable)
+
+    def _sweep(self):
+        return self._run_node(self._nodes)
+
+
+class VolumeEdgeSmoother(_VolumeSmoother):
+    """
+    Edge-relaxation volume-conserving smoothing (thesis Alg 5).
+
+    Parameters as :class:`VolumeNodeSmoother`; ``relax`` is the thesis' omega
+    (eq. 4.5). Edges with a fixed or crease end point are skipped; crease vertices are
+    relaxed along their creases by single-node operations in the same sweep.
+    """
+
+    method = "volume-edge"
+
+    def __init__(self, geometry, **kwargs):
+        super().__init__(geometry, **kwargs)
+        self._edges = self._edge_plan()
+        crease = self.geometry.movable & (self.geometry.crease_n0 >= 0)
+        self._creases = self._node_plan(crease) if crease.any() else None
+
+    def _sweep(self):
+        m, r = self._run_edge(self._edges, self.kernels.sweep_volume_edge)
+        if self._creases is not None:
+            m2, r2 = self._run_node(self._creases)
+            m, r = max(m, m2), r + r2
+        return m, r
+
+
+class TsurSmoother(_VolumeSmoother):
+    """
+    TSUR mass-conserving smoothing of surfaces (thesis section 5.3).
+
+    One sweep is the vertex balance of every movable vertex (the single-node method
+    with the ring centroid as target) followed by undulation removal on every edge
+    whose end points are free. On curves ``tsur`` is the edge relaxation of
+    :class:`~trimesh_conserve.AreaEdgeSmoother`.
+    """
+
+    method = "tsur"
+
+    def __init__(self, geometry, **kwargs):
+        super().__init__(geometry, **kwargs)
+        self._nodes = self._node_plan(self.geometry.movable)
+        self._edges = self._edge_plan()
+
+    def _sweep(self):
+        m1, r1 = self._run_node(self._nodes)
+        m2, r2 = self._run_edge(self._edges, self.kernels.sweep_tsur_edge)
+        return max(m1, m2), r1 + r2
