@@ -45,6 +45,8 @@ class MeshAdapter:
     mesh : trimesh.Trimesh
     weld : bool
       Merge vertices at the same position (to ``digits`` decimals) for topology.
+    non_manifold : {"raise", "pin"}
+      Edges shared by more than two faces raise, or have their end points held.
 
     Attributes
     ----------
@@ -58,7 +60,7 @@ class MeshAdapter:
       Welded vertex of every original vertex.
     """
 
-    def __init__(self, mesh, weld=True, digits=None):
+    def __init__(self, mesh, weld=True, digits=None, non_manifold="raise"):
         if not isinstance(mesh, trimesh.Trimesh):
             raise ValueError(
                 f"expected a trimesh.Trimesh, got {type(mesh).__name__}: load meshes with "
@@ -95,7 +97,14 @@ class MeshAdapter:
         self.inverse = inverse
         self.first = first
         self.vertices = original[first].copy()
-        self.table = SurfaceTable(inverse[faces], len(first))
+        try:
+            self.table = SurfaceTable(inverse[faces], len(first), non_manifold=non_manifold)
+        except ValueError as exc:
+            if weld and len(first) != len(original) and "repeat a vertex" in str(exc):
+                raise ValueError(
+                    f"after welding coincident vertices (as trimesh's merge_vertices "
+                    f"does), {exc}; or pass weld=False to keep the pieces apart") from exc
+            raise
         self.welded = len(first) != len(original)
 
     def map_vertex_indices(self, indices, what="fixed"):
@@ -138,6 +147,9 @@ _LINE = "Line"
 def _entity_chain(entity, vertices, scale):
     """Point indices (or -1 for new points) and coordinates of one entity."""
     idx = np.asarray(entity.points, dtype=np.int64)
+    # Path2D.paths orients entities with a flag that `discrete` honours
+    if getattr(entity, "_direction", 1) < 0:
+        idx = idx[::-1]
     if type(entity).__name__ == _LINE:
         return idx, vertices[idx]
     pts = np.asarray(entity.discrete(vertices, scale=scale), dtype=np.float64)
@@ -292,7 +304,8 @@ class PathAdapter:
             for e, lo, count in spans:
                 if type(entities[e]).__name__ == _LINE:
                     continue
-                entities[e] = Line(points=chunk[lo:lo + count].copy())
+                entities[e] = Line(points=chunk[lo:lo + count].copy(),
+                                   layer=getattr(entities[e], "layer", None))
         out.entities = entities
         out.vertices = new_vertices
         return out

@@ -58,6 +58,9 @@ class SurfaceTable:
       Consistently wound triangles.
     n_vertices : int
       Number of vertices the faces index into.
+    non_manifold : {"raise", "pin"}
+      What to do with edges shared by more than two faces: raise, or record them
+      (smoothers then hold their end points fixed).
 
     Attributes
     ----------
@@ -74,6 +77,9 @@ class SurfaceTable:
       Faces on either side in the same convention; -1 on a boundary.
     boundary_edges : (e,) bool
     boundary_vertices : (n,) bool
+    nonmanifold_edges, nonmanifold_vertices : bool
+      Edges with more than two faces (only with ``non_manifold="pin"``; their
+      twins, wings and faces are -1) and their end points.
     vf_offsets : (n + 1,) int64
     vf_faces, vf_next, vf_prev : (3m,) int64
     vv_offsets : (n + 1,) int64
@@ -88,7 +94,9 @@ class SurfaceTable:
       more than two faces, or inconsistent winding.
     """
 
-    def __init__(self, faces, n_vertices):
+    def __init__(self, faces, n_vertices, non_manifold="raise"):
+        if non_manifold not in ("raise", "pin"):
+            raise ValueError(f"`non_manifold` must be 'raise' or 'pin', got {non_manifold!r}")
         faces = np.ascontiguousarray(faces, dtype=np.int64)
         n = int(n_vertices)
         if faces.ndim != 2 or faces.shape[1] != 3:
@@ -128,13 +136,18 @@ class SurfaceTable:
         start[1:] = skey[1:] != skey[:-1]
         group = np.cumsum(start) - 1
         counts = np.bincount(group)
-        if counts.max() > 2:
+        if counts.max() > 2 and non_manifold == "raise":
             bad = int(np.count_nonzero(counts > 2))
             e = order[np.flatnonzero(start)[np.argmax(counts > 2)]]
+            sorted_faces = np.sort(faces, axis=1)
+            n_dup = len(faces) - len(np.unique(sorted_faces, axis=0))
+            hint = (f"{n_dup} faces are duplicates (remove them with "
+                    "`mesh.update_faces(mesh.unique_faces())`); " if n_dup else "")
             raise ValueError(
                 f"{bad} edges are shared by more than two faces (e.g. vertices "
-                f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; split it into "
-                "manifold pieces or use the multi-region interface mode"
+                f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; {hint}split it "
+                "into manifold pieces, or pass non_manifold='pin' to hold the vertices of "
+                "those edges fixed"
             )
         halfedge_edge = np.zeros(3 * m, dtype=np.int64)
         halfedge_edge[order] = group
@@ -159,6 +172,7 @@ class SurfaceTable:
         twin = np.full(3 * m, -1, dtype=np.int64)
         twin[h1] = h2
         twin[h2] = h1
+        nonmanifold_edges = counts > 2
 
         # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
         third = faces[:, [2, 0, 1]].ravel()
@@ -168,9 +182,13 @@ class SurfaceTable:
         edge_faces = np.full((n_edges, 2), -1, dtype=np.int64)
         edge_wings[halfedge_edge, slot] = third
         edge_faces[halfedge_edge, slot] = np.arange(3 * m) // 3
+        edge_wings[nonmanifold_edges] = -1
+        edge_faces[nonmanifold_edges] = -1
         boundary_edges = counts == 1
         boundary_vertices = np.zeros(n, dtype=bool)
         boundary_vertices[edges[boundary_edges].ravel()] = True
+        nonmanifold_vertices = np.zeros(n, dtype=bool)
+        nonmanifold_vertices[edges[nonmanifold_edges].ravel()] = True
 
         # vertex -> faces
         vf_order = np.argsort(src, kind="stable")
@@ -193,6 +211,8 @@ class SurfaceTable:
         self.edge_faces = edge_faces
         self.boundary_edges = boundary_edges
         self.boundary_vertices = boundary_vertices
+        self.nonmanifold_edges = nonmanifold_edges
+        self.nonmanifold_vertices = nonmanifold_vertices
         self.vf_offsets = vf_offsets
         self.vf_faces = vf_faces
         self.vf_next = vf_next
@@ -203,7 +223,8 @@ class SurfaceTable:
         self.isolated_vertices = self.degree == 0
         _readonly(
             self.faces, twin, halfedge_edge, edges, edge_wings, edge_faces,
-            boundary_edges, boundary_vertices, vf_offsets, vf_faces, vf_next,
+            boundary_edges, boundary_vertices, nonmanifold_edges, nonmanifold_vertices,
+            vf_offsets, vf_faces, vf_next,
             vf_prev, vv_offsets, vv_indices, self.degree, self.isolated_vertices,
         )
 
@@ -217,8 +238,8 @@ class SurfaceTable:
 
     @property
     def is_closed(self):
-        """True when no edge lies on a boundary."""
-        return not bool(self.boundary_edges.any())
+        """True when every edge has exactly two faces."""
+        return not bool(self.boundary_edges.any() or self.nonmanifold_edges.any())
 
     def dihedral_angles(self, vertices):
         """
@@ -240,7 +261,7 @@ class SurfaceTable:
         norm = np.linalg.norm(normals, axis=1)
         normals /= np.where(norm > 0, norm, 1.0)[:, None]
         angles = np.full(self.n_edges, np.nan)
-        inner = ~self.boundary_edges
+        inner = ~self.boundary_edges & ~self.nonmanifold_edges
         f0 = self.edge_faces[inner, 0]
         f1 = self.edge_faces[inner, 1]
         cos = np.einsum("ij,ij->i", normals[f0], normals[f1])

@@ -48,14 +48,16 @@ class SurfaceGeometry:
     kind = "surface"
     quantity_name = "volume"
 
-    def __init__(self, mesh, fixed=None, feature_angle=None, weld=True):
-        adapter = mesh if isinstance(mesh, MeshAdapter) else MeshAdapter(mesh, weld=weld)
+    def __init__(self, mesh, fixed=None, feature_angle=None, weld=True, non_manifold="raise"):
+        adapter = (mesh if isinstance(mesh, MeshAdapter)
+                   else MeshAdapter(mesh, weld=weld, non_manifold=non_manifold))
         table = adapter.table
         self.adapter = adapter
         self.table = table
         self.positions = adapter.vertices.copy()
         n = table.n_vertices
-        movable = ~table.boundary_vertices & ~table.isolated_vertices
+        movable = (~table.boundary_vertices & ~table.isolated_vertices
+                   & ~table.nonmanifold_vertices)
         if fixed is not None:
             movable[adapter.map_vertex_indices(fixed)] = False
         self.feature_angle = checks.check_feature_angle(feature_angle)
@@ -168,7 +170,8 @@ def _point_indices(fixed, n):
     return idx
 
 
-def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True):
+def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True,
+                  non_manifold="raise"):
     """Wrap a Trimesh, Path2D or CurveTable, checking the method applies to it."""
     if isinstance(obj, (SurfaceGeometry, CurveGeometry)):
         geo = obj
@@ -177,7 +180,8 @@ def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True)
             raise ValueError(
                 f"method {method!r} smooths curves (Path2D), not meshes: use 'volume-node', "
                 "'volume-edge', 'tsur' or a baseline method on a Trimesh")
-        geo = SurfaceGeometry(obj, fixed=fixed, feature_angle=feature_angle, weld=weld)
+        geo = SurfaceGeometry(obj, fixed=fixed, feature_angle=feature_angle, weld=weld,
+                              non_manifold=non_manifold)
     elif _is_path2d(obj) or isinstance(obj, CurveTable):
         if "curve" not in kinds:
             raise ValueError(
@@ -215,10 +219,10 @@ class Smoother:
     kinds = ("surface", "curve")
 
     def __init__(self, geometry, *, fixed=None, feature_angle=None, relax=1.0,
-                 guard=True, backend="auto", weld=True):
+                 guard=True, backend="auto", weld=True, non_manifold="raise"):
         self.geometry = make_geometry(
             geometry, self.kinds, self.method, fixed=fixed,
-            feature_angle=feature_angle, weld=weld)
+            feature_angle=feature_angle, weld=weld, non_manifold=non_manifold)
         self.relax = checks.check_relax(relax)
         self.guard = bool(guard)
         checks.check_backend(backend)

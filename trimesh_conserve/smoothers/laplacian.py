@@ -90,9 +90,9 @@ def weight_matrix(geometry, weights="umbrella", positions=None):
 
 class _Linear(Smoother):
     def __init__(self, geometry, *, lamb=0.5, weights="umbrella", fixed=None,
-                 feature_angle=None, backend="auto", weld=True):
+                 feature_angle=None, backend="auto", weld=True, non_manifold="raise"):
         super().__init__(geometry, fixed=fixed, feature_angle=feature_angle,
-                         guard=False, backend=backend, weld=weld)
+                         guard=False, backend=backend, weld=weld, non_manifold=non_manifold)
         self.lamb = checks.check_positive(lamb, "lamb")
         self.weights = _check_weights(weights, self.geometry)
         self._W = None
@@ -152,9 +152,9 @@ class TaubinSmoother(_Linear):
 
     def __init__(self, geometry, *, lamb=0.6307, mu=None, pass_band=None,
                  weights="umbrella", fixed=None, feature_angle=None, backend="auto",
-                 weld=True):
+                 weld=True, non_manifold="raise"):
         super().__init__(geometry, lamb=lamb, weights=weights, fixed=fixed,
-                         feature_angle=feature_angle, backend=backend, weld=weld)
+                         feature_angle=feature_angle, backend=backend, weld=weld, non_manifold=non_manifold)
         if mu is not None and pass_band is not None:
             raise ValueError("give `mu` or `pass_band`, not both")
         if mu is None:
@@ -201,9 +201,9 @@ class GlobalLaplacianSmoother(_Linear):
 
     def __init__(self, geometry, *, laplacian_weight=1.0, barycenter_weight=1.0,
                  anchor_weight=None, weights="umbrella", fixed=None,
-                 feature_angle=None, backend="auto", weld=True):
+                 feature_angle=None, backend="auto", weld=True, non_manifold="raise"):
         super().__init__(geometry, lamb=1.0, weights=weights, fixed=fixed,
-                         feature_angle=feature_angle, backend=backend, weld=weld)
+                         feature_angle=feature_angle, backend=backend, weld=weld, non_manifold=non_manifold)
         self.laplacian_weight = checks.check_positive(laplacian_weight, "laplacian_weight")
         self.barycenter_weight = float(barycenter_weight)
         if self.barycenter_weight < 0:

@@ -50,9 +50,9 @@ class _VolumeSmoother(Smoother):
     kinds = ("surface",)
 
     def __init__(self, geometry, *, relax=1.0, fixed=None, feature_angle=None,
-                 guard=True, backend="auto", weld=True):
+                 guard=True, backend="auto", weld=True, non_manifold="raise"):
         super().__init__(geometry, fixed=fixed, feature_angle=feature_angle, relax=relax,
-                         guard=guard, backend=backend, weld=weld)
+                         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold)
         t = self.geometry.table
         self._t = t
         self._e0 = np.ascontiguousarray(t.edges[:, 0])
@@ -65,7 +65,8 @@ class _VolumeSmoother(Smoother):
 
     def _edge_plan(self):
         free = self.geometry.free
-        active = free[self._e0] & free[self._e1] & ~self._t.boundary_edges
+        active = (free[self._e0] & free[self._e1] & ~self._t.boundary_edges
+                  & ~self._t.nonmanifold_edges)
         return _Plan(schedule.edge_schedule(self._t, active))
 
     def _run_node(self, plan):
@@ -102,6 +103,12 @@ class VolumeNodeSmoother(_VolumeSmoother):
       Refuse moves that would flip or collapse an incident face (counted in
       ``history``).
     backend : {"auto", "numba", "numpy"}
+    weld : bool
+      Weld vertices at the same position (UV seams) for topology; duplicates move
+      together.
+    non_manifold : {"raise", "pin"}
+      Edges with more than two faces raise a ValueError, or (``"pin"``) have their
+      end points held fixed while the rest is smoothed exactly.
 
     Examples
     --------

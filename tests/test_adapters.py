@@ -1,0 +1,157 @@
+import numpy as np
+import pytest
+import trimesh
+from trimesh.path import Path2D
+from trimesh.path.entities import Arc, Line
+
+import trimesh_conserve as tc
+from trimesh_conserve.adapters import MeshAdapter, PathAdapter, from_plane, plane_basis, to_plane
+from reference import shoelace
+
+from conftest import load_shared, shared_mesh_path
+
+
+def test_mesh_round_trip_is_bit_identical(sphere):
+    a = MeshAdapter(sphere)
+    out = a.to_trimesh(a.vertices)
+    assert out is not sphere
+    assert np.array_equal(out.vertices, sphere.vertices)
+    assert np.array_equal(out.faces, sphere.faces)
+
+
+def test_smoothing_leaves_the_input_untouched(sphere):
+    before = sphere.vertices.copy()
+    crc = sphere.identifier_hash
+    out = sphere.smooth_conserving(method="volume-edge", sweeps=3)
+    assert np.array_equal(sphere.vertices, before)
+    assert sphere.identifier_hash == crc
+    assert not np.array_equal(out.vertices, before)
+
+
+@pytest.mark.parametrize("name", ["suzanne.ply", "quadknot.obj"])
+def test_seams_are_welded_and_move_together(name):
+    mesh = load_shared(name)
+    a = MeshAdapter(mesh)
+    assert a.welded and a.table.n_vertices < len(mesh.vertices)
+    # round trip when nothing moves
+    same = a.to_trimesh(a.vertices)
+    assert np.array_equal(same.vertices, mesh.vertices)
+    assert np.array_equal(same.faces, mesh.faces)
+    out = tc.smooth(mesh, method="volume-node" if name == "suzanne.ply" else "volume-edge",
+                    sweeps=5)
+    assert len(out.vertices) == len(mesh.vertices)
+    assert np.array_equal(out.faces, mesh.faces)
+    # vertices that coincided before still coincide: no cracks
+    groups = a.inverse
+    ref = out.vertices[a.first][groups]
+    np.testing.assert_array_equal(out.vertices, ref)
+    assert np.abs(out.vertices - mesh.vertices).max() > 0
+    if name == "quadknot.obj":
+        welded = mesh.copy()
+        welded.merge_vertices(merge_tex=True, merge_norm=True)
+        assert welded.is_watertight
+        w_out = out.copy()
+        w_out.merge_vertices(merge_tex=True, merge_norm=True)
+        assert w_out.is_watertight
+        assert abs(w_out.volume / welded.volume - 1) < 1e-12
+
+
+def _loops_path():
+    """Outer CCW square, a CW hole, a CCW island inside it, and an open polyline."""
+    rng = np.random.default_rng(1)
+
+    def ring(radius, n, cw=False):
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        r = radius * (1 + 0.02 * rng.normal(size=n))
+        pts = np.column_stack((r * np.cos(t), r * np.sin(t))) + 10.0
+        return pts[::-1] if cw else pts
+
+    outer = ring(9.0, 90)
+    hole = ring(6.0, 60, cw=True)
+    island = ring(2.0, 30)
+    x = np.linspace(25, 35, 40)
+    open_line = np.column_stack((x, np.sin(x) + 0.05 * rng.normal(size=40)))
+    verts, ents, start = [], [], 0
+    for pts, closed in ((outer, True), (hole, True), (island, True), (open_line, False)):
+        idx = np.arange(start, start + len(pts))
+        ents.append(Line(np.append(idx, start) if closed else idx))
+        verts.append(pts)
+        start += len(pts)
+    return Path2D(entities=ents, vertices=np.vstack(verts))
+
+
+def test_path_round_trip():
+    p = _loops_path()
+    a = PathAdapter(p)
+    c = a.curves
+    assert c.closed.sum() == 3 and (~c.closed).sum() == 1
+    out = a.to_path2d(c.points)
+    assert out is not p
+    assert np.array_equal(out.vertices, p.vertices)
+    assert out.area == pytest.approx(p.area, rel=0, abs=0)
+    # orientation of every loop is kept as given
+    signs = np.sign(c.signed_areas()[c.closed])
+    assert list(signs) == [1, -1, 1]
+    assert p.area == pytest.approx(np.abs(c.signed_areas()[c.closed]) @ [1, -1, 1])
+    for k in range(c.n_curves):
+        pts = c.points[c.offsets[k]:c.offsets[k + 1]]
+        assert c.signed_areas()[k] == pytest.approx(shoelace(pts), abs=1e-12)
+
+
+def test_path_smoothing_keeps_every_loop_area():
+    p = _loops_path()
+    a = PathAdapter(p)
+    before = a.curves.signed_areas()
+    out = tc.smooth(p, method="area-edge", sweeps=5)
+    b = PathAdapter(out)
+    np.testing.assert_allclose(b.curves.signed_areas(), before, rtol=1e-12, atol=1e-12)
+    assert out.area == pytest.approx(p.area, rel=1e-12)
+    assert not np.array_equal(out.vertices, p.vertices)
+    # the open polyline kept its end points
+    ends = a.vertex_index[a.curves.endpoints]
+    assert len(ends) == 2
+    np.testing.assert_array_equal(out.vertices[ends], p.vertices[ends])
+
+
+def test_arcs_are_discretised():
+    # a half disk: a line and an arc
+    verts = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    p = Path2D(entities=[Line([0, 1]), Arc([1, 2, 0])], vertices=verts)
+    a = PathAdapter(p)
+    assert a.discretised
+    assert a.curves.n_points > 10
+    out = a.to_path2d(a.curves.points)
+    assert all(type(e).__name__ == "Line" for e in out.entities)
+    assert out.area == pytest.approx(abs(a.curves.signed_areas()[0]), rel=1e-12)
+    sm = tc.smooth(p, sweeps=5)
+    assert sm.area == pytest.approx(out.area, rel=1e-12)
+
+
+def test_wrench_dxf_round_trip():
+    p = trimesh.load(shared_mesh_path("2D/wrench.dxf"))
+    a = PathAdapter(p)
+    out = a.to_path2d(a.curves.points)
+    assert out.area == pytest.approx(p.area, rel=2e-3)  # arcs discretised
+    assert a.curves.closed.sum() == 2
+
+
+def test_plane_basis_round_trip():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 2 * np.pi, 20, endpoint=False)
+    flat = np.column_stack((np.cos(t), np.sin(t), np.zeros_like(t)))
+    R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    pts = flat @ R.T + [5.0, -2.0, 1.0]
+    origin, basis = plane_basis(pts)
+    np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-14)
+    back = from_plane(to_plane(pts, origin, basis), origin, basis)
+    np.testing.assert_allclose(back, pts, atol=1e-13)
+
+
+def test_non_planar_polygon_is_rejected():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0.3], [0, 1, 0]], float)
+    with pytest.raises(ValueError, match="not planar"):
+        plane_basis(pts)
+    with pytest.raises(ValueError, match="not planar"):
+        tc.smooth_polygon_3d(pts)
+    with pytest.raises(ValueError, match="collinear"):
+        plane_basis(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float))

@@ -1,0 +1,160 @@
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import trimesh_conserve as tc
+from reference import shoelace, surface_tables
+
+from conftest import open_hemisphere
+
+
+def _meshes():
+    box = trimesh.creation.box().subdivide()
+    box.merge_vertices()
+    return {
+        "icosphere": trimesh.creation.icosphere(1),
+        "box": box,
+        "hemisphere": open_hemisphere(1),
+        "torus": trimesh.creation.torus(major_radius=1, minor_radius=0.3,
+                                        major_sections=8, minor_sections=6),
+    }
+
+
+def check_against_reference(faces, n):
+    t = tc.SurfaceTable(faces, n)
+    ref = surface_tables(faces, n)
+    # twins
+    for h in range(3 * len(faces)):
+        assert t.twin[h] == ref["twin"][h]
+    # unique edges, sorted, and their wings
+    assert [tuple(e) for e in t.edges] == sorted(tuple(e) for e in t.edges)
+    assert sorted(tuple(map(int, e)) for e in t.edges) == ref["edges"]
+    for e, (a, b) in enumerate(t.edges):
+        assert tuple(t.edge_wings[e]) == ref["wings"][(a, b)]
+        assert t.boundary_edges[e] == (-1 in ref["wings"][(a, b)])
+        f0, f1 = t.edge_faces[e]
+        for f, w in ((f0, t.edge_wings[e, 0]), (f1, t.edge_wings[e, 1])):
+            if f >= 0:
+                assert w in faces[f] and a in faces[f] and b in faces[f]
+    # half-edge -> edge
+    for h in range(3 * len(faces)):
+        a, b = faces[h // 3, h % 3], faces[h // 3, (h % 3 + 1) % 3]
+        assert tuple(t.edges[t.halfedge_edge[h]]) == (min(a, b), max(a, b))
+    # CSR
+    for i in range(n):
+        slots = range(t.vf_offsets[i], t.vf_offsets[i + 1])
+        got = sorted((int(t.vf_faces[s]), int(t.vf_next[s]), int(t.vf_prev[s])) for s in slots)
+        assert got == sorted(ref["vf"][i])
+        nb = t.vv_indices[t.vv_offsets[i]:t.vv_offsets[i + 1]]
+        assert list(nb) == sorted(ref["vv"][i])
+    assert set(np.flatnonzero(t.boundary_vertices)) == ref["boundary"]
+    return t
+
+
+@pytest.mark.parametrize("name", list(_meshes()))
+def test_surface_table_matches_loop_reference(name):
+    m = _meshes()[name]
+    t = check_against_reference(np.asarray(m.faces), len(m.vertices))
+    assert t.is_closed == (name != "hemisphere")
+    for a in (t.twin, t.edges, t.vv_indices, t.vf_offsets, t.edge_wings):
+        assert not a.flags.writeable
+        assert a.dtype == np.int64
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.booleans(), min_size=80, max_size=80), st.integers(0, 3))
+def test_surface_table_on_random_open_patches(keep, roll):
+    m = trimesh.creation.icosphere(1)
+    mask = np.array(keep)
+    if not mask.any():
+        mask[0] = True
+    faces = np.roll(m.faces[mask], roll, axis=1)
+    check_against_reference(faces, len(m.vertices))
+
+
+def test_area_vector_identity():
+    # A_i from faces equals twice the sum of incident face area vectors
+    m = open_hemisphere(2)
+    t = tc.SurfaceTable(m.faces, len(m.vertices))
+    v = m.vertices
+    A = np.zeros_like(v)
+    rows = np.repeat(np.arange(len(v)), np.diff(t.vf_offsets))
+    np.add.at(A, rows, np.cross(v[t.vf_next] - v[rows], v[t.vf_prev] - v[rows]))
+    face_area_vec = 0.5 * np.cross(v[m.faces[:, 1]] - v[m.faces[:, 0]],
+                                   v[m.faces[:, 2]] - v[m.faces[:, 0]])
+    B = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(B, m.faces[:, k], face_area_vec)
+    np.testing.assert_allclose(A, 2 * B, atol=1e-14)
+
+
+def test_creases_on_a_box():
+    box = trimesh.creation.box().subdivide().subdivide()
+    box.merge_vertices()
+    t = tc.SurfaceTable(box.faces, len(box.vertices))
+    crease = t.crease_edges(box.vertices, 30.0)
+    count = t.crease_vertices(crease)
+    # 12 cube edges, each split into 4 segments
+    assert crease.sum() == 12 * 4
+    corners = np.flatnonzero(count == 3)
+    assert len(corners) == 8
+    np.testing.assert_allclose(np.abs(box.vertices[corners]), 0.5)
+    v, nb = t.crease_neighbors(crease)
+    assert len(v) == 12 * 3
+    # both crease neighbours are along the same axis line
+    d0 = box.vertices[nb[:, 0]] - box.vertices[v]
+    d1 = box.vertices[nb[:, 1]] - box.vertices[v]
+    np.testing.assert_allclose(np.cross(d0, d1), 0.0, atol=1e-12)
+    angles = t.dihedral_angles(box.vertices)
+    np.testing.assert_allclose(angles[crease], 90.0)
+    np.testing.assert_allclose(angles[~crease], 0.0, atol=1e-6)
+
+
+def test_table_errors():
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    with pytest.raises(ValueError, match="no faces"):
+        tc.SurfaceTable(np.zeros((0, 3), int), 3)
+    with pytest.raises(ValueError, match="must lie in"):
+        tc.SurfaceTable(faces, 3)
+    with pytest.raises(ValueError, match="must lie in"):
+        tc.SurfaceTable(-faces, 4)
+    with pytest.raises(ValueError, match="repeat a vertex"):
+        tc.SurfaceTable(np.array([[0, 1, 1]]), 3)
+    with pytest.raises(ValueError, match="shape"):
+        tc.SurfaceTable(np.array([0, 1, 2]), 3)
+    with pytest.raises(ValueError, match="more than two faces"):
+        tc.SurfaceTable(np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), 5)
+    with pytest.raises(ValueError, match="fix_normals"):
+        tc.SurfaceTable(np.array([[0, 1, 2], [0, 1, 3]]), 4)
+
+
+def test_curve_table():
+    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    hole = sq[::-1] * 0.5 + 0.25
+    line = np.array([[3, 0], [4, 1], [5, 0]], float)
+    pts = np.vstack((sq, hole, line))
+    c = tc.CurveTable(pts, [0, 4, 8, 11], [True, True, False])
+    assert list(c.prev[:4]) == [3, 0, 1, 2]
+    assert list(c.next[:4]) == [1, 2, 3, 0]
+    assert list(c.prev[8:]) == [-1, 8, 9]
+    assert list(c.next[8:]) == [9, 10, -1]
+    assert list(np.flatnonzero(c.endpoints)) == [8, 10]
+    areas = c.signed_areas()
+    np.testing.assert_allclose(areas, [shoelace(sq), shoelace(hole), shoelace(line)])
+    np.testing.assert_allclose(areas[:2], [1.0, -0.25])
+    off, idx = c.neighbors_csr()
+    assert list(idx[off[8]:off[9]]) == [9]
+    assert sorted(idx[off[0]:off[1]]) == [1, 3]
+
+
+def test_curve_table_errors():
+    with pytest.raises(ValueError, match="NaN"):
+        tc.CurveTable([[0, 0], [1, np.nan], [1, 1]], [0, 3], [True])
+    with pytest.raises(ValueError, match="too few points"):
+        tc.CurveTable([[0, 0], [1, 0]], [0, 2], [True])
+    with pytest.raises(ValueError, match="offsets"):
+        tc.CurveTable([[0, 0], [1, 0], [1, 1]], [0, 2], [True])
+    with pytest.raises(ValueError, match="shape"):
+        tc.CurveTable(np.zeros((3, 4)), [0, 3], [True])

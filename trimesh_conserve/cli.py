@@ -1,0 +1,252 @@
+"""
+The ``trimesh-conserve`` command line: ``smooth``, ``batch``, ``info``, ``demo``.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+from . import __version__
+
+__all__ = ["main"]
+
+
+def _add_smoothing_options(p):
+    from .api import METHODS
+
+    p.add_argument("--method", choices=METHODS, default=None,
+                   help="smoothing method (default: volume-edge for meshes, area-edge "
+                        "for 2-D drawings)")
+    p.add_argument("--sweeps", type=int, default=10, help="number of sweeps (default 10)")
+    p.add_argument("--relax", type=float, default=None,
+                   help="under-relaxation factor in (0, 1] (conserving methods)")
+    p.add_argument("--tol", type=float, default=None,
+                   help="stop when the largest move is below TOL x mean edge length")
+    p.add_argument("--feature-angle", type=float, default=None, metavar="DEG",
+                   help="keep creases sharper than DEG degrees (meshes)")
+    p.add_argument("--no-guard", action="store_true",
+                   help="do not refuse moves that would invert faces")
+    p.add_argument("--backend", choices=("auto", "numba", "numpy"), default=None)
+    p.add_argument("--report", metavar="FILE.json", default=None,
+                   help="write a JSON report")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="draw a picture of the result (needs matplotlib)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="allow replacing existing files (never implied)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def _options(args):
+    opts = {"relax": args.relax, "feature_angle": args.feature_angle,
+            "backend": args.backend}
+    if args.no_guard:
+        opts["guard"] = False
+    return {k: v for k, v in opts.items() if v is not None}
+
+
+def _progress(args):
+    return (not args.quiet) and sys.stderr.isatty()
+
+
+def _write_json(data, path, overwrite):
+    from .io import check_output
+
+    check_output(path, overwrite=overwrite)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=2, default=float)
+    os.replace(tmp, path)
+
+
+def _cmd_smooth(args):
+    from .batch import smooth_file
+
+    task = {"input": args.input, "output": args.output, "method": args.method,
+            "sweeps": args.sweeps, "tol": args.tol, "options": _options(args),
+            "overwrite": args.overwrite, "progress": _progress(args)}
+    rec = smooth_file(task)
+    if rec["status"] != "ok":
+        print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
+        if args.report:
+            _write_json({"version": __version__, "files": [rec]}, args.report, args.overwrite)
+        return 1
+    if not args.quiet:
+        q = rec["quantity"]
+        print(f"{rec['input']} -> {rec['output']}  [{rec['method']}, "
+              f"{rec['sweeps_done']} sweeps, {rec['seconds']:.2f} s]")
+        print(f"  {q:<9} {rec['before']:.12g} -> {rec['after']:.12g}  "
+              f"(relative drift {rec['drift']:.2e})")
+        print(f"  roughness {rec['roughness_before']:.3f} -> {rec['roughness_after']:.3f} deg"
+              f"   rejected moves {rec['rejected']}")
+    if args.report:
+        _write_json({"version": __version__, "files": [rec]}, args.report, args.overwrite)
+    if args.plot:
+        from .plots import plot_file
+
+        plot_file(rec, args.plot, overwrite=args.overwrite)
+    return 0
+
+
+def _cmd_batch(args):
+    from .batch import run_batch
+
+    try:
+        report = run_batch(args.inputs, args.out_dir, method=args.method,
+                           sweeps=args.sweeps, tol=args.tol, options=_options(args),
+                           jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
+                           overwrite=args.overwrite, progress=_progress(args))
+    except ValueError as exc:
+        print(f"trimesh-conserve: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        for r in report["files"]:
+            if r["status"] == "ok":
+                print(f"ok       {r['input']} -> {r['output']}  drift {r['drift']:.2e}  "
+                      f"{r['seconds']:.2f} s")
+            elif r["status"] == "skipped":
+                print(f"skipped  {r['input']} (output exists)")
+            else:
+                print(f"FAILED   {r['input']}: {r['error']}")
+        print(f"{report['succeeded']} ok, {report['failed']} failed, "
+              f"{report['skipped']} skipped in {report['seconds']:.2f} s")
+    if args.report:
+        _write_json(report, args.report, args.overwrite)
+    if args.plot:
+        from .plots import plot_batch
+
+        plot_batch(report, args.plot, overwrite=args.overwrite)
+    return 1 if report["failed"] else 0
+
+
+def _cmd_info(args):
+    from .io import describe, load_geometry
+
+    try:
+        info = describe(load_geometry(args.input))
+    except ValueError as exc:
+        print(f"trimesh-conserve: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    width = max(len(k) for k in info)
+    for k, v in info.items():
+        if isinstance(v, list):
+            v = ", ".join(v) if v else "none"
+        elif v is None:
+            v = "n/a"
+        print(f"{k.replace('_', ' '):<{width}}  {v}")
+    return 0
+
+
+def demo_table(sweeps=10):
+    """Rows of the demo: every bundled sample smoothed with its conserving method."""
+    import trimesh
+
+    from .api import smooth
+    from .io import measure
+    from .samples import SAMPLES, load_sample
+
+    rows = []
+    for name in SAMPLES:
+        geom = load_sample(name)
+        method = "volume-edge" if isinstance(geom, trimesh.Trimesh) else "area-edge"
+        q, before, rough0 = measure(geom)
+        out = smooth(geom, method=method, sweeps=sweeps)
+        _, after, rough1 = measure(out)
+        row = {"sample": name, "method": method, "quantity": q, "before": before,
+               "after": after, "drift": abs(after / before - 1) if before else abs(after),
+               "rough0": rough0, "rough1": rough1, "laplacian_drift": None}
+        if isinstance(geom, trimesh.Trimesh):
+            lap = trimesh.smoothing.filter_laplacian(
+                geom.copy(), lamb=0.5, iterations=sweeps, volume_constraint=False)
+            row["laplacian_drift"] = lap.volume / before - 1
+        rows.append(row)
+    return rows
+
+
+def _cmd_demo(args):
+    rows = demo_table(args.sweeps)
+    if args.quiet:
+        return 0
+    print(f"trimesh-conserve {__version__}: {args.sweeps} sweeps on the bundled samples\n")
+    head = (f"{'sample':<16} {'method':<12} {'quantity':<10} {'before':>14} {'after':>14} "
+            f"{'rel. drift':>10} {'roughness (deg)':>17} {'laplacian':>10}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        lap = "" if r["laplacian_drift"] is None else f"{r['laplacian_drift']:+.2%}"
+        rough = f"{r['rough0']:6.2f} -> {r['rough1']:5.2f}"
+        print(f"{r['sample']:<16} {r['method']:<12} {r['quantity']:<10} {r['before']:>14.8f} "
+              f"{r['after']:>14.8f} {r['drift']:>10.1e} {rough:>17} {lap:>10}")
+    print("\nrel. drift: |after/before - 1| of trimesh's own volume / Path2D.area; "
+          "laplacian: trimesh.smoothing.filter_laplacian\n(volume_constraint=False) with "
+          "the same number of iterations, for comparison.")
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="trimesh-conserve",
+        description="Smooth meshes and 2-D drawings without changing the volume or "
+                    "area they enclose.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("smooth", help="smooth one mesh or drawing",
+                       description="Smooth one mesh (any format trimesh reads) or 2-D "
+                                   "drawing (DXF, SVG) into OUTPUT.")
+    p.add_argument("input", metavar="INPUT")
+    p.add_argument("output", metavar="OUTPUT")
+    _add_smoothing_options(p)
+    p.set_defaults(func=_cmd_smooth)
+
+    p = sub.add_parser("batch", help="smooth many files, locally or on a Dask cluster",
+                       description="Smooth files, folders or glob patterns into --out-dir. "
+                                   "A file that fails is recorded and the rest go on; the "
+                                   "exit status is 1 if any failed.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT")
+    p.add_argument("--out-dir", required=True, metavar="DIR")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--resume", action="store_true",
+                   help="skip inputs whose output already exists (outputs are written "
+                        "atomically, so an existing one is complete)")
+    _add_smoothing_options(p)
+    p.set_defaults(func=_cmd_batch)
+
+    p = sub.add_parser("info", help="what a file holds and which methods apply",
+                       description="Vertices, faces, bodies, watertightness, winding, "
+                                   "boundary and non-manifold edges, volume or area, and "
+                                   "the methods that apply.")
+    p.add_argument("input", metavar="INPUT")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("demo", help="smooth the bundled samples and print a table",
+                       description="Smooth the bundled samples and print volume/area "
+                                   "before and after, drift and roughness.")
+    p.add_argument("--sweeps", type=int, default=10)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    if hasattr(args, "sweeps") and args.sweeps < 0:
+        parser.error("--sweeps must be >= 0")
+    if getattr(args, "jobs", None) is not None and args.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
