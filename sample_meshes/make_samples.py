@@ -1,0 +1,72 @@
+"""
+Write the bundled samples and their README table.
+
+    python sample_meshes/make_samples.py
+
+The samples are made by ``trimesh_conserve.samples`` (seeded, float32-exact so the PLY
+files hold them bit for bit); ``trimesh-conserve demo`` builds the same objects in
+memory.
+"""
+
+import os
+import sys
+
+import trimesh
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+from trimesh_conserve.samples import SAMPLES, write_samples  # noqa: E402
+
+DESCRIPTIONS = {
+    "noisy_icosphere": "unit icosphere (3 subdivisions) with Gaussian noise, sigma 0.02",
+    "voxel_ball": "stair-stepped boundary of a digital ball of radius 6.3 voxels",
+    "voxel_torus": "stair-stepped boundary of a digital torus (R = 7, r = 3.2 voxels)",
+    "noisy_box": "unit cube subdivided 3 times, noise on the faces, creases straight",
+    "pixel_disk": "stair-stepped pixel outline of a digital disk of radius 9.5 (Path2D)",
+    "noisy_polyline": "open noisy half sine, 200 points, ends fixed (Path2D)",
+}
+
+
+def main():
+    paths = write_samples(HERE)
+    rows = []
+    for name, path in paths.items():
+        g = trimesh.load(path) if path.endswith(".dxf") else trimesh.load(path, force="mesh")
+        fname = os.path.basename(path)
+        if isinstance(g, trimesh.Trimesh):
+            rows.append(f"| `{fname}` | {DESCRIPTIONS[name]} | {len(g.vertices)} vertices, "
+                        f"{len(g.faces)} faces | volume {g.volume:.10g} |")
+        else:
+            from trimesh_conserve.adapters import PathAdapter
+
+            c = PathAdapter(g).curves
+            if c.closed.any():
+                q = f"area {g.area:.10g}"
+            else:
+                q = f"area to chord {abs(c.signed_areas()).sum():.10g}"
+            rows.append(f"| `{fname}` | {DESCRIPTIONS[name]} | {c.n_points} points | {q} |")
+    text = [
+        "# Sample meshes",
+        "",
+        "Small samples for the demo (`trimesh-conserve demo`), the tests and a first try of",
+        "the command line. They are written by `python sample_meshes/make_samples.py` from",
+        "`trimesh_conserve/samples.py` (seeded, so the files are the same every time).",
+        "",
+        "| file | what | size | conserved quantity (trimesh's `volume` / `Path2D.area`) |",
+        "|---|---|---|---|",
+        *rows,
+        "",
+        "Coordinates are float32 values so that the PLY files (trimesh writes float32)",
+        "hold the samples exactly. The volume of a stair-stepped voxel surface is its voxel",
+        "count. For the open polyline the conserved quantity is the area between the curve",
+        "and its chord.",
+        "",
+    ]
+    with open(os.path.join(HERE, "README.md"), "w") as fh:
+        fh.write("\n".join(text))
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()
