@@ -78,3 +78,59 @@ def test_curve_phases_are_independent(n, stride):
                 assert gap >= stride
         seen += batch.tolist()
     assert sorted(seen) == list(np.flatnonzero(active))
+
+
+def test_numpy_colouring_equals_greedy_in_priority_order():
+    from trimesh_conserve.kernels import have_numba
+
+    if not have_numba():
+        pytest.skip("numba not installed")
+    from trimesh_conserve.kernels import get_backend
+
+    k = get_backend("numba")
+    # a cone apex of valence 80 forces more than 64 edge colours (two mask words)
+    n = 80
+    t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack((np.cos(t_), np.sin(t_), np.zeros(n)))
+    v = np.vstack(([0, 0, 1.0], ring, [0, 0, -1.0]))
+    f = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)]
+                 + [[n + 1, 1 + (i + 1) % n, 1 + i] for i in range(n)])
+    for mesh in (trimesh.creation.icosphere(3), trimesh.Trimesh(v, f, process=False)):
+        t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+        act_v = np.ones(t.n_vertices, bool)
+        act_v[::7] = False
+        act_e = np.ones(t.n_edges, bool)
+        act_e[::5] = False
+        _, order_v = schedule._priorities(t.n_vertices)
+        _, order_e = schedule._priorities(t.n_edges)
+        greedy_v = k.greedy_color_nodes(order_v, act_v, t.vv_offsets, t.vv_indices)
+        e0 = np.ascontiguousarray(t.edges[:, 0])
+        e1 = np.ascontiguousarray(t.edges[:, 1])
+        greedy_e = k.greedy_color_edges(order_e, act_e, e0, e1, t.vv_offsets, t.vv_indices,
+                                        schedule._edge_color_words(t))
+        assert np.array_equal(schedule.node_schedule(t, act_v, "numpy").colors,
+                              schedule.Schedule(greedy_v).colors)
+        assert np.array_equal(schedule.edge_schedule(t, act_e, "numpy").colors,
+                              schedule.Schedule(greedy_e).colors)
+    assert greedy_e.max() >= 64
+
+
+@pytest.mark.parametrize("method", ["numba", "numpy"])
+def test_both_colourings_are_valid(method):
+    from trimesh_conserve.kernels import have_numba
+
+    if method == "numba" and not have_numba():
+        pytest.skip("numba not installed")
+    mesh = open_hemisphere(2)
+    t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+    adj = _adjacent(t)
+    s = schedule.edge_schedule(t, ~t.boundary_edges, method)
+    for batch in s.batches():
+        touched = set()
+        for a, b in t.edges[batch]:
+            near = {a, b} | adj[a] | adj[b]
+            assert not (near & touched) or not ({a, b} & touched)
+            touched |= {a, b}
+        for i, (a, b) in enumerate(t.edges[batch]):
+            for c, d in t.edges[batch][i + 1:]:
+                assert not ({c, d} & ({a, b} | adj[a] | adj[b]))

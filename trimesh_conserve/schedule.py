@@ -12,11 +12,17 @@ members one after another would. Batches then run one after another
 * Edge batches: no end point of one edge is equal or adjacent to an end point of
   another edge of the batch.
 
-Surfaces are coloured with a vectorised Jones-Plassmann scheme: every round, the
-operations whose fixed pseudo-random priority beats that of every uncoloured
-conflicting operation take the smallest colour that no coloured conflicting
-operation has (a 64-bit mask per vertex). Curves use arithmetic phases along each
-loop, with the remainder of a closed loop in phases of its own.
+Surfaces are coloured greedily: every operation takes the smallest colour that no
+conflicting operation coloured before it has. With numba this is one compiled pass
+in index order (cache-friendly). Without numba the colours come from vectorised
+Jones-Plassmann rounds with fixed pseudo-random priorities (every round, the
+operations whose priority beats that of every uncoloured conflicting operation take
+the smallest free colour, found with 64-bit masks), which equal greedy colouring in
+decreasing-priority order. Either way the schedule is fixed for a given mesh and
+environment, and both kernel backends use the same one; the two colourings differ,
+so an environment without numba visits the operations in another (equally
+conserving) order. Curves use arithmetic phases
+along each loop, with the remainder of a closed loop in phases of its own.
 """
 
 import numpy as np
@@ -74,69 +80,88 @@ class Schedule:
 def _segment_reduce(ufunc, values, offsets, empty):
     """``ufunc.reduceat`` over CSR segments, with ``empty`` for empty segments."""
     n = len(offsets) - 1
-    out = np.full(n, empty, dtype=values.dtype)
+    out = np.zeros((n,) + values.shape[1:], dtype=values.dtype)
+    out[...] = empty
     if len(values) == 0:
         return out
     nonempty = offsets[1:] > offsets[:-1]
     starts = offsets[:-1][nonempty]
-    out[nonempty] = ufunc.reduceat(values, starts)
+    out[nonempty] = ufunc.reduceat(values, starts, axis=0)
     return out
 
 
 def _lowest_zero_bit(mask):
-    """Index of the lowest zero bit of every uint64, 64 where there is none."""
-    free = ~mask
+    """Index of the lowest zero bit of every row of (k, W) uint64 words."""
+    full = mask == np.uint64(0xFFFFFFFFFFFFFFFF)
+    word = np.argmin(full, axis=1)  # first word with a zero bit
+    w = mask[np.arange(len(mask)), word]
+    free = ~w
     low = free & (~free + np.uint64(1))
-    out = np.full(len(mask), 64, dtype=np.int64)
-    nz = low != 0
     # exact for powers of two
-    out[nz] = np.frexp(low[nz].astype(np.float64))[1] - 1
-    return out
+    bit = np.frexp(low.astype(np.float64))[1] - 1
+    return 64 * word.astype(np.int64) + bit
 
 
-def _jones_plassmann(n_ops, incident, conflict_max, conflict_or, active):
+def _priorities(n_ops):
+    """Fixed pseudo-random priorities and the order of decreasing priority."""
+    priority = np.random.default_rng(_SEED).permutation(n_ops).astype(np.int64)
+    order = np.empty(n_ops, dtype=np.int64)
+    order[n_ops - 1 - priority] = np.arange(n_ops)
+    return priority, order
+
+
+def _jones_plassmann(priority, incident, conflict, active, words):
     """
-    Generic vectorised Jones-Plassmann colouring.
+    Vectorised Jones-Plassmann colouring with the smallest-free-colour rule.
 
-    ``incident(values)`` reduces per-operation values to per-vertex values,
-    ``conflict_max(vertex_values)`` returns for each operation the maximum over the
-    vertices it conflicts through, and ``conflict_or`` the bitwise or.
+    ``incident(values, ufunc, empty)`` reduces per-operation values to per-vertex
+    values; ``conflict(vertex_values, ufunc, empty)`` reduces them back to every
+    operation over the vertices it conflicts through. Colour masks have ``words``
+    64-bit words. The result equals greedy colouring in decreasing priority order.
     """
-    rng = np.random.default_rng(_SEED)
-    priority = rng.permutation(n_ops).astype(np.int64)
+    n_ops = len(priority)
     colors = np.full(n_ops, -1, dtype=np.int64)
     remaining = active.copy()
-    overflow = 64
+    zero = np.zeros(words, dtype=np.uint64)
     while remaining.any():
         pr = np.where(remaining, priority, -1)
-        best = conflict_max(incident(pr, np.maximum, -1))
+        best = conflict(incident(pr, np.maximum, -1), np.maximum, -1)
         chosen = remaining & (pr >= best)
-        if not chosen.any():  # cannot happen with distinct priorities
-            raise RuntimeError("colouring made no progress")
-        bits = np.zeros(n_ops, dtype=np.uint64)
-        done = colors >= 0
-        bits[done & (colors < 64)] = np.left_shift(
-            np.uint64(1), colors[done & (colors < 64)].astype(np.uint64))
-        forbidden = conflict_or(incident(bits, np.bitwise_or, np.uint64(0)))
-        c = _lowest_zero_bit(forbidden[chosen])
-        full = c >= 64
-        if full.any():
-            c[full] = overflow
-            overflow += 1
-        colors[chosen] = c
+        bits = np.zeros((n_ops, words), dtype=np.uint64)
+        done = np.flatnonzero(colors >= 0)
+        c = colors[done]
+        bits[done, c // 64] = np.left_shift(np.uint64(1), (c % 64).astype(np.uint64))
+        forbidden = conflict(incident(bits, np.bitwise_or, zero), np.bitwise_or, zero)
+        colors[chosen] = _lowest_zero_bit(forbidden[chosen])
         remaining &= ~chosen
     return colors
 
 
-def node_schedule(table, movable):
+def _vertex_edges(table):
+    """Vertex -> incident edges, CSR."""
+    n = table.n_vertices
+    ends = table.edges.ravel()
+    ve_order = np.argsort(ends, kind="stable")
+    ve_edges = ve_order // 2
+    ve_off = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ends, minlength=n), out=ve_off[1:])
+    return ve_off, ve_edges
+
+
+def node_schedule(table, movable, method="auto"):
     """
     Batches of vertices, no two of a batch equal or adjacent.
+
+    Colours are those of greedy colouring in a fixed pseudo-random order (compiled
+    when numba is present; otherwise the same colouring by vectorised
+    Jones-Plassmann rounds).
 
     Parameters
     ----------
     table : SurfaceTable
     movable : (n,) bool
       Vertices that get an operation.
+    method : {"auto", "numba", "numpy"}
 
     Returns
     -------
@@ -144,6 +169,12 @@ def node_schedule(table, movable):
       Operations are vertex indices.
     """
     off, idx = table.vv_offsets, table.vv_indices
+    active = np.ascontiguousarray(movable, dtype=bool)
+    k = _schedule_kernels(method)
+    if k is not None:
+        order = np.arange(table.n_vertices, dtype=np.int64)
+        return Schedule(k.greedy_color_nodes(order, active, off, idx))
+    priority, _ = _priorities(table.n_vertices)
 
     def incident(values, ufunc, empty):
         return values  # one operation per vertex
@@ -151,17 +182,11 @@ def node_schedule(table, movable):
     def conflict(vertex_values, ufunc, empty):
         return ufunc(vertex_values, _segment_reduce(ufunc, vertex_values[idx], off, empty))
 
-    colors = _jones_plassmann(
-        table.n_vertices,
-        incident,
-        lambda v: conflict(v, np.maximum, -1),
-        lambda v: conflict(v, np.bitwise_or, np.uint64(0)),
-        np.asarray(movable, dtype=bool),
-    )
-    return Schedule(colors)
+    words = int(table.degree.max(initial=0)) // 64 + 1
+    return Schedule(_jones_plassmann(priority, incident, conflict, active, words))
 
 
-def edge_schedule(table, active):
+def edge_schedule(table, active, method="auto"):
     """
     Batches of edges; no end point of one edge of a batch is equal or adjacent to
     an end point of another.
@@ -171,21 +196,25 @@ def edge_schedule(table, active):
     table : SurfaceTable
     active : (e,) bool
       Edges that get an operation.
+    method : {"auto", "numba", "numpy"}
 
     Returns
     -------
     schedule : Schedule
       Operations are edge indices into ``table.edges``.
     """
-    n = table.n_vertices
     edges = table.edges
-    # vertex -> incident edges CSR
-    ends = edges.ravel()
-    ve_order = np.argsort(ends, kind="stable")
-    ve_edges = ve_order // 2
-    ve_off = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(ends, minlength=n), out=ve_off[1:])
     off, idx = table.vv_offsets, table.vv_indices
+    active = np.ascontiguousarray(active, dtype=bool)
+    words = _edge_color_words(table)
+    k = _schedule_kernels(method)
+    if k is not None:
+        e0 = np.ascontiguousarray(edges[:, 0])
+        e1 = np.ascontiguousarray(edges[:, 1])
+        order = np.arange(len(edges), dtype=np.int64)
+        return Schedule(k.greedy_color_edges(order, active, e0, e1, off, idx, words))
+    ve_off, ve_edges = _vertex_edges(table)
+    priority, _ = _priorities(len(edges))
 
     def incident(values, ufunc, empty):
         return _segment_reduce(ufunc, values[ve_edges], ve_off, empty)
@@ -195,14 +224,29 @@ def edge_schedule(table, active):
         closed = ufunc(vertex_values, _segment_reduce(ufunc, vertex_values[idx], off, empty))
         return ufunc(closed[edges[:, 0]], closed[edges[:, 1]])
 
-    colors = _jones_plassmann(
-        len(edges),
-        incident,
-        lambda v: conflict(v, np.maximum, -1),
-        lambda v: conflict(v, np.bitwise_or, np.uint64(0)),
-        np.asarray(active, dtype=bool),
-    )
-    return Schedule(colors)
+    return Schedule(_jones_plassmann(priority, incident, conflict, active, words))
+
+
+def _edge_color_words(table):
+    """64-bit words enough for every greedy edge colour (bound: conflicting edges)."""
+    deg = table.degree
+    off, idx = table.vv_offsets, table.vv_indices
+    closed_sum = deg + _segment_reduce(np.add, deg[idx], off, 0)
+    e = table.edges
+    bound = int((closed_sum[e[:, 0]] + closed_sum[e[:, 1]]).max(initial=0))
+    return bound // 64 + 1
+
+
+def _schedule_kernels(method):
+    if method not in ("auto", "numba", "numpy"):
+        raise ValueError(f"`method` must be 'auto', 'numba' or 'numpy', got {method!r}")
+    if method == "numpy":
+        return None
+    from .kernels import get_backend, have_numba
+
+    if method == "auto" and not have_numba():
+        return None
+    return get_backend("numba")
 
 
 def _curve_phases(curves, active, stride):
