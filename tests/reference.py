@@ -74,7 +74,9 @@ def tsur_2d_loop(points, order, closed=True):
     """
     Thesis Alg 6 (TSUR 2-D) as printed: l = |X3 - X0| / 3, h = A / (2 l),
     tau = (X3 - X0) / |X3 - X0|, n = (tau_y, -tau_x), X1 = X0 + l tau + h n,
-    X2 = X0 + 2 l tau + h n, with A the area of X0 X1 X2 X3 taken clockwise.
+    X2 = X0 + 2 l tau + h n, with A the signed area of X0 X1 X2 X3 (counter-clockwise
+    positive: for a counter-clockwise loop the outward side n is to the right of tau,
+    and X0 X1 X2 X3 over it runs counter-clockwise).
     """
     x = np.array(points, dtype=float)
     n = len(x)
@@ -87,9 +89,9 @@ def tsur_2d_loop(points, order, closed=True):
         def tri(a, b, c):  # signed area, counter-clockwise positive
             return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
 
-        area_cw = -(tri(X0, X1, X2) + tri(X0, X2, X3))
+        area = tri(X0, X1, X2) + tri(X0, X2, X3)
         length = np.linalg.norm(X3 - X0) / 3.0
-        h = area_cw / (2.0 * length)
+        h = area / (2.0 * length)
         tau = (X3 - X0) / np.linalg.norm(X3 - X0)
         nrm = np.array([tau[1], -tau[0]])
         x[i1] = X0 + length * tau + h * nrm

@@ -23,7 +23,7 @@ References
 import numpy as np
 
 from .. import schedule
-from ..adapters import from_plane, plane_basis, to_plane
+from ..adapters import from_plane, plane_basis, to_plane  # noqa: F401
 from ..tables import CurveTable
 from .base import Smoother
 
@@ -164,4 +164,5 @@ def smooth_polygon_3d(points, method="area-edge", sweeps=10, fixed=None, relax=1
     curves = CurveTable(uv, [0, len(uv)], [bool(closed)])
     s = classes[method](curves, fixed=fixed, relax=relax, guard=guard, backend=backend)
     s.run(sweeps)
-    return from_plane(s.geometry.positions, origin, basis)
+    # write back the in-plane displacement: unmoved points stay bit for bit
+    return x + from_plane(s.geometry.positions - uv, np.zeros(3), basis)
