@@ -12,8 +12,9 @@ order, offsets : int64
 relax : float
   Under-relaxation factor in (0, 1].
 guard : bool
-  Reject a move that would flip or collapse an incident face (surfaces) or make a
-  moved segment cross a neighbouring one (curves).
+  Reject a move that would flip or collapse a well-oriented incident face (surfaces;
+  ``face_ref`` holds every face's reference orientation) or make a moved segment
+  cross a neighbouring one (curves).
 moved : (len(order),) float64
   Output: length of the applied move of each operation (0 when skipped).
 rejected : (len(order),) int8
@@ -65,15 +66,25 @@ def _ring_sum(P, i, vv_off, vv_idx):
 
 
 @njit(cache=True)
-def _faces_flip(P, i, vf_off, vf_next, vf_prev, j, nix, niy, niz, njx, njy, njz):
+def _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
+                nix, niy, niz, njx, njy, njz):
     """
-    True if moving vertex i to (nix, niy, niz) and vertex j (or -1) to
-    (njx, njy, njz) flips or collapses a face around i.
+    True if moving vertex i to (nix, niy, niz), and vertex j (or -1) to
+    (njx, njy, njz), would flip or collapse a well-oriented face around i.
+
+    A face is well oriented when its normal points the way of its reference
+    ``face_ref[f]`` (the local orientation of the input surface). Such a face must
+    keep new . old > 0 and new . reference > 0. A face folded against its reference
+    may change freely, so that the smoother can unfold it.
     """
     xi0 = P[i, 0]
     xi1 = P[i, 1]
     xi2 = P[i, 2]
     for s in range(vf_off[i], vf_off[i + 1]):
+        f = vf_faces[s]
+        rx = face_ref[f, 0]
+        ry = face_ref[f, 1]
+        rz = face_ref[f, 2]
         b = vf_next[s]
         c = vf_prev[s]
         bx = P[b, 0]
@@ -83,7 +94,7 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, j, nix, niy, niz, njx, njy, njz)
         cy = P[c, 1]
         cz = P[c, 2]
         ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
-        if ox * ox + oy * oy + oz * oz == 0.0:
+        if ox * rx + oy * ry + oz * rz <= 0.0:
             continue
         if b == j:
             bx = njx
@@ -94,14 +105,14 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, j, nix, niy, niz, njx, njy, njz)
             cy = njy
             cz = njz
         mx, my, mz = _cross(bx - nix, by - niy, bz - niz, cx - nix, cy - niy, cz - niz)
-        if mx * ox + my * oy + mz * oz <= 0.0:
+        if mx * ox + my * oy + mz * oz <= 0.0 or mx * rx + my * ry + mz * rz <= 0.0:
             return True
     return False
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
-                      cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_next,
+                      vf_prev, face_ref, cn0, cn1, relax, guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -159,8 +170,8 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
             nx = xi0 + dx
             ny = xi1 + dy
             nz = xi2 + dz
-            if guard and _faces_flip(P, i, vf_off, vf_next, vf_prev, -1,
-                                     nx, ny, nz, 0.0, 0.0, 0.0):
+            if guard and _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref,
+                                     -1, nx, ny, nz, 0.0, 0.0, 0.0):
                 rejected[t] = 1
                 continue
             P[i, 0] = nx
@@ -171,7 +182,7 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
 
 @njit(cache=True, parallel=True)
 def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                      vf_next, vf_prev, relax, guard, moved, rejected):
+                      vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
 
@@ -248,9 +259,10 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             n2y = P[j, 1] + d2y
             n2z = P[j, 2] + d2z
             if guard and (
-                _faces_flip(P, i, vf_off, vf_next, vf_prev, j, n1x, n1y, n1z, n2x, n2y, n2z)
-                or _faces_flip(P, j, vf_off, vf_next, vf_prev, i, n2x, n2y, n2z,
-                               n1x, n1y, n1z)
+                _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
+                            n1x, n1y, n1z, n2x, n2y, n2z)
+                or _faces_flip(P, j, vf_off, vf_faces, vf_next, vf_prev, face_ref, i,
+                               n2x, n2y, n2z, n1x, n1y, n1z)
             ):
                 rejected[t] = 1
                 continue
@@ -266,7 +278,7 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
 
 @njit(cache=True, parallel=True)
 def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                    vf_next, vf_prev, relax, guard, moved, rejected):
+                    vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
     """
     TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
 
@@ -320,9 +332,10 @@ def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             n2y = P[j, 1] + s2 * ny
             n2z = P[j, 2] + s2 * nz
             if guard and (
-                _faces_flip(P, i, vf_off, vf_next, vf_prev, j, n1x, n1y, n1z, n2x, n2y, n2z)
-                or _faces_flip(P, j, vf_off, vf_next, vf_prev, i, n2x, n2y, n2z,
-                               n1x, n1y, n1z)
+                _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
+                            n1x, n1y, n1z, n2x, n2y, n2z)
+                or _faces_flip(P, j, vf_off, vf_faces, vf_next, vf_prev, face_ref, i,
+                               n2x, n2y, n2z, n1x, n1y, n1z)
             ):
                 rejected[t] = 1
                 continue

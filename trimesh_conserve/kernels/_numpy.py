@@ -35,9 +35,14 @@ def _ring_sums(P, items, vv_off, vv_idx):
     return np.add.reduceat(P[vv_idx[flat]], seg, axis=0), counts
 
 
-def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev):
-    """Per item: does moving it (and ``other``, or -1) flip or collapse a face?"""
+def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_faces, vf_next, vf_prev,
+                face_ref):
+    """
+    Per item: would moving it (and ``other``, or -1) flip or collapse a face that is
+    well oriented with respect to its reference? See the numba twin for the rule.
+    """
     flat, seg, counts = _gather(vf_off, items)
+    R = face_ref[vf_faces[flat]]
     X = np.repeat(P[items], counts, axis=0)
     Xn = np.repeat(new_items, counts, axis=0)
     b = vf_next[flat]
@@ -51,7 +56,8 @@ def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev)
         Pb = np.where((b == o)[:, None], on, Pb)
         Pc = np.where((c == o)[:, None], on, Pc)
     new = np.cross(Pb - Xn, Pc - Xn)
-    bad = (_dot(new, old) <= 0.0) & (_dot(old, old) != 0.0)
+    good = _dot(old, R) > 0.0
+    bad = good & ((_dot(new, old) <= 0.0) | (_dot(new, R) <= 0.0))
     return np.logical_or.reduceat(bad, seg)
 
 
@@ -62,8 +68,8 @@ def _batches(order, offsets):
             yield lo, hi, order[lo:hi]
 
 
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
-                      cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_next,
+                      vf_prev, face_ref, cn0, cn1, relax, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A = _area_vectors(P, V, vf_off, vf_next, vf_prev)
@@ -88,15 +94,16 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
         new = X + d
         bad = np.zeros(len(V), dtype=bool)
         if guard:
-            bad = _faces_flip(P, V, new, None, None, vf_off, vf_next, vf_prev) & ok
+            bad = _faces_flip(P, V, new, None, None, vf_off, vf_faces, vf_next, vf_prev,
+                              face_ref) & ok
         apply = ok & ~bad
         P[V[apply]] = new[apply]
         moved[lo:hi] = np.where(apply, np.sqrt(_dot(d, d)), 0.0)
         rejected[lo:hi] = bad
 
 
-def _edge_common(P, order, offsets, E0, E1, vf_off, vf_next, vf_prev, guard, moved,
-                 rejected, propose):
+def _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
+                 guard, moved, rejected, propose):
     for lo, hi, Es in _batches(order, offsets):
         i = E0[Es]
         j = E1[Es]
@@ -105,8 +112,9 @@ def _edge_common(P, order, offsets, E0, E1, vf_off, vf_next, vf_prev, guard, mov
         n2 = P[j] + d2
         bad = np.zeros(len(Es), dtype=bool)
         if guard:
-            bad = (_faces_flip(P, i, n1, j, n2, vf_off, vf_next, vf_prev)
-                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_next, vf_prev)) & ok
+            bad = (_faces_flip(P, i, n1, j, n2, vf_off, vf_faces, vf_next, vf_prev, face_ref)
+                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_faces, vf_next, vf_prev,
+                                 face_ref)) & ok
         apply = ok & ~bad
         P[i[apply]] = n1[apply]
         P[j[apply]] = n2[apply]
@@ -116,7 +124,7 @@ def _edge_common(P, order, offsets, E0, E1, vf_off, vf_next, vf_prev, guard, mov
 
 
 def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                      vf_next, vf_prev, relax, guard, moved, rejected):
+                      vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
     def propose(i, j, Es):
         s1, n1 = _ring_sums(P, i, vv_off, vv_idx)
         s2, n2 = _ring_sums(P, j, vv_off, vv_idx)
@@ -142,12 +150,12 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
         d2 = d2 + h[:, None] * u
         return ok, d1, d2
 
-    _edge_common(P, order, offsets, E0, E1, vf_off, vf_next, vf_prev, guard, moved,
-                 rejected, propose)
+    _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
+                 guard, moved, rejected, propose)
 
 
 def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                    vf_next, vf_prev, relax, guard, moved, rejected):
+                    vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_vectors(P, i, vf_off, vf_next, vf_prev)
         A2 = _area_vectors(P, j, vf_off, vf_next, vf_prev)
@@ -169,8 +177,8 @@ def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
         s2 = relax * (h - h2)
         return ok, s1[:, None] * n, s2[:, None] * n
 
-    _edge_common(P, order, offsets, E0, E1, vf_off, vf_next, vf_prev, guard, moved,
-                 rejected, propose)
+    _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
+                 guard, moved, rejected, propose)
 
 
 def _orient(a, b, c):

@@ -59,6 +59,22 @@ class _VolumeSmoother(Smoother):
         self._e1 = np.ascontiguousarray(t.edges[:, 1])
         self._w0 = np.ascontiguousarray(t.edge_wings[:, 0])
         self._w1 = np.ascontiguousarray(t.edge_wings[:, 1])
+        # read by the kernels only when the guard is on
+        self.face_ref = self._face_references() if self.guard else np.zeros((1, 3))
+
+    def _face_references(self):
+        """
+        Reference orientation of every face for the guard: the sum of the ring area
+        vectors of its three corners in the input, a local orientation that a single
+        folded face does not spoil. Faces whose normal opposes it count as folded.
+        """
+        t, P = self._t, self.geometry.positions
+        rows = np.repeat(np.arange(t.n_vertices), np.diff(t.vf_offsets))
+        c = np.cross(P[t.vf_next] - P[rows], P[t.vf_prev] - P[rows])
+        A = np.zeros_like(P)
+        nz = np.diff(t.vf_offsets) > 0
+        A[nz] = np.add.reduceat(c, t.vf_offsets[:-1][nz], axis=0)
+        return np.ascontiguousarray(A[t.faces].sum(axis=1))
 
     def _node_plan(self, vertices):
         return _Plan(schedule.node_schedule(self._t, vertices))
@@ -73,15 +89,15 @@ class _VolumeSmoother(Smoother):
         t, g, s = self._t, self.geometry, plan.schedule
         self.kernels.sweep_volume_node(
             g.positions, s.order, s.offsets, t.vv_offsets, t.vv_indices, t.vf_offsets,
-            t.vf_next, t.vf_prev, g.crease_n0, g.crease_n1, self.relax, self.guard,
-            plan.moved, plan.rejected)
+            t.vf_faces, t.vf_next, t.vf_prev, self.face_ref, g.crease_n0, g.crease_n1,
+            self.relax, self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
     def _run_edge(self, plan, kernel):
         t, g, s = self._t, self.geometry, plan.schedule
         kernel(g.positions, s.order, s.offsets, self._e0, self._e1, self._w0, self._w1,
-               t.vv_offsets, t.vv_indices, t.vf_offsets, t.vf_next, t.vf_prev,
-               self.relax, self.guard, plan.moved, plan.rejected)
+               t.vv_offsets, t.vv_indices, t.vf_offsets, t.vf_faces, t.vf_next, t.vf_prev,
+               self.face_ref, self.relax, self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
 
