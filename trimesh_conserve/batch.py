@@ -85,8 +85,10 @@ def smooth_file(task):
         s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
               progress=task.get("progress", False))
         out = s.result()
-        name, after, rough_after = measure(out)
+        _, in_memory, _ = measure(out)
         write_atomic(out, task["output"])
+        # measure what was written: the file is what the user keeps
+        name, after, rough_after = measure(load_geometry(task["output"]))
         rec.update({
             "status": "ok",
             "method": s.method,
@@ -98,6 +100,8 @@ def smooth_file(task):
             "before": before,
             "after": after,
             "drift": abs(after - before) / abs(before) if before else abs(after - before),
+            "drift_in_memory": (abs(in_memory - before) / abs(before) if before
+                                else abs(in_memory - before)),
             "roughness_before": rough_before,
             "roughness_after": rough_after,
             "rejected": int(sum(h["rejected"] for h in s.history)),
@@ -144,7 +148,7 @@ def _dask(tasks, address, on_done):
             "--scheduler needs dask.distributed: pip install 'trimesh-conserve[dask]'"
         ) from exc
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout="10s")
     except Exception as exc:
         raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from exc
     try:

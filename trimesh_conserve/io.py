@@ -15,7 +15,7 @@ import trimesh
 from . import checks
 
 __all__ = ["PATH_EXTENSIONS", "load_geometry", "describe", "measure", "write_atomic",
-           "check_output"]
+           "check_output", "ply_double", "export_bytes"]
 
 #: file types loaded as 2-D drawings (Path2D)
 PATH_EXTENSIONS = (".dxf", ".svg")
@@ -176,15 +176,54 @@ def check_output(path, overwrite=False, inputs=()):
         raise ValueError(f"the output folder {folder} does not exist")
 
 
+def ply_double(mesh):
+    """
+    Binary PLY bytes with float64 coordinates (trimesh writes float32, which moves a
+    volume by about 1e-7 relative). Vertex colours, if any, are kept.
+    """
+    v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
+    f = np.asarray(mesh.faces, dtype="<i4")
+    fields = [("xyz", "<f8", (3,))]
+    props = ["property double x", "property double y", "property double z"]
+    colors = None
+    if getattr(mesh.visual, "kind", None) == "vertex":
+        colors = np.asarray(mesh.visual.vertex_colors, dtype=np.uint8)
+        fields.append(("rgba", "u1", (4,)))
+        props += [f"property uchar {c}" for c in ("red", "green", "blue", "alpha")]
+    vert = np.zeros(len(v), dtype=fields)
+    vert["xyz"] = v
+    if colors is not None:
+        vert["rgba"] = colors
+    face = np.zeros(len(f), dtype=[("n", "u1"), ("idx", "<i4", (3,))])
+    face["n"] = 3
+    face["idx"] = f
+    header = "\n".join(["ply", "format binary_little_endian 1.0",
+                        f"element vertex {len(v)}", *props,
+                        f"element face {len(f)}", "property list uchar int vertex_indices",
+                        "end_header"]) + "\n"
+    return header.encode("ascii") + vert.tobytes() + face.tobytes()
+
+
+def export_bytes(geom, file_type):
+    """Bytes of ``geom`` in ``file_type``, keeping float64 precision where it can."""
+    if isinstance(geom, trimesh.Trimesh) and file_type == "ply":
+        return ply_double(geom)
+    if isinstance(geom, trimesh.Trimesh) and file_type in ("obj", "off"):
+        return geom.export(file_type=file_type, digits=17)
+    return geom.export(file_type=file_type)
+
+
 def write_atomic(geom, path, file_type=None):
     """
     Export ``geom`` to ``path`` through a temporary file and a rename.
 
-    An interrupted write leaves no partial file at ``path``.
+    An interrupted write leaves no partial file at ``path``. PLY is written with
+    float64 coordinates and OBJ/OFF with 17 digits, so a conserved volume survives
+    the round trip through the file; STL and GLB store float32 by definition.
     """
     path = os.fspath(path)
     file_type = file_type or _extension(path).lstrip(".")
-    data = geom.export(file_type=file_type)
+    data = export_bytes(geom, file_type)
     if isinstance(data, str):
         data = data.encode("utf-8")
     folder = os.path.dirname(os.path.abspath(path))

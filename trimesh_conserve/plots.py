@@ -1,0 +1,129 @@
+"""
+Pictures for the command line (``--plot FILE.png``; needs matplotlib).
+
+* a curve: before and after drawn over each other;
+* a surface: the per-sweep history (volume drift and largest move) and a
+  before/after rendering of the mesh;
+* a batch: drift and time per file.
+"""
+
+import os
+import tempfile
+
+import numpy as np
+
+__all__ = ["plot_file", "plot_batch"]
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise ValueError("--plot needs matplotlib: pip install 'trimesh-conserve[plot]'") from exc
+    return plt
+
+
+def _save(fig, path, overwrite):
+    from .io import check_output
+
+    check_output(path, overwrite=overwrite)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=folder)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _render(ax, mesh, title, max_faces=20000):
+    v = np.asarray(mesh.vertices)
+    f = np.asarray(mesh.faces)
+    if len(f) > max_faces:
+        f = f[np.linspace(0, len(f) - 1, max_faces).astype(int)]
+    normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
+    light = np.array([0.4, 0.3, 0.87])
+    shade = 0.35 + 0.65 * np.clip(normals @ light, 0, 1)
+    coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f, linewidth=0,
+                           antialiased=False)
+    coll.set_facecolor(np.column_stack((0.55 * shade, 0.65 * shade, 0.85 * shade,
+                                        np.ones_like(shade))))
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    c, r = (lo + hi) / 2, (hi - lo).max() / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_axis_off()
+    ax.set_title(title)
+
+
+def plot_file(record, path, overwrite=False):
+    """Picture of one smoothed file, from its report record."""
+    from .io import load_geometry
+
+    plt = _pyplot()
+    before = load_geometry(record["input"])
+    after = load_geometry(record["output"])
+    if record.get("kind") == "curve":
+        from .adapters import PathAdapter
+
+        fig, ax = plt.subplots(figsize=(7, 7))
+        for geom, style, label in ((before, dict(color="0.6", lw=1.0), "before"),
+                                   (after, dict(color="C0", lw=1.4), "after")):
+            c = PathAdapter(geom).curves
+            for k in range(c.n_curves):
+                p = c.points[c.offsets[k]:c.offsets[k + 1]]
+                if c.closed[k]:
+                    p = np.vstack((p, p[:1]))
+                ax.plot(p[:, 0], p[:, 1], label=label if k == 0 else None, **style)
+        ax.set_aspect("equal")
+        ax.legend()
+        ax.set_title(f"{record['method']}, {record['sweeps_done']} sweeps: area "
+                     f"{record['before']:.6g} -> {record['after']:.6g} "
+                     f"(drift {record['drift']:.1e})")
+        _save(fig, path, overwrite)
+        plt.close(fig)
+        return path
+    hist = record.get("history") or []
+    fig = plt.figure(figsize=(13, 4.5))
+    ax1 = fig.add_subplot(1, 3, 1)
+    sweeps = [h["sweep"] for h in hist]
+    drift = [max(h["drift"], 1e-17) for h in hist]
+    ax1.semilogy(sweeps, drift, "o-", label="volume drift")
+    ax1.semilogy(sweeps, [max(h["max_move"], 1e-17) for h in hist], "s-", label="largest move")
+    ax1.set_xlabel("sweep")
+    ax1.legend()
+    ax1.set_title(f"{record['method']}: roughness {record['roughness_before']:.2f} -> "
+                  f"{record['roughness_after']:.2f} deg")
+    _render(fig.add_subplot(1, 3, 2, projection="3d"), before, "before")
+    _render(fig.add_subplot(1, 3, 3, projection="3d"), after, "after")
+    _save(fig, path, overwrite)
+    plt.close(fig)
+    return path
+
+
+def plot_batch(report, path, overwrite=False):
+    """Drift and time per file of a batch report."""
+    plt = _pyplot()
+    files = [r for r in report["files"] if r["status"] == "ok"]
+    names = [os.path.basename(r["input"]) for r in files]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, max(3, 0.25 * len(files) + 1.5)))
+    y = np.arange(len(files))
+    a.barh(y, [max(r["drift"], 1e-17) for r in files], color="C0")
+    a.set_xscale("log")
+    a.set_yticks(y, names)
+    a.set_xlabel("relative drift of the conserved quantity")
+    b.barh(y, [r["seconds"] for r in files], color="C1")
+    b.set_yticks(y, [""] * len(y))
+    b.set_xlabel("seconds")
+    fig.suptitle(f"{report['succeeded']} ok, {report['failed']} failed, "
+                 f"{report['skipped']} skipped, {report['seconds']:.1f} s")
+    _save(fig, path, overwrite)
+    plt.close(fig)
+    return path
