@@ -70,6 +70,8 @@ def smooth_file(task):
     """
     from .api import make_smoother
 
+    if task.get("threads"):
+        _set_threads(task["threads"])
     t0 = time.perf_counter()
     rec = {
         "input": task["input"], "output": task["output"], "status": "failed",
@@ -114,14 +116,20 @@ def smooth_file(task):
     return rec
 
 
-def _init_worker():
-    # one numba thread per process: the processes already fill the cores
+def _set_threads(n):
+    # numba's thread count is per calling thread; busy-waiting OpenMP threads of
+    # several workers on the same cores would slow every one of them down
     try:
         import numba
 
-        numba.set_num_threads(1)
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
     except Exception:
         pass
+
+
+def _init_worker():
+    # one numba thread per process: the processes already fill the cores
+    _set_threads(1)
 
 
 def _local(tasks, jobs, on_done):
@@ -152,6 +160,8 @@ def _dask(tasks, address, on_done):
     except Exception as exc:
         raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from exc
     try:
+        # every task runs single-threaded: the cluster's workers fill the cores
+        tasks = [dict(t, threads=1) for t in tasks]
         futures = client.map(smooth_file, tasks, pure=False)
         for f in as_completed(futures):
             on_done(f.result())

@@ -146,8 +146,8 @@ class SurfaceTable:
             raise ValueError(
                 f"{bad} edges are shared by more than two faces (e.g. vertices "
                 f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; {hint}split it "
-                "into manifold pieces, or pass non_manifold='pin' to hold the vertices of "
-                "those edges fixed"
+                "into manifold pieces, or pass non_manifold='pin' (--non-manifold pin on "
+                "the command line) to hold the vertices of those edges fixed"
             )
         halfedge_edge = np.zeros(3 * m, dtype=np.int64)
         halfedge_edge[order] = group
