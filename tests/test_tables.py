@@ -60,7 +60,7 @@ def test_surface_table_matches_loop_reference(name):
     assert t.is_closed == (name != "hemisphere")
     for a in (t.twin, t.edges, t.vv_indices, t.vf_offsets, t.edge_wings):
         assert not a.flags.writeable
-        assert a.dtype == np.int64
+        assert a.dtype == np.int32
 
 
 @settings(max_examples=25, deadline=None)

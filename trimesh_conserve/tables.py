@@ -62,29 +62,32 @@ class SurfaceTable:
       What to do with edges shared by more than two faces: raise, or record them
       (smoothers then hold their end points fixed).
 
+    Index arrays are int32 (int64 when a mesh has 2**31 or more half-edges), so that
+    a million-vertex mesh's tables take about 200 MB.
+
     Attributes
     ----------
-    faces : (m, 3) int64
-    twin : (3m,) int64
+    faces : (m, 3) int
+    twin : (3m,) int
       Opposite half-edge, -1 on a boundary.
-    halfedge_edge : (3m,) int64
+    halfedge_edge : (3m,) int
       Unique edge of each half-edge.
-    edges : (e, 2) int64
+    edges : (e, 2) int
       Unique edges, ``edges[:, 0] < edges[:, 1]``.
-    edge_wings : (e, 2) int64
+    edge_wings : (e, 2) int
       Opposite ("wing") vertices, see the module docstring; -1 on a boundary.
-    edge_faces : (e, 2) int64
+    edge_faces : (e, 2) int
       Faces on either side in the same convention; -1 on a boundary.
     boundary_edges : (e,) bool
     boundary_vertices : (n,) bool
     nonmanifold_edges, nonmanifold_vertices : bool
       Edges with more than two faces (only with ``non_manifold="pin"``; their
       twins, wings and faces are -1) and their end points.
-    vf_offsets : (n + 1,) int64
-    vf_faces, vf_next, vf_prev : (3m,) int64
-    vv_offsets : (n + 1,) int64
-    vv_indices : (2e,) int64
-    degree : (n,) int64
+    vf_offsets : (n + 1,) int
+    vf_faces, vf_next, vf_prev : (3m,) int
+    vv_offsets : (n + 1,) int
+    vv_indices : (2e,) int
+    degree : (n,) int
       Number of neighbours of every vertex.
 
     Raises
@@ -97,8 +100,10 @@ class SurfaceTable:
     def __init__(self, faces, n_vertices, non_manifold="raise"):
         if non_manifold not in ("raise", "pin"):
             raise ValueError(f"`non_manifold` must be 'raise' or 'pin', got {non_manifold!r}")
-        faces = np.ascontiguousarray(faces, dtype=np.int64)
+        faces = np.asarray(faces)
         n = int(n_vertices)
+        it = np.int32 if max(3 * len(faces), n) < 2 ** 31 - 1 else np.int64
+        self.index_dtype = np.dtype(it)
         if faces.ndim != 2 or faces.shape[1] != 3:
             raise ValueError(f"`faces` must have shape (m, 3), got {faces.shape}")
         if len(faces) == 0:
@@ -121,6 +126,7 @@ class SurfaceTable:
                 "`mesh.update_faces(mesh.nondegenerate_faces())`"
             )
         m = len(faces)
+        faces = np.ascontiguousarray(faces, dtype=it)
         self.faces = faces
         self.n_vertices = n
 
@@ -129,12 +135,14 @@ class SurfaceTable:
         dst = faces[:, [1, 2, 0]].ravel()
         lo = np.minimum(src, dst)
         hi = np.maximum(src, dst)
-        key = lo * n + hi
+        key = lo.astype(np.int64) * n + hi
         order = np.argsort(key, kind="stable")
         skey = key[order]
+        del key
         start = np.ones(len(skey), dtype=bool)
         start[1:] = skey[1:] != skey[:-1]
-        group = np.cumsum(start) - 1
+        del skey
+        group = (np.cumsum(start) - 1).astype(it)
         counts = np.bincount(group)
         if counts.max() > 2 and non_manifold == "raise":
             bad = int(np.count_nonzero(counts > 2))
@@ -149,7 +157,7 @@ class SurfaceTable:
                 "into manifold pieces, or pass non_manifold='pin' (--non-manifold pin on "
                 "the command line) to hold the vertices of those edges fixed"
             )
-        halfedge_edge = np.zeros(3 * m, dtype=np.int64)
+        halfedge_edge = np.zeros(3 * m, dtype=it)
         halfedge_edge[order] = group
         first = order[np.flatnonzero(start)]
         n_edges = len(first)
@@ -169,19 +177,21 @@ class SurfaceTable:
                 f"of their faces (e.g. vertices {int(src[e])}-{int(dst[e])}): the winding "
                 "is inconsistent; call `mesh.fix_normals()` first"
             )
-        twin = np.full(3 * m, -1, dtype=np.int64)
+        twin = np.full(3 * m, -1, dtype=it)
         twin[h1] = h2
         twin[h2] = h1
+        del h1, h2, h_pair, pair, order, group
         nonmanifold_edges = counts > 2
 
         # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
         third = faces[:, [2, 0, 1]].ravel()
         fwd = src < dst
         slot = np.where(fwd, 0, 1)
-        edge_wings = np.full((n_edges, 2), -1, dtype=np.int64)
-        edge_faces = np.full((n_edges, 2), -1, dtype=np.int64)
+        edge_wings = np.full((n_edges, 2), -1, dtype=it)
+        edge_faces = np.full((n_edges, 2), -1, dtype=it)
         edge_wings[halfedge_edge, slot] = third
-        edge_faces[halfedge_edge, slot] = np.arange(3 * m) // 3
+        edge_faces[halfedge_edge, slot] = np.arange(3 * m, dtype=it) // 3
+        del fwd, slot
         edge_wings[nonmanifold_edges] = -1
         edge_faces[nonmanifold_edges] = -1
         boundary_edges = counts == 1
@@ -192,17 +202,21 @@ class SurfaceTable:
 
         # vertex -> faces
         vf_order = np.argsort(src, kind="stable")
-        vf_offsets = _csr(src, n)
-        vf_faces = vf_order // 3
+        vf_offsets = _csr(src, n).astype(it)
+        vf_faces = (vf_order // 3).astype(it)
         vf_next = dst[vf_order]
         vf_prev = third[vf_order]
+        del vf_order, third, dst, src, lo, hi
 
-        # vertex -> neighbours
+        # vertex -> neighbours; edges are sorted by (lo, hi), so a stable sort of the
+        # doubled list by its first column leaves every vertex's neighbours ascending
+        # once the hi -> lo half is merged in
         a = np.concatenate((edges[:, 0], edges[:, 1]))
         b = np.concatenate((edges[:, 1], edges[:, 0]))
-        vv_order = np.argsort(a * n + b, kind="stable")
+        vv_order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
         vv_indices = b[vv_order]
-        vv_offsets = _csr(a, n)
+        vv_offsets = _csr(a, n).astype(it)
+        del a, b, vv_order
 
         self.twin = twin
         self.halfedge_edge = halfedge_edge

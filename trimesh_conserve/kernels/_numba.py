@@ -13,8 +13,8 @@ relax : float
   Under-relaxation factor in (0, 1].
 guard : bool
   Reject a move that would flip or collapse a well-oriented incident face (surfaces;
-  ``face_ref`` holds every face's reference orientation) or make a moved segment
-  cross a neighbouring one (curves).
+  ``vf_ref`` holds the reference orientation of every vertex-face slot) or make a
+  moved segment cross a neighbouring one (curves).
 moved : (len(order),) float64
   Output: length of the applied move of each operation (0 when skipped).
 rejected : (len(order),) int8
@@ -66,25 +66,24 @@ def _ring_sum(P, i, vv_off, vv_idx):
 
 
 @njit(cache=True)
-def _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
-                nix, niy, niz, njx, njy, njz):
+def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz):
     """
     True if moving vertex i to (nix, niy, niz), and vertex j (or -1) to
     (njx, njy, njz), would flip or collapse a well-oriented face around i.
 
     A face is well oriented when its normal points the way of its reference
-    ``face_ref[f]`` (the local orientation of the input surface). Such a face must
-    keep new . old > 0 and new . reference > 0. A face folded against its reference
-    may change freely, so that the smoother can unfold it.
+    ``vf_ref[s]`` (the local orientation of the input surface, stored per vertex-face
+    slot). Such a face must keep new . old > 0 and new . reference > 0. A face
+    folded against its reference may change freely, so that the smoother can
+    unfold it.
     """
     xi0 = P[i, 0]
     xi1 = P[i, 1]
     xi2 = P[i, 2]
     for s in range(vf_off[i], vf_off[i + 1]):
-        f = vf_faces[s]
-        rx = face_ref[f, 0]
-        ry = face_ref[f, 1]
-        rz = face_ref[f, 2]
+        rx = vf_ref[s, 0]
+        ry = vf_ref[s, 1]
+        rz = vf_ref[s, 2]
         b = vf_next[s]
         c = vf_prev[s]
         bx = P[b, 0]
@@ -111,8 +110,8 @@ def _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_next,
-                      vf_prev, face_ref, cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
+                      vf_ref, cn0, cn1, relax, guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -170,7 +169,7 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_ne
             nx = xi0 + dx
             ny = xi1 + dy
             nz = xi2 + dz
-            if guard and _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref,
+            if guard and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
                                      -1, nx, ny, nz, 0.0, 0.0, 0.0):
                 rejected[t] = 1
                 continue
@@ -181,12 +180,13 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_ne
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                      vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
+                      vf_prev, vf_ref, relax, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
 
-    For edge e = (E0[e], E1[e]) with wings W0[e] (face holding E0 -> E1) and W1[e].
+    For edge e = (edges[e, 0], edges[e, 1]) with wings[e, 0] (opposite in the face
+    holding edges[e, 0] -> edges[e, 1]) and wings[e, 1].
     """
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -195,8 +195,8 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             e = order[t]
             moved[t] = 0.0
             rejected[t] = 0
-            i = E0[e]
-            j = E1[e]
+            i = edges[e, 0]
+            j = edges[e, 1]
             n1 = vv_off[i + 1] - vv_off[i]
             n2 = vv_off[j + 1] - vv_off[j]
             s1x, s1y, s1z = _ring_sum(P, i, vv_off, vv_idx)
@@ -225,8 +225,8 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             d2z = relax * (x2z - P[j, 2])
             a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
             a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
-            pa = W0[e]
-            pb = W1[e]
+            pa = wings[e, 0]
+            pb = wings[e, 1]
             vx = P[pa, 0] - P[pb, 0]
             vy = P[pa, 1] - P[pb, 1]
             vz = P[pa, 2] - P[pb, 2]
@@ -259,9 +259,9 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             n2y = P[j, 1] + d2y
             n2z = P[j, 2] + d2z
             if guard and (
-                _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
+                _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
                             n1x, n1y, n1z, n2x, n2y, n2z)
-                or _faces_flip(P, j, vf_off, vf_faces, vf_next, vf_prev, face_ref, i,
+                or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
                                n2x, n2y, n2z, n1x, n1y, n1z)
             ):
                 rejected[t] = 1
@@ -277,8 +277,8 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
 
 
 @njit(cache=True, parallel=True)
-def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                    vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
+                    vf_prev, vf_ref, relax, guard, moved, rejected):
     """
     TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
 
@@ -293,8 +293,8 @@ def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             e = order[t]
             moved[t] = 0.0
             rejected[t] = 0
-            i = E0[e]
-            j = E1[e]
+            i = edges[e, 0]
+            j = edges[e, 1]
             a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
             a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
             l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
@@ -332,9 +332,9 @@ def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
             n2y = P[j, 1] + s2 * ny
             n2z = P[j, 2] + s2 * nz
             if guard and (
-                _faces_flip(P, i, vf_off, vf_faces, vf_next, vf_prev, face_ref, j,
+                _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
                             n1x, n1y, n1z, n2x, n2y, n2z)
-                or _faces_flip(P, j, vf_off, vf_faces, vf_next, vf_prev, face_ref, i,
+                or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
                                n2x, n2y, n2z, n1x, n1y, n1z)
             ):
                 rejected[t] = 1

@@ -35,14 +35,13 @@ def _ring_sums(P, items, vv_off, vv_idx):
     return np.add.reduceat(P[vv_idx[flat]], seg, axis=0), counts
 
 
-def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_faces, vf_next, vf_prev,
-                face_ref):
+def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref):
     """
     Per item: would moving it (and ``other``, or -1) flip or collapse a face that is
     well oriented with respect to its reference? See the numba twin for the rule.
     """
     flat, seg, counts = _gather(vf_off, items)
-    R = face_ref[vf_faces[flat]]
+    R = vf_ref[flat]
     X = np.repeat(P[items], counts, axis=0)
     Xn = np.repeat(new_items, counts, axis=0)
     b = vf_next[flat]
@@ -68,8 +67,8 @@ def _batches(order, offsets):
             yield lo, hi, order[lo:hi]
 
 
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_next,
-                      vf_prev, face_ref, cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
+                      vf_ref, cn0, cn1, relax, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A = _area_vectors(P, V, vf_off, vf_next, vf_prev)
@@ -94,27 +93,25 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_faces, vf_ne
         new = X + d
         bad = np.zeros(len(V), dtype=bool)
         if guard:
-            bad = _faces_flip(P, V, new, None, None, vf_off, vf_faces, vf_next, vf_prev,
-                              face_ref) & ok
+            bad = _faces_flip(P, V, new, None, None, vf_off, vf_next, vf_prev, vf_ref) & ok
         apply = ok & ~bad
         P[V[apply]] = new[apply]
         moved[lo:hi] = np.where(apply, np.sqrt(_dot(d, d)), 0.0)
         rejected[lo:hi] = bad
 
 
-def _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
-                 guard, moved, rejected, propose):
+def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
+                 rejected, propose):
     for lo, hi, Es in _batches(order, offsets):
-        i = E0[Es]
-        j = E1[Es]
+        i = edges[Es, 0]
+        j = edges[Es, 1]
         ok, d1, d2 = propose(i, j, Es)
         n1 = P[i] + d1
         n2 = P[j] + d2
         bad = np.zeros(len(Es), dtype=bool)
         if guard:
-            bad = (_faces_flip(P, i, n1, j, n2, vf_off, vf_faces, vf_next, vf_prev, face_ref)
-                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_faces, vf_next, vf_prev,
-                                 face_ref)) & ok
+            bad = (_faces_flip(P, i, n1, j, n2, vf_off, vf_next, vf_prev, vf_ref)
+                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_next, vf_prev, vf_ref)) & ok
         apply = ok & ~bad
         P[i[apply]] = n1[apply]
         P[j[apply]] = n2[apply]
@@ -123,8 +120,8 @@ def _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, 
         rejected[lo:hi] = bad
 
 
-def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                      vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
+                      vf_prev, vf_ref, relax, guard, moved, rejected):
     def propose(i, j, Es):
         s1, n1 = _ring_sums(P, i, vv_off, vv_idx)
         s2, n2 = _ring_sums(P, j, vv_off, vv_idx)
@@ -138,7 +135,7 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
         d2 = relax * (x2 - P[j])
         A1 = _area_vectors(P, i, vf_off, vf_next, vf_prev)
         A2 = _area_vectors(P, j, vf_off, vf_next, vf_prev)
-        v = P[W0[Es]] - P[W1[Es]]
+        v = P[wings[Es, 0]] - P[wings[Es, 1]]
         A = A1 + A2 + np.cross(v, d1 - d2)
         norm_a = np.sqrt(_dot(A, A))
         scale = np.sqrt(_dot(A1, A1)) + np.sqrt(_dot(A2, A2))
@@ -150,12 +147,12 @@ def sweep_volume_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
         d2 = d2 + h[:, None] * u
         return ok, d1, d2
 
-    _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
-                 guard, moved, rejected, propose)
+    _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
+                 rejected, propose)
 
 
-def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
-                    vf_faces, vf_next, vf_prev, face_ref, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
+                    vf_prev, vf_ref, relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_vectors(P, i, vf_off, vf_next, vf_prev)
         A2 = _area_vectors(P, j, vf_off, vf_next, vf_prev)
@@ -177,8 +174,8 @@ def sweep_tsur_edge(P, order, offsets, E0, E1, W0, W1, vv_off, vv_idx, vf_off,
         s2 = relax * (h - h2)
         return ok, s1[:, None] * n, s2[:, None] * n
 
-    _edge_common(P, order, offsets, E0, E1, vf_off, vf_faces, vf_next, vf_prev, face_ref,
-                 guard, moved, rejected, propose)
+    _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
+                 rejected, propose)
 
 
 def _orient(a, b, c):

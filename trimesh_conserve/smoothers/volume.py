@@ -55,33 +55,44 @@ class _VolumeSmoother(Smoother):
                          guard=guard, backend=backend, weld=weld, non_manifold=non_manifold)
         t = self.geometry.table
         self._t = t
-        self._e0 = np.ascontiguousarray(t.edges[:, 0])
-        self._e1 = np.ascontiguousarray(t.edges[:, 1])
-        self._w0 = np.ascontiguousarray(t.edge_wings[:, 0])
-        self._w1 = np.ascontiguousarray(t.edge_wings[:, 1])
         # read by the kernels only when the guard is on
-        self.face_ref = self._face_references() if self.guard else np.zeros((1, 3))
+        self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
 
-    def _face_references(self):
+    def _references(self):
         """
-        Reference orientation of every face for the guard: the sum of the ring area
-        vectors of its three corners in the input, a local orientation that a single
+        Reference orientation of every face for the guard, stored per vertex-face slot
+        (float32, read in order by the kernels): the sum of the ring area vectors of
+        the face's three corners in the input, a local orientation that a single
         folded face does not spoil. Faces whose normal opposes it count as folded.
         """
         t, P = self._t, self.geometry.positions
-        rows = np.repeat(np.arange(t.n_vertices), np.diff(t.vf_offsets))
+        rows = np.repeat(np.arange(t.n_vertices, dtype=t.index_dtype), np.diff(t.vf_offsets))
         c = np.cross(P[t.vf_next] - P[rows], P[t.vf_prev] - P[rows])
+        del rows
         A = np.zeros_like(P)
         nz = np.diff(t.vf_offsets) > 0
         A[nz] = np.add.reduceat(c, t.vf_offsets[:-1][nz], axis=0)
-        return np.ascontiguousarray(A[t.faces].sum(axis=1))
+        del c
+        ref = A[t.faces[:, 0]]
+        ref += A[t.faces[:, 1]]
+        ref += A[t.faces[:, 2]]
+        return np.ascontiguousarray(ref.astype(np.float32)[t.vf_faces])
+
+    @property
+    def face_ref(self):
+        """Reference orientation of every face, (m, 3) (see ``vf_ref``)."""
+        t = self._t
+        out = np.zeros((t.n_faces, 3), dtype=np.float32)
+        out[t.vf_faces] = self.vf_ref
+        return out
 
     def _node_plan(self, vertices):
         return _Plan(schedule.node_schedule(self._t, vertices))
 
     def _edge_plan(self):
         free = self.geometry.free
-        active = (free[self._e0] & free[self._e1] & ~self._t.boundary_edges
+        e = self._t.edges
+        active = (free[e[:, 0]] & free[e[:, 1]] & ~self._t.boundary_edges
                   & ~self._t.nonmanifold_edges)
         return _Plan(schedule.edge_schedule(self._t, active))
 
@@ -89,15 +100,15 @@ class _VolumeSmoother(Smoother):
         t, g, s = self._t, self.geometry, plan.schedule
         self.kernels.sweep_volume_node(
             g.positions, s.order, s.offsets, t.vv_offsets, t.vv_indices, t.vf_offsets,
-            t.vf_faces, t.vf_next, t.vf_prev, self.face_ref, g.crease_n0, g.crease_n1,
+            t.vf_next, t.vf_prev, self.vf_ref, g.crease_n0, g.crease_n1,
             self.relax, self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
     def _run_edge(self, plan, kernel):
         t, g, s = self._t, self.geometry, plan.schedule
-        kernel(g.positions, s.order, s.offsets, self._e0, self._e1, self._w0, self._w1,
-               t.vv_offsets, t.vv_indices, t.vf_offsets, t.vf_faces, t.vf_next, t.vf_prev,
-               self.face_ref, self.relax, self.guard, plan.moved, plan.rejected)
+        kernel(g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vv_offsets,
+               t.vv_indices, t.vf_offsets, t.vf_next, t.vf_prev, self.vf_ref, self.relax,
+               self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
 
