@@ -22,8 +22,8 @@ def _meshes():
     }
 
 
-def check_against_reference(faces, n):
-    t = tc.SurfaceTable(faces, n)
+def check_against_reference(faces, n, method="auto"):
+    t = tc.SurfaceTable(faces, n, method=method)
     ref = surface_tables(faces, n)
     # twins
     for h in range(3 * len(faces)):
@@ -54,9 +54,10 @@ def check_against_reference(faces, n):
 
 
 @pytest.mark.parametrize("name", list(_meshes()))
-def test_surface_table_matches_loop_reference(name):
+@pytest.mark.parametrize("method", ["numpy", "auto"])
+def test_surface_table_matches_loop_reference(name, method):
     m = _meshes()[name]
-    t = check_against_reference(np.asarray(m.faces), len(m.vertices))
+    t = check_against_reference(np.asarray(m.faces), len(m.vertices), method)
     assert t.is_closed == (name != "hemisphere")
     for a in (t.twin, t.edges, t.vv_indices, t.vf_offsets, t.edge_wings):
         assert not a.flags.writeable
@@ -71,7 +72,8 @@ def test_surface_table_on_random_open_patches(keep, roll):
     if not mask.any():
         mask[0] = True
     faces = np.roll(m.faces[mask], roll, axis=1)
-    check_against_reference(faces, len(m.vertices))
+    check_against_reference(faces, len(m.vertices), "numpy")
+    check_against_reference(faces, len(m.vertices), "auto")
 
 
 def test_area_vector_identity():
@@ -158,3 +160,29 @@ def test_curve_table_errors():
         tc.CurveTable([[0, 0], [1, 0], [1, 1]], [0, 2], [True])
     with pytest.raises(ValueError, match="shape"):
         tc.CurveTable(np.zeros((3, 4)), [0, 3], [True])
+
+
+ARRAYS = ("faces", "twin", "halfedge_edge", "edges", "edge_wings", "edge_faces",
+          "boundary_edges", "boundary_vertices", "nonmanifold_edges", "nonmanifold_vertices",
+          "vf_offsets", "vf_faces", "vf_next", "vf_prev", "vv_offsets", "vv_indices")
+
+
+def test_compiled_and_numpy_tables_are_identical():
+    from trimesh_conserve.kernels import have_numba
+
+    if not have_numba():
+        pytest.skip("numba not installed")
+    bowtie = trimesh.Trimesh(
+        np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float),
+        np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), process=False)
+    cases = [(m, "raise") for m in _meshes().values()] + [(bowtie, "pin")]
+    for mesh, mode in cases:
+        a = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, method="numba")
+        b = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, method="numpy")
+        for name in ARRAYS:
+            x, y = getattr(a, name), getattr(b, name)
+            assert x.dtype == y.dtype and np.array_equal(x, y), name
+    with pytest.raises(ValueError, match="non-manifold"):
+        tc.SurfaceTable(bowtie.faces, 5, method="numba")
+    with pytest.raises(ValueError, match="fix_normals"):
+        tc.SurfaceTable(np.array([[0, 1, 2], [0, 1, 3]]), 4, method="numba")

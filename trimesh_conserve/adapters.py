@@ -82,13 +82,17 @@ class MeshAdapter:
             if digits is None:
                 digits = trimesh.util.decimal_to_digits(trimesh.tol.merge)
             unique, inverse = grouping.unique_rows(original, digits=digits)
-            inverse = np.asarray(inverse, dtype=np.int64)
-            # renumber so welded vertices keep the order of their first occurrence
-            order = np.argsort(unique)
-            rank = np.zeros(len(unique), dtype=np.int64)
-            rank[order] = np.arange(len(unique))
-            inverse = rank[inverse]
-            first = np.sort(unique)
+            if len(unique) == len(original):  # nothing to weld
+                inverse = np.arange(len(original), dtype=np.int64)
+                first = inverse
+            else:
+                inverse = np.asarray(inverse, dtype=np.int64)
+                # renumber so welded vertices keep the order of their first occurrence
+                order = np.argsort(unique)
+                rank = np.zeros(len(unique), dtype=np.int64)
+                rank[order] = np.arange(len(unique))
+                inverse = rank[inverse]
+                first = np.sort(unique)
         else:
             inverse = np.arange(len(original), dtype=np.int64)
             first = inverse

@@ -48,15 +48,20 @@ class Schedule:
     """
 
     def __init__(self, colors):
-        colors = np.asarray(colors, dtype=np.int64)
+        colors = np.asarray(colors)
         active = np.flatnonzero(colors >= 0)
-        # renumber colours 0..b-1 in order of first appearance of the sorted values
-        used, dense = np.unique(colors[active], return_inverse=True)
-        order = active[np.argsort(dense, kind="stable")]
-        counts = np.bincount(dense, minlength=len(used)) if len(active) else np.zeros(0, np.int64)
-        offsets = np.zeros(len(used) + 1, dtype=np.int64)
+        # renumber the colours in use 0..b-1, keeping their order
+        c = colors[active]
+        present = np.bincount(c, minlength=1) > 0 if len(c) else np.zeros(0, bool)
+        rank = np.cumsum(present) - 1
+        dense = rank[c] if len(c) else np.zeros(0, np.int64)
+        small = np.int16 if int(present.sum()) < 2 ** 15 else np.int64
+        # a stable sort of small integers is a radix sort in numpy
+        order = active[np.argsort(dense.astype(small), kind="stable")].astype(np.int64)
+        counts = np.bincount(dense, minlength=int(present.sum())) if len(c) else np.zeros(0, np.int64)
+        offsets = np.zeros(len(counts) + 1, dtype=np.int64)
         np.cumsum(counts, out=offsets[1:])
-        out = np.full(len(colors), -1, dtype=np.int64)
+        out = np.full(len(colors), -1, dtype=np.int32)
         out[active] = dense
         self.colors = out
         self.order = order

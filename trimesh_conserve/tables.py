@@ -61,6 +61,9 @@ class SurfaceTable:
     non_manifold : {"raise", "pin"}
       What to do with edges shared by more than two faces: raise, or record them
       (smoothers then hold their end points fixed).
+    method : {"auto", "numba", "numpy"}
+      Build with one compiled pass (numba, when installed) or with vectorised
+      sorting (numpy); both give the same arrays.
 
     Index arrays are int32 (int64 when a mesh has 2**31 or more half-edges), so that
     a million-vertex mesh's tables take about 200 MB.
@@ -97,7 +100,7 @@ class SurfaceTable:
       more than two faces, or inconsistent winding.
     """
 
-    def __init__(self, faces, n_vertices, non_manifold="raise"):
+    def __init__(self, faces, n_vertices, non_manifold="raise", method="auto"):
         if non_manifold not in ("raise", "pin"):
             raise ValueError(f"`non_manifold` must be 'raise' or 'pin', got {non_manifold!r}")
         faces = np.asarray(faces)
@@ -129,6 +132,22 @@ class SurfaceTable:
         faces = np.ascontiguousarray(faces, dtype=it)
         self.faces = faces
         self.n_vertices = n
+        if method not in ("auto", "numba", "numpy"):
+            raise ValueError(f"`method` must be 'auto', 'numba' or 'numpy', got {method!r}")
+        built = None
+        if method != "numpy":
+            from .kernels import get_backend, have_numba
+
+            if method == "numba" or have_numba():
+                built = get_backend("numba").build_surface_tables(faces, n)
+                if built[0] == 2 or (built[0] == 1 and non_manifold == "raise"):
+                    built = None  # the numpy construction names the problem
+        if built is not None:
+            (_, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices, edges,
+             halfedge_edge, twin, edge_wings, edge_faces, counts) = built
+            self._finish(n, twin, halfedge_edge, edges, edge_wings, edge_faces, counts,
+                         vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices)
+            return
 
         # directed half-edges h = 3f + k : faces[f, k] -> faces[f, (k+1) % 3]
         src = faces.ravel()
@@ -181,8 +200,6 @@ class SurfaceTable:
         twin[h1] = h2
         twin[h2] = h1
         del h1, h2, h_pair, pair, order, group
-        nonmanifold_edges = counts > 2
-
         # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
         third = faces[:, [2, 0, 1]].ravel()
         fwd = src < dst
@@ -192,13 +209,8 @@ class SurfaceTable:
         edge_wings[halfedge_edge, slot] = third
         edge_faces[halfedge_edge, slot] = np.arange(3 * m, dtype=it) // 3
         del fwd, slot
-        edge_wings[nonmanifold_edges] = -1
-        edge_faces[nonmanifold_edges] = -1
-        boundary_edges = counts == 1
-        boundary_vertices = np.zeros(n, dtype=bool)
-        boundary_vertices[edges[boundary_edges].ravel()] = True
-        nonmanifold_vertices = np.zeros(n, dtype=bool)
-        nonmanifold_vertices[edges[nonmanifold_edges].ravel()] = True
+        edge_wings[counts > 2] = -1
+        edge_faces[counts > 2] = -1
 
         # vertex -> faces
         vf_order = np.argsort(src, kind="stable")
@@ -208,16 +220,24 @@ class SurfaceTable:
         vf_prev = third[vf_order]
         del vf_order, third, dst, src, lo, hi
 
-        # vertex -> neighbours; edges are sorted by (lo, hi), so a stable sort of the
-        # doubled list by its first column leaves every vertex's neighbours ascending
-        # once the hi -> lo half is merged in
+        # vertex -> neighbours, ascending
         a = np.concatenate((edges[:, 0], edges[:, 1]))
         b = np.concatenate((edges[:, 1], edges[:, 0]))
         vv_order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
         vv_indices = b[vv_order]
         vv_offsets = _csr(a, n).astype(it)
         del a, b, vv_order
+        self._finish(n, twin, halfedge_edge, edges.astype(it), edge_wings, edge_faces, counts,
+                     vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices)
 
+    def _finish(self, n, twin, halfedge_edge, edges, edge_wings, edge_faces, counts,
+                vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices):
+        nonmanifold_edges = counts > 2
+        boundary_edges = counts == 1
+        boundary_vertices = np.zeros(n, dtype=bool)
+        boundary_vertices[edges[boundary_edges].ravel()] = True
+        nonmanifold_vertices = np.zeros(n, dtype=bool)
+        nonmanifold_vertices[edges[nonmanifold_edges].ravel()] = True
         self.twin = twin
         self.halfedge_edge = halfedge_edge
         self.edges = edges
@@ -238,8 +258,8 @@ class SurfaceTable:
         _readonly(
             self.faces, twin, halfedge_edge, edges, edge_wings, edge_faces,
             boundary_edges, boundary_vertices, nonmanifold_edges, nonmanifold_vertices,
-            vf_offsets, vf_faces, vf_next,
-            vf_prev, vv_offsets, vv_indices, self.degree, self.isolated_vertices,
+            vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices, self.degree,
+            self.isolated_vertices,
         )
 
     @property

@@ -278,3 +278,20 @@ def signed_volume(P, faces, ox, oy, oz):
     o = np.array([ox, oy, oz])
     a = P[faces[:, 0]] - o
     return float(_dot(a, np.cross(P[faces[:, 1]] - o, P[faces[:, 2]] - o)).sum() / 6.0)
+
+
+def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
+    n = len(vf_off) - 1
+    A = np.zeros((n, 3))
+    nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
+    if len(nz):
+        A[nz] = _area_vectors(P, nz, vf_off, vf_next, vf_prev)
+    ref = A[faces[:, 0]]
+    ref += A[faces[:, 1]]
+    ref += A[faces[:, 2]]
+    return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
+
+
+def mean_edge_length(P, edges):
+    d = P[edges[:, 0]] - P[edges[:, 1]]
+    return float(np.sqrt(_dot(d, d)).sum() / max(len(edges), 1))

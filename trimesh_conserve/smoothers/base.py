@@ -76,9 +76,10 @@ class SurfaceGeometry:
         self.movable = movable
         self.free = movable & (self.crease_n0 < 0)
         self.origin = self.positions.mean(axis=0)
-        self.mean_edge_length = checks.mean_edge_length(self.positions, table.edges)
+        k = get_backend("auto")
+        self.mean_edge_length = float(k.mean_edge_length(self.positions, table.edges))
         if table.is_closed:
-            vol = checks.signed_volume(self.positions, table.faces, self.origin)
+            vol = self.quantity(k)
             if vol < 0:
                 raise ValueError(
                     f"the closed mesh encloses a negative volume ({vol:.6g}): its faces "

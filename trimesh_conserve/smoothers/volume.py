@@ -65,18 +65,9 @@ class _VolumeSmoother(Smoother):
         the face's three corners in the input, a local orientation that a single
         folded face does not spoil. Faces whose normal opposes it count as folded.
         """
-        t, P = self._t, self.geometry.positions
-        rows = np.repeat(np.arange(t.n_vertices, dtype=t.index_dtype), np.diff(t.vf_offsets))
-        c = np.cross(P[t.vf_next] - P[rows], P[t.vf_prev] - P[rows])
-        del rows
-        A = np.zeros_like(P)
-        nz = np.diff(t.vf_offsets) > 0
-        A[nz] = np.add.reduceat(c, t.vf_offsets[:-1][nz], axis=0)
-        del c
-        ref = A[t.faces[:, 0]]
-        ref += A[t.faces[:, 1]]
-        ref += A[t.faces[:, 2]]
-        return np.ascontiguousarray(ref.astype(np.float32)[t.vf_faces])
+        t = self._t
+        return self.kernels.slot_references(self.geometry.positions, t.faces, t.vf_offsets,
+                                            t.vf_faces, t.vf_next, t.vf_prev)
 
     @property
     def face_ref(self):
