@@ -25,6 +25,8 @@ import numpy as np
 from numba import njit, prange
 
 _TINY = 1e-13
+# margin on the guard's safe radius (its references are float32 unit vectors)
+_SAFE = 0.98
 
 
 @njit(cache=True, inline="always")
@@ -53,6 +55,92 @@ def _area_vector(P, i, vf_off, vf_next, vf_prev):
 
 
 @njit(cache=True)
+def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
+    """
+    Area vector of vertex i and the sum of its ring, in one pass over its faces:
+    around an interior vertex every neighbour is the ``next`` corner of exactly one
+    face, so the number of faces is the number of neighbours.
+    """
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        c = vf_prev[s]
+        bx = P[b, 0]
+        by = P[b, 1]
+        bz = P[b, 2]
+        sx += bx
+        sy += by
+        sz += bz
+        cx, cy, cz = _cross(bx - xi0, by - xi1, bz - xi2,
+                            P[c, 0] - xi0, P[c, 1] - xi1, P[c, 2] - xi2)
+        ax += cx
+        ay += cy
+        az += cz
+    return ax, ay, az, sx, sy, sz
+
+
+@njit(cache=True)
+def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
+    """
+    As ``_area_and_ring``, plus the squared radius r2 of moves of i alone that can
+    flip no well-oriented face around i (faces that also hold j are left out; they
+    are checked exactly). For a face (i, b, c) with normal o and unit reference r,
+    moving i by d changes the normal by -d x (c - b), so |d| < min(|o|, o.r) / |c - b|
+    keeps o_new . o > 0 and o_new . r > 0.
+    """
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    num = 1.0  # r2 = num / den, kept as a fraction to avoid divisions
+    den = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        c = vf_prev[s]
+        bx = P[b, 0]
+        by = P[b, 1]
+        bz = P[b, 2]
+        cx = P[c, 0]
+        cy = P[c, 1]
+        cz = P[c, 2]
+        sx += bx
+        sy += by
+        sz += bz
+        ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
+        ax += ox
+        ay += oy
+        az += oz
+        if b == j or c == j:
+            continue
+        orr = ox * vf_ref[s, 0] + oy * vf_ref[s, 1] + oz * vf_ref[s, 2]
+        if orr <= 0.0:
+            continue  # folded: free to change
+        q = min(ox * ox + oy * oy + oz * oz, orr * orr)
+        wx = cx - bx
+        wy = cy - by
+        wz = cz - bz
+        w = wx * wx + wy * wy + wz * wz
+        if q * den < num * w:  # q / w < num / den
+            num = q
+            den = w
+    r2 = np.inf if den == 0.0 else num / den
+    return ax, ay, az, sx, sy, sz, r2
+
+
+@njit(cache=True)
 def _ring_sum(P, i, vv_off, vv_idx):
     sx = 0.0
     sy = 0.0
@@ -66,7 +154,8 @@ def _ring_sum(P, i, vv_off, vv_idx):
 
 
 @njit(cache=True)
-def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz):
+def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz,
+                only_j=False):
     """
     True if moving vertex i to (nix, niy, niz), and vertex j (or -1) to
     (njx, njy, njz), would flip or collapse a well-oriented face around i.
@@ -75,12 +164,14 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, n
     ``vf_ref[s]`` (the local orientation of the input surface, stored per vertex-face
     slot). Such a face must keep new . old > 0 and new . reference > 0. A face
     folded against its reference may change freely, so that the smoother can
-    unfold it.
+    unfold it. With ``only_j`` only the faces that hold both i and j are checked.
     """
     xi0 = P[i, 0]
     xi1 = P[i, 1]
     xi2 = P[i, 2]
     for s in range(vf_off[i], vf_off[i + 1]):
+        if only_j and vf_next[s] != j and vf_prev[s] != j:
+            continue
         rx = vf_ref[s, 0]
         ry = vf_ref[s, 1]
         rz = vf_ref[s, 2]
@@ -129,7 +220,12 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
             xi0 = P[i, 0]
             xi1 = P[i, 1]
             xi2 = P[i, 2]
-            ax, ay, az = _area_vector(P, i, vf_off, vf_next, vf_prev)
+            if guard:
+                ax, ay, az, sx, sy, sz, r2 = _area_ring_radius(P, i, vf_off, vf_next,
+                                                               vf_prev, vf_ref, -1)
+            else:
+                ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                r2 = np.inf
             aa = ax * ax + ay * ay + az * az
             if aa == 0.0:
                 continue
@@ -154,8 +250,7 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
                 dy = dt * ty
                 dz = dt * tz
             else:
-                deg = vv_off[i + 1] - vv_off[i]
-                sx, sy, sz = _ring_sum(P, i, vv_off, vv_idx)
+                deg = vf_off[i + 1] - vf_off[i]
                 dx = sx / deg - xi0  # thesis eq. 4.4: umbrella target
                 dy = sy / deg - xi1
                 dz = sz / deg - xi2
@@ -169,8 +264,9 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
             nx = xi0 + dx
             ny = xi1 + dy
             nz = xi2 + dz
-            if guard and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
-                                     -1, nx, ny, nz, 0.0, 0.0, 0.0):
+            safe = dx * dx + dy * dy + dz * dz < _SAFE * r2
+            if guard and not safe and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
+                                                  -1, nx, ny, nz, 0.0, 0.0, 0.0):
                 rejected[t] = 1
                 continue
             P[i, 0] = nx
@@ -197,10 +293,18 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            n1 = vv_off[i + 1] - vv_off[i]
-            n2 = vv_off[j + 1] - vv_off[j]
-            s1x, s1y, s1z = _ring_sum(P, i, vv_off, vv_idx)
-            s2x, s2y, s2z = _ring_sum(P, j, vv_off, vv_idx)
+            n1 = vf_off[i + 1] - vf_off[i]
+            n2 = vf_off[j + 1] - vf_off[j]
+            if guard:
+                a1x, a1y, a1z, s1x, s1y, s1z, r1 = _area_ring_radius(P, i, vf_off, vf_next,
+                                                                     vf_prev, vf_ref, j)
+                a2x, a2y, a2z, s2x, s2y, s2z, r2 = _area_ring_radius(P, j, vf_off, vf_next,
+                                                                     vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             # sums of the other neighbours
             s1x -= P[j, 0]
             s1y -= P[j, 1]
@@ -223,8 +327,6 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
             d2x = relax * (x2x - P[j, 0])
             d2y = relax * (x2y - P[j, 1])
             d2z = relax * (x2z - P[j, 2])
-            a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
             pa = wings[e, 0]
             pb = wings[e, 1]
             vx = P[pa, 0] - P[pb, 0]
@@ -258,11 +360,14 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
             n2x = P[j, 0] + d2x
             n2y = P[j, 1] + d2y
             n2z = P[j, 2] + d2z
+            # moves inside both safe radii need only the two shared faces checked
+            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
             if guard and (
                 _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                            n1x, n1y, n1z, n2x, n2y, n2z)
+                            n1x, n1y, n1z, n2x, n2y, n2z, shared)
                 or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                               n2x, n2y, n2z, n1x, n1y, n1z)
+                               n2x, n2y, n2z, n1x, n1y, n1z, shared)
             ):
                 rejected[t] = 1
                 continue
@@ -295,8 +400,16 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
+            if guard:
+                a1x, a1y, a1z, _, _, _, r1 = _area_ring_radius(P, i, vf_off, vf_next,
+                                                               vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2 = _area_ring_radius(P, j, vf_off, vf_next,
+                                                               vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
             l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
             if l1 == 0.0 or l2 == 0.0:
@@ -331,11 +444,12 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_
             n2x = P[j, 0] + s2 * nx
             n2y = P[j, 1] + s2 * ny
             n2z = P[j, 2] + s2 * nz
+            shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
             if guard and (
                 _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                            n1x, n1y, n1z, n2x, n2y, n2z)
+                            n1x, n1y, n1z, n2x, n2y, n2z, shared)
                 or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                               n2x, n2y, n2z, n1x, n1y, n1z)
+                               n2x, n2y, n2z, n1x, n1y, n1z, shared)
             ):
                 rejected[t] = 1
                 continue
@@ -586,7 +700,7 @@ def greedy_color_edges(order, active, E0, E1, vv_off, vv_idx, words):
 def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     """
     Guard references per vertex-face slot: for the face of slot s, the sum of the
-    ring area vectors of its three corners (float32).
+    ring area vectors of its three corners, as a float32 unit vector.
     """
     n = len(vf_off) - 1
     A = np.zeros((n, 3))
@@ -601,8 +715,14 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
         a = faces[f, 0]
         b = faces[f, 1]
         c = faces[f, 2]
-        for k in range(3):
-            out[s, k] = A[a, k] + A[b, k] + A[c, k]
+        rx = A[a, 0] + A[b, 0] + A[c, 0]
+        ry = A[a, 1] + A[b, 1] + A[c, 1]
+        rz = A[a, 2] + A[b, 2] + A[c, 2]
+        r = np.sqrt(rx * rx + ry * ry + rz * rz)
+        if r > 0.0:
+            out[s, 0] = rx / r
+            out[s, 1] = ry / r
+            out[s, 2] = rz / r
     return out
 
 

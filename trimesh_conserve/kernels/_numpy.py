@@ -30,9 +30,13 @@ def _area_vectors(P, items, vf_off, vf_next, vf_prev):
     return np.add.reduceat(c, seg, axis=0)
 
 
-def _ring_sums(P, items, vv_off, vv_idx):
-    flat, seg, counts = _gather(vv_off, items)
-    return np.add.reduceat(P[vv_idx[flat]], seg, axis=0), counts
+def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
+    """Area vectors and ring sums (over the ``next`` corners), as the numba twin."""
+    flat, seg, counts = _gather(vf_off, items)
+    X = np.repeat(P[items], counts, axis=0)
+    Pb = P[vf_next[flat]]
+    c = np.cross(Pb - X, P[vf_prev[flat]] - X)
+    return np.add.reduceat(c, seg, axis=0), np.add.reduceat(Pb, seg, axis=0), counts
 
 
 def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref):
@@ -71,11 +75,10 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
                       vf_ref, cn0, cn1, relax, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
-        A = _area_vectors(P, V, vf_off, vf_next, vf_prev)
+        A, sums, deg = _area_and_ring(P, V, vf_off, vf_next, vf_prev)
         aa = _dot(A, A)
         ok = aa != 0.0
         aa_safe = np.where(ok, aa, 1.0)
-        sums, deg = _ring_sums(P, V, vv_off, vv_idx)
         d = sums / deg[:, None] - X  # thesis eq. 4.4
         d -= (_dot(d, A) / aa_safe)[:, None] * A  # thesis Alg 4
         crease = cn0[V] >= 0
@@ -123,8 +126,8 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
 def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
                       vf_prev, vf_ref, relax, guard, moved, rejected):
     def propose(i, j, Es):
-        s1, n1 = _ring_sums(P, i, vv_off, vv_idx)
-        s2, n2 = _ring_sums(P, j, vv_off, vv_idx)
+        A1, s1, n1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+        A2, s2, n2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
         s1 = s1 - P[j]
         s2 = s2 - P[i]
         n1 = n1.astype(np.float64)[:, None]
@@ -133,8 +136,6 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
         x2 = (x1 + s2) / n2  # thesis eq. 4.4
         d1 = relax * (x1 - P[i])  # thesis eq. 4.5
         d2 = relax * (x2 - P[j])
-        A1 = _area_vectors(P, i, vf_off, vf_next, vf_prev)
-        A2 = _area_vectors(P, j, vf_off, vf_next, vf_prev)
         v = P[wings[Es, 0]] - P[wings[Es, 1]]
         A = A1 + A2 + np.cross(v, d1 - d2)
         norm_a = np.sqrt(_dot(A, A))
@@ -289,6 +290,8 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     ref = A[faces[:, 0]]
     ref += A[faces[:, 1]]
     ref += A[faces[:, 2]]
+    r = np.sqrt(_dot(ref, ref))
+    ref /= np.where(r > 0, r, 1.0)[:, None]
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
 
 
