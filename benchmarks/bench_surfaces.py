@@ -50,36 +50,49 @@ def roughness(table, positions):
 
 
 def worker(mesh_name, method, backend, sweeps, quality):
+    import gc
+
     import trimesh
 
     import trimesh_conserve as tc
     from trimesh_conserve.api import make_smoother
 
     mesh = build(mesh_name)
+    if method in OURS:  # load the compiled code on a small mesh first
+        make_smoother(build("icosphere-2"), method, backend=backend).run(1)
+    gc.collect()
     rss_mesh = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    v0 = mesh.volume
-    table = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
-    r0 = roughness(table, mesh.vertices)
     out = {"mesh": mesh_name, "vertices": len(mesh.vertices), "faces": len(mesh.faces),
-           "method": method, "backend": backend, "rss_mesh": rss_mesh, "rough0": r0}
+           "method": method, "backend": backend, "rss_mesh": rss_mesh}
     if method in OURS:
         t0 = time.perf_counter()
         s = make_smoother(mesh, method, backend=backend)
-        out["setup_cold"] = time.perf_counter() - t0  # includes loading compiled code
-        s.sweep()  # warm-up: numba loads its compiled cache
-        t0 = time.perf_counter()
-        s = make_smoother(mesh, method, backend=backend)
         out["setup"] = time.perf_counter() - t0
+        s.sweep()
         times = []
         for _ in range(sweeps):
             t0 = time.perf_counter()
             s.sweep()
             times.append(time.perf_counter() - t0)
+        out["peak_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         out["sweep"] = float(np.median(times))
         out["sweep_min"] = float(np.min(times))
+        g = make_smoother(mesh, method, backend=backend, guard=False)
+        g.sweep()
+        t_ng = []
+        for _ in range(sweeps):
+            t0 = time.perf_counter()
+            g.sweep()
+            t_ng.append(time.perf_counter() - t0)
+        out["sweep_noguard"] = float(np.median(t_ng))
+        del s, g
+        gc.collect()
         if quality:
             q = {}
+            v0 = mesh.volume
             s = make_smoother(mesh, method, backend=backend)
+            table = s.geometry.table
+            out["rough0"] = roughness(table, mesh.vertices)
             for k in (10, 50):
                 s.run(k - len(s.history))
                 m = s.to_trimesh()
@@ -113,12 +126,15 @@ def worker(mesh_name, method, backend, sweeps, quality):
         run(sweeps)
         out["sweep"] = (time.perf_counter() - t0) / sweeps
         out["sweep_min"] = out["sweep"]
+        out["peak_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         if quality:
             out["quality"] = {}
+            v0 = mesh.volume
+            table = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+            out["rough0"] = roughness(table, mesh.vertices)
             for k in (10, 50):
                 m = run(k)
                 out["quality"][k] = (m.volume / v0 - 1, roughness(table, m.vertices))
-    out["peak_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps(out))
 
 
@@ -144,6 +160,8 @@ def main():
         configs = [(m, b) for m in OURS for b in backends] + [(p, "-") for p in PEERS]
         for method, backend in configs:
             quality = backend in ("numba", "-") or not have_numba()
+            if backend == "numpy" and mesh == "icosphere-8":
+                quality = False
             cmd = [sys.executable, __file__, "--worker", mesh, method, backend,
                    "--sweeps", str(args.sweeps)] + (["--quality"] if quality else [])
             proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -166,20 +184,24 @@ def report(results):
         base = next((r for r in rows if r["method"] == "filter_laplacian"), None)
         cons = next((r for r in rows if r["method"] == "filter_laplacian+volume"), None)
         lapc = base["setup"] if base else float("nan")
+        rough0 = next((r["rough0"] for r in rows if "rough0" in r), float("nan"))
         print(f"\n### {mesh}: {rows[0]['vertices']:,} vertices, {rows[0]['faces']:,} faces, "
-              f"roughness {rows[0]['rough0']:.2f} deg\n")
+              f"roughness {rough0:.2f} deg\n")
         table = []
         for r in rows:
             q = r.get("quality") or {}
+            ng = r.get("sweep_noguard")
             row = {
                 "method": r["method"], "backend": r["backend"],
                 "ms/sweep": f"{1e3 * r['sweep']:.1f}",
                 "x laplacian": f"{r['sweep'] / base['sweep']:.2f}" if base else "",
-                "x laplacian+volume": f"{r['sweep'] / cons['sweep']:.3f}" if cons else "",
+                "unguarded ms (x laplacian)": (f"{1e3 * ng:.1f} ({ng / base['sweep']:.2f})"
+                                               if ng and base else ""),
+                "laplacian+volume / ours": (f"{cons['sweep'] / r['sweep']:.1f}" if cons else ""),
                 "set-up s": f"{r['setup']:.3f}",
                 "set-up x laplacian_calculation": (f"{r['setup'] / lapc:.1f}"
                                                    if r["method"] in OURS else ""),
-                "peak RSS MiB": f"{r['peak_rss']:.0f} ({r['peak_rss'] - r['rss_mesh']:+.0f})",
+                "peak MiB over mesh": f"{r['peak_rss'] - r['rss_mesh']:.0f}",
             }
             for k in ("10", "50"):
                 if k in q:
@@ -187,15 +209,17 @@ def report(results):
                     row[f"drift@{k}"] = f"{d:+.1e}"
                     row[f"rough@{k}"] = f"{rough:.2f}"
             table.append(row)
-        cols = ["method", "backend", "ms/sweep", "x laplacian", "x laplacian+volume",
-                "set-up s", "set-up x laplacian_calculation", "peak RSS MiB",
-                "drift@10", "rough@10", "drift@50", "rough@50"]
+        cols = ["method", "backend", "ms/sweep", "x laplacian", "unguarded ms (x laplacian)",
+                "laplacian+volume / ours", "set-up s", "set-up x laplacian_calculation",
+                "peak MiB over mesh", "drift@10", "rough@10", "drift@50", "rough@50"]
         print_table(table, cols)
-    print("\nms/sweep: median of timed sweeps (peers: per iteration); x laplacian: ratio to "
-          "one filter_laplacian(volume_constraint=False) iteration; set-up: tables and "
-          "schedule (peers: laplacian_calculation); peak RSS: of the whole process, in "
-          "brackets above the process after building the mesh; drift: relative change of "
-          "trimesh's volume; rough: mean dihedral angle in degrees.")
+    print("\nms/sweep: median of timed sweeps with the guard on (peers: per iteration); "
+          "x laplacian: ratio to one filter_laplacian(volume_constraint=False) iteration; "
+          "laplacian+volume / ours: how many times faster than filter_laplacian with its "
+          "volume constraint; set-up: tables, schedule, guard references (peers: "
+          "laplacian_calculation); peak MiB over mesh: peak resident memory of the process "
+          "minus its peak after building the mesh; drift: relative change of trimesh's "
+          "volume; rough: mean dihedral angle in degrees.")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import numpy as np
 import trimesh
 from trimesh import grouping
 
+from .checks import check_indices
 from .tables import CurveTable, SurfaceTable
 
 __all__ = ["MeshAdapter", "PathAdapter", "plane_basis", "to_plane", "from_plane"]
@@ -113,18 +114,7 @@ class MeshAdapter:
 
     def map_vertex_indices(self, indices, what="fixed"):
         """Welded indices of original vertex indices, with a range check."""
-        idx = np.asarray(indices)
-        if idx.dtype == bool:
-            if idx.shape != (len(self.original),):
-                raise ValueError(
-                    f"`{what}` as a mask must have shape ({len(self.original)},), "
-                    f"got {idx.shape}")
-            idx = np.flatnonzero(idx)
-        idx = idx.astype(np.int64, copy=False).ravel()
-        if len(idx) and (idx.min() < 0 or idx.max() >= len(self.original)):
-            raise ValueError(
-                f"`{what}` vertex indices must lie in [0, {len(self.original)}), got "
-                f"[{idx.min()}, {idx.max()}]")
+        idx = check_indices(indices, len(self.original), what)
         return np.unique(self.inverse[idx])
 
     def displaced(self, positions):
@@ -257,18 +247,7 @@ class PathAdapter:
 
     def map_vertex_indices(self, indices, what="fixed"):
         """Curve points that correspond to the given ``path.vertices`` indices."""
-        idx = np.asarray(indices)
-        if idx.dtype == bool:
-            if idx.shape != (len(self.vertices),):
-                raise ValueError(
-                    f"`{what}` as a mask must have shape ({len(self.vertices)},), "
-                    f"got {idx.shape}")
-            idx = np.flatnonzero(idx)
-        idx = idx.astype(np.int64, copy=False).ravel()
-        if len(idx) and (idx.min() < 0 or idx.max() >= len(self.vertices)):
-            raise ValueError(
-                f"`{what}` vertex indices must lie in [0, {len(self.vertices)}), got "
-                f"[{idx.min()}, {idx.max()}]")
+        idx = check_indices(indices, len(self.vertices), what)
         mask = np.zeros(len(self.vertices), dtype=bool)
         mask[idx] = True
         vi = self.vertex_index

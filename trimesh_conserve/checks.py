@@ -11,7 +11,7 @@ import numbers
 import numpy as np
 
 __all__ = [
-    "check_relax", "check_sweeps", "check_tol", "check_backend", "check_feature_angle",
+    "check_indices", "check_relax", "check_sweeps", "check_tol", "check_backend", "check_feature_angle",
     "check_positive", "signed_volume", "roughness", "inverted_faces", "body_volumes",
     "mean_edge_length", "turning_angles",
 ]
@@ -59,6 +59,29 @@ def check_feature_angle(angle):
     if not (0.0 < a < 180.0):
         raise ValueError(f"`feature_angle` must lie in (0, 180) degrees or be None, got {angle!r}")
     return a
+
+
+def check_indices(indices, n, what="fixed"):
+    """
+    Indices (or a boolean mask of length ``n``) as unique int64 indices in [0, n).
+
+    Raises
+    ------
+    ValueError
+      For a mask of the wrong length or an index out of range.
+    """
+    idx = np.asarray(indices)
+    if idx.dtype == bool:
+        if idx.shape != (n,):
+            raise ValueError(f"`{what}` as a mask must have shape ({n},), got {idx.shape}")
+        return np.flatnonzero(idx)
+    if idx.size and not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"`{what}` must hold integer indices or be a boolean mask")
+    idx = idx.astype(np.int64, copy=False).ravel()
+    if len(idx) and (idx.min() < 0 or idx.max() >= n):
+        raise ValueError(
+            f"`{what}` vertex indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
+    return np.unique(idx)
 
 
 def signed_volume(vertices, faces, origin=None):

@@ -200,6 +200,26 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, n
     return False
 
 
+@njit(cache=True)
+def _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard, vf_off, vf_next,
+               vf_prev, vf_ref):
+    """Move vertices i and j unless the guard refuses; True when moved."""
+    if guard and (
+        _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
+                    n1x, n1y, n1z, n2x, n2y, n2z, shared)
+        or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
+                       n2x, n2y, n2z, n1x, n1y, n1z, shared)
+    ):
+        return False
+    P[i, 0] = n1x
+    P[i, 1] = n1y
+    P[i, 2] = n1z
+    P[j, 0] = n2x
+    P[j, 1] = n2y
+    P[j, 2] = n2z
+    return True
+
+
 @njit(cache=True, parallel=True)
 def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
                       vf_ref, cn0, cn1, relax, guard, moved, rejected):
@@ -363,20 +383,10 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
             # moves inside both safe radii need only the two shared faces checked
             shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
                       and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-            if guard and (
-                _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                            n1x, n1y, n1z, n2x, n2y, n2z, shared)
-                or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                               n2x, n2y, n2z, n1x, n1y, n1z, shared)
-            ):
+            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard,
+                              vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
-            P[i, 0] = n1x
-            P[i, 1] = n1y
-            P[i, 2] = n1z
-            P[j, 0] = n2x
-            P[j, 1] = n2y
-            P[j, 2] = n2z
             moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
                            np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
 
@@ -445,20 +455,10 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_
             n2y = P[j, 1] + s2 * ny
             n2z = P[j, 2] + s2 * nz
             shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
-            if guard and (
-                _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                            n1x, n1y, n1z, n2x, n2y, n2z, shared)
-                or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                               n2x, n2y, n2z, n1x, n1y, n1z, shared)
-            ):
+            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard,
+                              vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
-            P[i, 0] = n1x
-            P[i, 1] = n1y
-            P[i, 2] = n1z
-            P[j, 0] = n2x
-            P[j, 1] = n2y
-            P[j, 2] = n2z
             moved[t] = max(abs(s1), abs(s2))
 
 

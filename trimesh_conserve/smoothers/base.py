@@ -126,8 +126,7 @@ class CurveGeometry:
             curves = source
             movable = ~curves.endpoints
             if fixed is not None:
-                idx = _point_indices(fixed, curves.n_points)
-                movable[idx] = False
+                movable[checks.check_indices(fixed, curves.n_points)] = False
         else:
             self.adapter = PathAdapter(source)
             curves = self.adapter.curves
@@ -157,18 +156,6 @@ class CurveGeometry:
         if self.adapter is None:
             return self.positions.copy()
         return self.adapter.to_path2d(self.positions)
-
-
-def _point_indices(fixed, n):
-    idx = np.asarray(fixed)
-    if idx.dtype == bool:
-        if idx.shape != (n,):
-            raise ValueError(f"`fixed` as a mask must have shape ({n},), got {idx.shape}")
-        return np.flatnonzero(idx)
-    idx = idx.astype(np.int64, copy=False).ravel()
-    if len(idx) and (idx.min() < 0 or idx.max() >= n):
-        raise ValueError(f"`fixed` indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
-    return idx
 
 
 def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True,
