@@ -35,26 +35,6 @@ def _cross(ax, ay, az, bx, by, bz):
 
 
 @njit(cache=True)
-def _area_vector(P, i, vf_off, vf_next, vf_prev):
-    """Sum over faces (i, b, c) of (Xb - Xi) x (Xc - Xi)."""
-    xi0 = P[i, 0]
-    xi1 = P[i, 1]
-    xi2 = P[i, 2]
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    for s in range(vf_off[i], vf_off[i + 1]):
-        b = vf_next[s]
-        c = vf_prev[s]
-        cx, cy, cz = _cross(P[b, 0] - xi0, P[b, 1] - xi1, P[b, 2] - xi2,
-                            P[c, 0] - xi0, P[c, 1] - xi1, P[c, 2] - xi2)
-        ax += cx
-        ay += cy
-        az += cz
-    return ax, ay, az
-
-
-@njit(cache=True)
 def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
     """
     Area vector of vertex i and the sum of its ring, in one pass over its faces:
@@ -141,19 +121,6 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
 
 
 @njit(cache=True)
-def _ring_sum(P, i, vv_off, vv_idx):
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    for s in range(vv_off[i], vv_off[i + 1]):
-        j = vv_idx[s]
-        sx += P[j, 0]
-        sy += P[j, 1]
-        sz += P[j, 2]
-    return sx, sy, sz
-
-
-@njit(cache=True)
 def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz,
                 only_j=False):
     """
@@ -221,8 +188,8 @@ def _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard, vf_off, vf_
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
-                      vf_ref, cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
+                      guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -296,8 +263,8 @@ def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_pre
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
-                      vf_prev, vf_ref, relax, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
 
@@ -392,8 +359,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
 
 
 @njit(cache=True, parallel=True)
-def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
-                    vf_prev, vf_ref, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                    relax, guard, moved, rejected):
     """
     TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
 
@@ -416,8 +383,8 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_
                 a2x, a2y, a2z, _, _, _, r2 = _area_ring_radius(P, j, vf_off, vf_next,
                                                                vf_prev, vf_ref, i)
             else:  # vf_ref is a placeholder then: do not read it
-                a1x, a1y, a1z = _area_vector(P, i, vf_off, vf_next, vf_prev)
-                a2x, a2y, a2z = _area_vector(P, j, vf_off, vf_next, vf_prev)
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
                 r1 = np.inf
                 r2 = np.inf
             l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
@@ -705,7 +672,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     n = len(vf_off) - 1
     A = np.zeros((n, 3))
     for i in prange(n):
-        ax, ay, az = _area_vector(P, i, vf_off, vf_next, vf_prev)
+        ax, ay, az, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
         A[i, 0] = ax
         A[i, 1] = ay
         A[i, 2] = az

@@ -23,13 +23,6 @@ def _dot(a, b):
     return np.einsum("ij,ij->i", a, b)
 
 
-def _area_vectors(P, items, vf_off, vf_next, vf_prev):
-    flat, seg, counts = _gather(vf_off, items)
-    X = np.repeat(P[items], counts, axis=0)
-    c = np.cross(P[vf_next[flat]] - X, P[vf_prev[flat]] - X)
-    return np.add.reduceat(c, seg, axis=0)
-
-
 def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
     """Area vectors and ring sums (over the ``next`` corners), as the numba twin."""
     flat, seg, counts = _gather(vf_off, items)
@@ -71,8 +64,8 @@ def _batches(order, offsets):
             yield lo, hi, order[lo:hi]
 
 
-def sweep_volume_node(P, order, offsets, vv_off, vv_idx, vf_off, vf_next, vf_prev,
-                      vf_ref, cn0, cn1, relax, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
+                      guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A, sums, deg = _area_and_ring(P, V, vf_off, vf_next, vf_prev)
@@ -123,8 +116,8 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
         rejected[lo:hi] = bad
 
 
-def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
-                      vf_prev, vf_ref, relax, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1, s1, n1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
         A2, s2, n2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
@@ -152,11 +145,11 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, v
                  rejected, propose)
 
 
-def sweep_tsur_edge(P, order, offsets, edges, wings, vv_off, vv_idx, vf_off, vf_next,
-                    vf_prev, vf_ref, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                    relax, guard, moved, rejected):
     def propose(i, j, Es):
-        A1 = _area_vectors(P, i, vf_off, vf_next, vf_prev)
-        A2 = _area_vectors(P, j, vf_off, vf_next, vf_prev)
+        A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
+        A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]
         l1 = np.sqrt(_dot(A1, A1))
         l2 = np.sqrt(_dot(A2, A2))
         ok = (l1 != 0.0) & (l2 != 0.0)
@@ -286,7 +279,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     A = np.zeros((n, 3))
     nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
     if len(nz):
-        A[nz] = _area_vectors(P, nz, vf_off, vf_next, vf_prev)
+        A[nz] = _area_and_ring(P, nz, vf_off, vf_next, vf_prev)[0]
     ref = A[faces[:, 0]]
     ref += A[faces[:, 1]]
     ref += A[faces[:, 2]]

@@ -90,16 +90,16 @@ class _VolumeSmoother(Smoother):
     def _run_node(self, plan):
         t, g, s = self._t, self.geometry, plan.schedule
         self.kernels.sweep_volume_node(
-            g.positions, s.order, s.offsets, t.vv_offsets, t.vv_indices, t.vf_offsets,
-            t.vf_next, t.vf_prev, self.vf_ref, g.crease_n0, g.crease_n1,
-            self.relax, self.guard, plan.moved, plan.rejected)
+            g.positions, s.order, s.offsets, t.vf_offsets, t.vf_next, t.vf_prev,
+            self.vf_ref, g.crease_n0, g.crease_n1, self.relax, self.guard, plan.moved,
+            plan.rejected)
         return plan.summary()
 
     def _run_edge(self, plan, kernel):
         t, g, s = self._t, self.geometry, plan.schedule
-        kernel(g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vv_offsets,
-               t.vv_indices, t.vf_offsets, t.vf_next, t.vf_prev, self.vf_ref, self.relax,
-               self.guard, plan.moved, plan.rejected)
+        kernel(g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
+               t.vf_next, t.vf_prev, self.vf_ref, self.relax, self.guard, plan.moved,
+               plan.rejected)
         return plan.summary()
 
 
