@@ -155,3 +155,29 @@ def test_non_planar_polygon_is_rejected():
         tc.smooth_polygon_3d(pts)
     with pytest.raises(ValueError, match="collinear"):
         plane_basis(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float))
+
+
+def test_scattered_numbering_is_reordered_and_written_back():
+    from trimesh_conserve.adapters import morton_order, poor_locality
+
+    base = trimesh.creation.icosphere(5)
+    rng = np.random.default_rng(0)
+    shuffle = rng.permutation(len(base.vertices))
+    rank = np.empty_like(shuffle)
+    rank[shuffle] = np.arange(len(shuffle))
+    mesh = trimesh.Trimesh(base.vertices[shuffle] * 1.0, rank[base.faces], process=False)
+    assert poor_locality(mesh.faces) and not poor_locality(base.faces)
+    a = MeshAdapter(mesh)
+    assert not np.array_equal(a.first, np.arange(len(mesh.vertices)))
+    assert not poor_locality(a.table.faces)
+    same = a.to_trimesh(a.vertices)
+    assert np.array_equal(same.vertices, mesh.vertices)
+    s = tc.VolumeEdgeSmoother(a).run(5)
+    out = s.to_trimesh()
+    assert np.array_equal(out.faces, mesh.faces)
+    assert abs(out.volume / mesh.volume - 1) < 1e-12 * 5
+    # the same geometry, numbered well, smooths to a surface just as smooth
+    ref = tc.smooth(base, "volume-edge", sweeps=5)
+    assert abs(tc.checks.roughness(out) - tc.checks.roughness(ref)) < 0.1
+    order = morton_order(mesh.vertices)
+    assert sorted(order) == list(range(len(mesh.vertices)))

@@ -21,7 +21,8 @@ def test_edge_weights_equal_trimesh_inverse_distance(sphere):
     s = tc.LaplacianSmoother(sphere, weights="edge")
     W = weight_matrix(s.geometry, "edge").toarray()
     L = trimesh.smoothing.laplacian_calculation(sphere, equal_weight=False).toarray()
-    np.testing.assert_allclose(W, L, atol=1e-13)
+    first = s.geometry.adapter.first  # working order -> mesh order
+    np.testing.assert_allclose(W, L[np.ix_(first, first)], atol=1e-13)
 
 
 def test_cotangent_weights_are_convex_and_flat_exact():

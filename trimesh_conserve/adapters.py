@@ -25,7 +25,8 @@ from trimesh import grouping
 from .checks import check_indices
 from .tables import CurveTable, SurfaceTable
 
-__all__ = ["MeshAdapter", "PathAdapter", "plane_basis", "to_plane", "from_plane"]
+__all__ = ["MeshAdapter", "PathAdapter", "morton_order", "poor_locality", "plane_basis",
+           "to_plane", "from_plane"]
 
 
 def _finite(array, what):
@@ -37,6 +38,46 @@ def _finite(array, what):
         )
 
 
+def poor_locality(faces, window=1024, threshold=0.1):
+    """
+    True when fewer than ``threshold`` of the faces have all their vertex indices
+    within ``window`` of each other: a numbering that scatters neighbours over memory
+    (a shuffled export, say), which slows the kernels down two- to threefold.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) == 0:
+        return False
+    gap = np.maximum(np.abs(f[:, 0] - f[:, 1]), np.abs(f[:, 1] - f[:, 2]))
+    return bool(np.mean(gap < window) < threshold)
+
+
+def morton_order(points, bits=10):
+    """
+    Order of points along a Morton (Z-order) curve over their bounding box.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    bits : int
+      Cells per axis are 2**bits.
+
+    Returns
+    -------
+    order : (n,) int64
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = p.min(axis=0)
+    span = np.maximum(p.max(axis=0) - lo, 1e-300)
+    q = np.minimum(((p - lo) / span * (1 << bits)).astype(np.int64), (1 << bits) - 1)
+    code = np.zeros(len(p), dtype=np.int64)
+    for b in range(bits):  # interleave the bits of the three cell indices
+        for axis in range(3):
+            code |= ((q[:, axis] >> b) & 1) << (3 * b + axis)
+    return np.argsort(code, kind="stable")
+
+
 class MeshAdapter:
     """
     Weld a Trimesh for topology and write results back.
@@ -46,6 +87,11 @@ class MeshAdapter:
     mesh : trimesh.Trimesh
     weld : bool
       Merge vertices at the same position (to ``digits`` decimals) for topology.
+    reorder : bool or "auto"
+      Number the working (welded) vertices in Morton order of their positions, for
+      memory locality in the kernels; ``"auto"`` does it when the input's numbering
+      is scattered (see :func:`poor_locality`). Results are written back in the
+      input's order.
     non_manifold : {"raise", "pin"}
       Edges shared by more than two faces raise, or have their end points held.
 
@@ -56,12 +102,15 @@ class MeshAdapter:
     table : SurfaceTable
       Topology of the welded mesh.
     vertices : (n, 3) float64
-      Welded vertex positions (the first of every group of duplicates).
+      Welded vertex positions (the first of every group of duplicates), in the
+      working order (see ``reorder``).
     inverse : (N,) int64
       Welded vertex of every original vertex.
+    first : (n,) int64
+      Original vertex of every welded vertex.
     """
 
-    def __init__(self, mesh, weld=True, digits=None, non_manifold="raise"):
+    def __init__(self, mesh, weld=True, digits=None, non_manifold="raise", reorder="auto"):
         if not isinstance(mesh, trimesh.Trimesh):
             raise ValueError(
                 f"expected a trimesh.Trimesh, got {type(mesh).__name__}: load meshes with "
@@ -97,6 +146,16 @@ class MeshAdapter:
         else:
             inverse = np.arange(len(original), dtype=np.int64)
             first = inverse
+        if reorder == "auto":
+            reorder = poor_locality(inverse[faces])
+        if reorder:
+            # number the working vertices along a space-filling (Morton) curve, so that
+            # the kernels read neighbouring vertices from neighbouring memory
+            perm = morton_order(original[first])
+            rank = np.zeros(len(perm), dtype=np.int64)
+            rank[perm] = np.arange(len(perm))
+            inverse = rank[inverse]
+            first = first[perm]
         self.mesh = mesh
         self.original = original
         self.inverse = inverse

@@ -72,7 +72,8 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
     """
     As ``_area_and_ring``, plus the squared radius r2 of moves of i alone that can
     flip no well-oriented face around i (faces that also hold j are left out; they
-    are checked exactly). For a face (i, b, c) with normal o and unit reference r,
+    are checked exactly; their slots sa, sb are returned, -1 if absent). For a face
+    (i, b, c) with normal o and unit reference r,
     moving i by d changes the normal by -d x (c - b), so |d| < min(|o|, o.r) / |c - b|
     keeps o_new . o > 0 and o_new . r > 0.
     """
@@ -87,6 +88,8 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
     sz = 0.0
     num = 1.0  # r2 = num / den, kept as a fraction to avoid divisions
     den = 0.0
+    sa = -1
+    sb = -1
     for s in range(vf_off[i], vf_off[i + 1]):
         b = vf_next[s]
         c = vf_prev[s]
@@ -104,6 +107,10 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
         ay += oy
         az += oz
         if b == j or c == j:
+            if sa < 0:
+                sa = s
+            else:
+                sb = s
             continue
         orr = ox * vf_ref[s, 0] + oy * vf_ref[s, 1] + oz * vf_ref[s, 2]
         if orr <= 0.0:
@@ -117,67 +124,81 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
             num = q
             den = w
     r2 = np.inf if den == 0.0 else num / den
-    return ax, ay, az, sx, sy, sz, r2
+    return ax, ay, az, sx, sy, sz, r2, sa, sb
 
 
 @njit(cache=True)
-def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz,
-                only_j=False):
+def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz):
     """
     True if moving vertex i to (nix, niy, niz), and vertex j (or -1) to
-    (njx, njy, njz), would flip or collapse a well-oriented face around i.
+    (njx, njy, njz), would flip or collapse the face of vertex-face slot s.
 
     A face is well oriented when its normal points the way of its reference
-    ``vf_ref[s]`` (the local orientation of the input surface, stored per vertex-face
-    slot). Such a face must keep new . old > 0 and new . reference > 0. A face
-    folded against its reference may change freely, so that the smoother can
-    unfold it. With ``only_j`` only the faces that hold both i and j are checked.
+    ``vf_ref[s]`` (the local orientation of the input surface). Such a face must
+    keep new . old > 0 and new . reference > 0. A face folded against its reference
+    may change freely, so that the smoother can unfold it.
     """
     xi0 = P[i, 0]
     xi1 = P[i, 1]
     xi2 = P[i, 2]
+    rx = vf_ref[s, 0]
+    ry = vf_ref[s, 1]
+    rz = vf_ref[s, 2]
+    b = vf_next[s]
+    c = vf_prev[s]
+    bx = P[b, 0]
+    by = P[b, 1]
+    bz = P[b, 2]
+    cx = P[c, 0]
+    cy = P[c, 1]
+    cz = P[c, 2]
+    ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
+    if ox * rx + oy * ry + oz * rz <= 0.0:
+        return False
+    if b == j:
+        bx = njx
+        by = njy
+        bz = njz
+    if c == j:
+        cx = njx
+        cy = njy
+        cz = njz
+    mx, my, mz = _cross(bx - nix, by - niy, bz - niz, cx - nix, cy - niy, cz - niz)
+    return mx * ox + my * oy + mz * oz <= 0.0 or mx * rx + my * ry + mz * rz <= 0.0
+
+
+@njit(cache=True)
+def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz):
+    """True if the move of i (and j) would flip or collapse any face around i."""
     for s in range(vf_off[i], vf_off[i + 1]):
-        if only_j and vf_next[s] != j and vf_prev[s] != j:
-            continue
-        rx = vf_ref[s, 0]
-        ry = vf_ref[s, 1]
-        rz = vf_ref[s, 2]
-        b = vf_next[s]
-        c = vf_prev[s]
-        bx = P[b, 0]
-        by = P[b, 1]
-        bz = P[b, 2]
-        cx = P[c, 0]
-        cy = P[c, 1]
-        cz = P[c, 2]
-        ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
-        if ox * rx + oy * ry + oz * rz <= 0.0:
-            continue
-        if b == j:
-            bx = njx
-            by = njy
-            bz = njz
-        if c == j:
-            cx = njx
-            cy = njy
-            cz = njz
-        mx, my, mz = _cross(bx - nix, by - niy, bz - niz, cx - nix, cy - niy, cz - niz)
-        if mx * ox + my * oy + mz * oz <= 0.0 or mx * rx + my * ry + mz * rz <= 0.0:
+        if _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, nix, niy, niz, njx, njy, njz):
             return True
     return False
 
 
 @njit(cache=True)
-def _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard, vf_off, vf_next,
-               vf_prev, vf_ref):
-    """Move vertices i and j unless the guard refuses; True when moved."""
-    if guard and (
-        _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                    n1x, n1y, n1z, n2x, n2y, n2z, shared)
-        or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                       n2x, n2y, n2z, n1x, n1y, n1z, shared)
-    ):
-        return False
+def _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, ia, ib, ja, jb, guard,
+               vf_off, vf_next, vf_prev, vf_ref):
+    """
+    Move vertices i and j unless the guard refuses; True when moved. With ``shared``
+    both moves lie inside their safe radii and only the faces that hold both ends
+    (slots ia, ib of i and ja, jb of j; -1 if absent) need the exact check.
+    """
+    if guard:
+        if shared:
+            for s in (ia, ib):
+                if s >= 0 and _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j,
+                                          n1x, n1y, n1z, n2x, n2y, n2z):
+                    return False
+            for s in (ja, jb):
+                if s >= 0 and _slot_flips(P, j, s, vf_next, vf_prev, vf_ref, i,
+                                          n2x, n2y, n2z, n1x, n1y, n1z):
+                    return False
+        elif (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
+                          n1x, n1y, n1z, n2x, n2y, n2z)
+              or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
+                             n2x, n2y, n2z, n1x, n1y, n1z)):
+            return False
     P[i, 0] = n1x
     P[i, 1] = n1y
     P[i, 2] = n1z
@@ -208,8 +229,8 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             xi1 = P[i, 1]
             xi2 = P[i, 2]
             if guard:
-                ax, ay, az, sx, sy, sz, r2 = _area_ring_radius(P, i, vf_off, vf_next,
-                                                               vf_prev, vf_ref, -1)
+                ax, ay, az, sx, sy, sz, r2, _, _ = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, -1)
             else:
                 ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
                 r2 = np.inf
@@ -282,11 +303,12 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             j = edges[e, 1]
             n1 = vf_off[i + 1] - vf_off[i]
             n2 = vf_off[j + 1] - vf_off[j]
+            ia = ib = ja = jb = -1
             if guard:
-                a1x, a1y, a1z, s1x, s1y, s1z, r1 = _area_ring_radius(P, i, vf_off, vf_next,
-                                                                     vf_prev, vf_ref, j)
-                a2x, a2y, a2z, s2x, s2y, s2z, r2 = _area_ring_radius(P, j, vf_off, vf_next,
-                                                                     vf_prev, vf_ref, i)
+                a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
             else:  # vf_ref is a placeholder then: do not read it
                 a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
                 a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
@@ -350,8 +372,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             # moves inside both safe radii need only the two shared faces checked
             shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
                       and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard,
-                              vf_off, vf_next, vf_prev, vf_ref):
+            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, ia, ib, ja, jb,
+                              guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
@@ -377,11 +399,12 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
+            ia = ib = ja = jb = -1
             if guard:
-                a1x, a1y, a1z, _, _, _, r1 = _area_ring_radius(P, i, vf_off, vf_next,
-                                                               vf_prev, vf_ref, j)
-                a2x, a2y, a2z, _, _, _, r2 = _area_ring_radius(P, j, vf_off, vf_next,
-                                                               vf_prev, vf_ref, i)
+                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
             else:  # vf_ref is a placeholder then: do not read it
                 a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
                 a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
@@ -422,8 +445,8 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             n2y = P[j, 1] + s2 * ny
             n2z = P[j, 2] + s2 * nz
             shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
-            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, guard,
-                              vf_off, vf_next, vf_prev, vf_ref):
+            if not _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, ia, ib, ja, jb,
+                              guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(abs(s1), abs(s2))
