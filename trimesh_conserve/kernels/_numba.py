@@ -867,3 +867,25 @@ def build_surface_tables(faces, n):
                 twin[h] = -1
     return (status, vf_off, vf_faces, vf_next, vf_prev, vv_off, vv_idx, edges,
             halfedge_edge, twin, wings, edge_faces, count)
+
+
+@njit(cache=True, parallel=True)
+def curve_signed_areas(P, offsets):
+    """Shoelace signed area of every curve, closed back to its first point."""
+    nc = len(offsets) - 1
+    out = np.zeros(nc)
+    for c in prange(nc):
+        lo = offsets[c]
+        hi = offsets[c + 1]
+        ox = P[lo, 0]
+        oy = P[lo, 1]
+        total = 0.0
+        for k in range(lo, hi):
+            m = k + 1 if k + 1 < hi else lo
+            ax = P[k, 0] - ox
+            ay = P[k, 1] - oy
+            bx = P[m, 0] - ox
+            by = P[m, 1] - oy
+            total += ax * by - ay * bx
+        out[c] = 0.5 * total
+    return out

@@ -291,3 +291,18 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
 def mean_edge_length(P, edges):
     d = P[edges[:, 0]] - P[edges[:, 1]]
     return float(np.sqrt(_dot(d, d)).sum() / max(len(edges), 1))
+
+
+def curve_signed_areas(P, offsets):
+    """Shoelace signed area of every curve, closed back to its first point."""
+    n = len(P)
+    sizes = np.diff(offsets)
+    curve = np.repeat(np.arange(len(sizes)), sizes)
+    nxt = np.arange(1, n + 1)
+    last = offsets[1:] - 1
+    nxt[last[sizes > 0]] = offsets[:-1][sizes > 0]
+    origin = P[offsets[:-1]][curve]
+    a = P - origin
+    b = P[nxt] - origin
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return 0.5 * np.bincount(curve, weights=cross, minlength=len(sizes))

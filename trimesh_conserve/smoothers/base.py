@@ -147,7 +147,9 @@ class CurveGeometry:
     def quantity(self, kernels=None, positions=None):
         """Per-curve signed areas (2-D curves only)."""
         P = self.positions if positions is None else positions
-        return self.curves.signed_areas(P)
+        if kernels is None or P.shape[1] != 2:
+            return self.curves.signed_areas(P)
+        return kernels.curve_signed_areas(P, self.curves.offsets)
 
     def neighbors_csr(self):
         return self.curves.neighbors_csr()
