@@ -293,3 +293,11 @@ def test_shared_drawings(path, method):
     out = s.to_path2d()
     discretised = adapter.to_path2d(adapter.curves.points)
     assert out.area == pytest.approx(discretised.area, rel=1e-11)
+
+
+def test_tsur_class_on_a_curve_is_the_edge_relaxation():
+    path = pixel_disk()
+    s = tc.TsurSmoother(path)
+    assert isinstance(s, tc.AreaEdgeSmoother)
+    out = s.run(5).to_path2d()
+    assert np.array_equal(out.vertices, tc.smooth(path, "area-edge", sweeps=5).vertices)

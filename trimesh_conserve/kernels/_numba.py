@@ -1,7 +1,10 @@
 """
-numba kernels. Every function has a twin of the same name and signature in
-``_numpy.py``; both run the batches of a :class:`~trimesh_conserve.schedule.Schedule`
-one after another and the operations of a batch in parallel (``prange``).
+numba kernels. Every sweep kernel (and the set-up helpers ``slot_references``,
+``mean_edge_length``, ``curve_signed_areas``) has a twin of the same name and signature
+in ``_numpy.py``; the sweep kernels run the batches of a
+:class:`~trimesh_conserve.schedule.Schedule` one after another and the operations of a
+batch in parallel (``prange``). The table builder and the greedy colourings have their
+numpy counterparts in ``tables.py`` and ``schedule.py``.
 
 Arguments shared by the sweep kernels
 -------------------------------------

@@ -178,11 +178,22 @@ class TsurSmoother(_VolumeSmoother):
 
     One sweep is the vertex balance of every movable vertex (the single-node method
     with the ring centroid as target) followed by undulation removal on every edge
-    whose end points are free. On curves ``tsur`` is the edge relaxation of
-    :class:`~trimesh_conserve.AreaEdgeSmoother`.
+    whose end points are free. Given a Path2D or CurveTable it returns an
+    :class:`~trimesh_conserve.AreaEdgeSmoother`: on curves TSUR is the edge relaxation.
     """
 
     method = "tsur"
+
+    def __new__(cls, geometry=None, **kwargs):
+        # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
+        from .base import _is_path2d
+        from ..tables import CurveTable
+
+        if _is_path2d(geometry) or isinstance(geometry, CurveTable):
+            from .area import AreaEdgeSmoother
+
+            return AreaEdgeSmoother(geometry, **kwargs)
+        return super().__new__(cls)
 
     def __init__(self, geometry, **kwargs):
         super().__init__(geometry, **kwargs)
