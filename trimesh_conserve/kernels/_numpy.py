@@ -57,10 +57,15 @@ def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev,
     return np.logical_or.reduceat(bad, seg)
 
 
+# operations of one batch are independent, so a batch may run in pieces: this bounds
+# the temporaries (and so the memory) of the vectorised steps on large meshes
+CHUNK = 1 << 15
+
+
 def _batches(order, offsets):
     for j in range(len(offsets) - 1):
-        lo, hi = offsets[j], offsets[j + 1]
-        if hi > lo:
+        for lo in range(offsets[j], offsets[j + 1], CHUNK):
+            hi = min(lo + CHUNK, offsets[j + 1])
             yield lo, hi, order[lo:hi]
 
 
@@ -270,16 +275,21 @@ def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected)
 
 def signed_volume(P, faces, ox, oy, oz):
     o = np.array([ox, oy, oz])
-    a = P[faces[:, 0]] - o
-    return float(_dot(a, np.cross(P[faces[:, 1]] - o, P[faces[:, 2]] - o)).sum() / 6.0)
+    total = 0.0
+    for lo in range(0, len(faces), 8 * CHUNK):  # in pieces, to bound the temporaries
+        f = faces[lo:lo + 8 * CHUNK]
+        a = P[f[:, 0]] - o
+        total += float(_dot(a, np.cross(P[f[:, 1]] - o, P[f[:, 2]] - o)).sum())
+    return total / 6.0
 
 
 def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     n = len(vf_off) - 1
     A = np.zeros((n, 3))
     nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
-    if len(nz):
-        A[nz] = _area_and_ring(P, nz, vf_off, vf_next, vf_prev)[0]
+    for lo in range(0, len(nz), 8 * CHUNK):  # in pieces, to bound the temporaries
+        part = nz[lo:lo + 8 * CHUNK]
+        A[part] = _area_and_ring(P, part, vf_off, vf_next, vf_prev)[0]
     ref = A[faces[:, 0]]
     ref += A[faces[:, 1]]
     ref += A[faces[:, 2]]
