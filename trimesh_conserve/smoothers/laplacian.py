@@ -129,7 +129,7 @@ class LaplacianSmoother(_Linear):
     --------
     >>> import trimesh, trimesh_conserve as tc
     >>> s = tc.LaplacianSmoother(trimesh.creation.icosphere(), lamb=0.5).run(5)
-    >>> s.to_trimesh().volume < trimesh.creation.icosphere().volume   # it shrinks
+    >>> bool(s.to_trimesh().volume < trimesh.creation.icosphere().volume)   # it shrinks
     True
     """
 

@@ -133,7 +133,7 @@ class VolumeNodeSmoother(_VolumeSmoother):
     >>> import trimesh, trimesh_conserve as tc
     >>> m = trimesh.creation.icosphere(3)
     >>> s = tc.VolumeNodeSmoother(m).run(5)
-    >>> abs(s.to_trimesh().volume / m.volume - 1) < 1e-12
+    >>> bool(abs(s.to_trimesh().volume / m.volume - 1) < 1e-12)
     True
     """
 
