@@ -181,3 +181,41 @@ def test_scattered_numbering_is_reordered_and_written_back():
     assert abs(tc.checks.roughness(out) - tc.checks.roughness(ref)) < 0.1
     order = morton_order(mesh.vertices)
     assert sorted(order) == list(range(len(mesh.vertices)))
+
+
+def test_open_lines_drawn_piece_by_piece_are_joined():
+    # an open zig-zag drawn as separate two-point lines (as DXF LINE entities are),
+    # some of them reversed, plus a separate closed square made of four lines
+    x = np.linspace(0, 10, 21)
+    zig = np.column_stack((x, 0.3 * (-1) ** np.arange(21)))
+    sq = np.array([[20, 0], [22, 0], [22, 2], [20, 2]], float)
+    verts = np.vstack((zig, sq))
+    ents = [Line([k + 1, k] if k % 3 == 0 else [k, k + 1]) for k in range(20)]
+    ents += [Line([21 + k, 21 + (k + 1) % 4]) for k in range(4)]
+    p = Path2D(entities=ents, vertices=verts, process=False)
+    a = PathAdapter(p)
+    c = a.curves
+    assert c.n_curves == 2
+    assert sorted(c.sizes.tolist()) == [4, 21]
+    open_curve = int(np.flatnonzero(~c.closed)[0])
+    pts = c.points[c.offsets[open_curve]:c.offsets[open_curve + 1]]
+    assert {tuple(pts[0]), tuple(pts[-1])} == {tuple(zig[0]), tuple(zig[-1])}
+    assert np.allclose(np.abs(np.diff(pts[:, 0])), 0.5)  # in order along the zig-zag
+    out = tc.smooth(p, "area-edge", sweeps=5)
+    b = PathAdapter(out).curves
+    # the interior joints moved, the two free ends did not, the chord area is kept
+    assert np.abs(out.vertices[1:20] - p.vertices[1:20]).max() > 0.05
+    np.testing.assert_array_equal(out.vertices[[0, 20]], p.vertices[[0, 20]])
+    np.testing.assert_allclose(b.signed_areas(), c.signed_areas(), rtol=1e-12, atol=1e-12)
+    assert np.array_equal(a.to_path2d(c.points).vertices, p.vertices)
+
+
+def test_branching_open_lines_keep_the_branch_point():
+    verts = np.array([[0, 0], [1, 0], [2, 0.5], [3, 0], [2, 1.5], [2, 3.0]], float)
+    ents = [Line([0, 1]), Line([1, 2]), Line([2, 3]), Line([2, 4]), Line([4, 5])]
+    p = Path2D(entities=ents, vertices=verts, process=False)
+    a = PathAdapter(p)
+    branch = np.flatnonzero(a.vertex_index == 2)
+    assert len(branch) >= 2 and a.shared[branch].all()  # used by several curves: fixed
+    out = tc.smooth(p, "area-node", sweeps=3)
+    np.testing.assert_array_equal(out.vertices[2], p.vertices[2])

@@ -11,7 +11,9 @@ Adapters between trimesh objects and the neighbourhood tables.
   through ``entity.points``; ``Arc``, ``Bezier`` and ``BSpline`` entities are
   discretised with ``entity.discrete`` and come back as ``Line`` entities through the
   discretised points, so the conserved area is that of the discretised polygon.
-  Vertices used by more than one curve (loops that touch) stay fixed.
+  Open entities that meet end to end (a DXF polyline drawn as separate LINEs) are
+  joined into one open curve; vertices used by more than one curve (loops that touch,
+  branch points) stay fixed.
 * :func:`plane_basis`, :func:`to_plane`, :func:`from_plane`: a planar polygon in 3-D
   to 2-D coordinates in its plane and back (thesis section 3.3).
 
@@ -214,6 +216,50 @@ def _entity_chain(entity, vertices, scale):
     return out, pts
 
 
+def _open_chains(entities, dangling):
+    """
+    Open entities joined end to end into polylines: a chain runs through vertices
+    where exactly two open entities meet and stops at free ends and at branch points.
+
+    Returns
+    -------
+    chains : list of list of (entity index, reversed)
+    """
+    if not dangling:
+        return []
+    ends = np.array([[e.points[0], e.points[-1]] for e in (entities[k] for k in dangling)])
+    degree = np.bincount(ends.ravel())
+    at = {}
+    for k, (a, b) in enumerate(ends):
+        at.setdefault(int(a), []).append(k)
+        at.setdefault(int(b), []).append(k)
+    used = np.zeros(len(dangling), dtype=bool)
+    chains = []
+
+    def walk(k, v):
+        chain = []
+        while True:
+            used[k] = True
+            a, b = ends[k]
+            flip = a != v
+            chain.append((dangling[k], bool(flip)))
+            v = int(a if flip else b)
+            if degree[v] != 2:
+                return chain
+            nxt = [m for m in at[v] if not used[m]]
+            if not nxt:
+                return chain
+            k = nxt[0]
+
+    # start at free ends and branch points, then whatever is left (cycles)
+    starts = [v for v in at if degree[v] != 2] + list(at)
+    for v in starts:
+        for k in at[v]:
+            if not used[k]:
+                chains.append(walk(k, v))
+    return chains
+
+
 class PathAdapter:
     """
     Turn a Path2D into a CurveTable and write results back.
@@ -271,19 +317,30 @@ class PathAdapter:
             closed.append(True)
             entity_of_chunk.append(spans)
         dangling = [e for e in geometric if e not in in_loops]
-        for e in dangling:
-            i, p = _entity_chain(work.entities[e], vertices, scale)
-            if len(i) > 1 and i[0] == i[-1] and i[0] >= 0:
-                # a closed entity that closed_paths did not list
+        for chain in _open_chains(work.entities, dangling):
+            ids, pts, spans, start = [], [], [], 0
+            for k, (e, flip) in enumerate(chain):
+                i, p = _entity_chain(work.entities[e], vertices, scale)
+                if flip:
+                    i, p = i[::-1], p[::-1]
+                # entity e covers chain points start .. start + len(i) - 1; consecutive
+                # entities share their joint, which is kept once
+                spans.append((e, start, len(i)))
+                ids.append(i if k == 0 else i[1:])
+                pts.append(p if k == 0 else p[1:])
+                start += len(i) - 1
+            i = np.concatenate(ids)
+            p = np.concatenate(pts)
+            if len(i) > 2 and i[0] == i[-1] and i[0] >= 0:
+                # a closed entity (or chain) that closed_paths did not list
                 idx_chunks.append(i[:-1])
                 pt_chunks.append(p[:-1])
                 closed.append(True)
-                entity_of_chunk.append([(e, 0, len(i))])
-                continue
-            idx_chunks.append(i)
-            pt_chunks.append(p)
-            closed.append(False)
-            entity_of_chunk.append([(e, 0, len(i))])
+            else:
+                idx_chunks.append(i)
+                pt_chunks.append(p)
+                closed.append(False)
+            entity_of_chunk.append(spans)
         if not idx_chunks:
             raise ValueError("the path has no Line, Arc, Bezier or BSpline entities to smooth")
         sizes = np.array([len(c) for c in idx_chunks], dtype=np.int64)
