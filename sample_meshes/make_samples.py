@@ -16,7 +16,7 @@ import trimesh
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from trimesh_conserve.samples import SAMPLES, write_samples  # noqa: E402
+from trimesh_conserve.samples import write_samples  # noqa: E402
 
 DESCRIPTIONS = {
     "noisy_icosphere": "unit icosphere (3 subdivisions) with Gaussian noise, sigma 0.02",

@@ -107,7 +107,7 @@ def volume_node_loop(vertices, faces, order):
         ring = sorted(ref["vv"][i])
         d = x[ring].mean(axis=0) - x[i]
         A = np.zeros(3)
-        for f, b, c in ref["vf"][i]:
+        for _f, b, c in ref["vf"][i]:
             A += np.cross(x[b] - x[i], x[c] - x[i])
         nh = A / np.linalg.norm(A)
         x[i] = x[i] + d - (d @ nh) * nh

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-import scipy.sparse as sp
 import trimesh
 
 import trimesh_conserve as tc
