@@ -176,9 +176,14 @@ def test_batch_globs_and_plots(tmp_path, samples_dir):
     assert sorted(os.listdir(out)) == ["noisy_box.ply", "noisy_icosphere.ply", "voxel_ball.ply"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     surf = tmp_path / "surface.png"
+    rep = tmp_path / "surface.json"
     run("smooth", str(samples_dir / "noisy_box.ply"), str(tmp_path / "b.ply"), "--plot",
-        str(surf), "--quiet")
+        str(surf), "--quiet", "--report", str(rep))
     assert surf.stat().st_size > 10000
+    hist = json.loads(rep.read_text())["files"][0]["history"]
+    rough = [h["roughness"] for h in hist]  # recorded per sweep for the plot
+    assert len(rough) == 10 and rough[-1] < json.loads(rep.read_text())["files"][0][
+        "roughness_before"]
     curve = tmp_path / "curve.png"
     run("smooth", str(samples_dir / "pixel_disk.dxf"), str(tmp_path / "d.dxf"), "--plot",
         str(curve), "--quiet")

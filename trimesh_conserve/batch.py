@@ -84,8 +84,12 @@ def smooth_file(task):
         geom = load_geometry(task["input"])
         name, before, rough_before = measure(geom)
         s = make_smoother(geom, task.get("method"), **(task.get("options") or {}))
+        track = None
+        if task.get("roughness_history"):
+            def track(entry, smoother):  # costs one pass over the faces per sweep
+                entry["roughness"] = smoother.geometry.roughness()
         s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
-              progress=task.get("progress", False))
+              progress=task.get("progress", False), callback=track)
         out = s.result()
         _, in_memory, _ = measure(out)
         write_atomic(out, task["output"])

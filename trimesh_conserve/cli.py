@@ -67,7 +67,8 @@ def _cmd_smooth(args):
 
     task = {"input": args.input, "output": args.output, "method": args.method,
             "sweeps": args.sweeps, "tol": args.tol, "options": _options(args),
-            "overwrite": args.overwrite, "progress": _progress(args)}
+            "overwrite": args.overwrite, "progress": _progress(args),
+            "roughness_history": bool(args.plot)}
     rec = smooth_file(task)
     if rec["status"] != "ok":
         print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)

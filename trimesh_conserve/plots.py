@@ -2,7 +2,7 @@
 Pictures for the command line (``--plot FILE.png``; needs matplotlib).
 
 * a curve: before and after drawn over each other;
-* a surface: the per-sweep history (volume drift and largest move) and a
+* a surface: the per-sweep history (volume drift, largest move and roughness) and a
   before/after rendering of the mesh;
 * a batch: drift and time per file.
 """
@@ -95,10 +95,20 @@ def plot_file(record, path, overwrite=False):
     ax1 = fig.add_subplot(1, 3, 1)
     sweeps = [h["sweep"] for h in hist]
     drift = [max(h["drift"], 1e-17) for h in hist]
-    ax1.semilogy(sweeps, drift, "o-", label="volume drift")
-    ax1.semilogy(sweeps, [max(h["max_move"], 1e-17) for h in hist], "s-", label="largest move")
+    ax1.semilogy(sweeps, drift, "o-", color="C0", label="volume drift")
+    ax1.semilogy(sweeps, [max(h["max_move"], 1e-17) for h in hist], "s-", color="C1",
+                 label="largest move")
     ax1.set_xlabel("sweep")
-    ax1.legend()
+    ax1.set_ylabel("relative drift, largest move")
+    lines, labels = ax1.get_legend_handles_labels()
+    if hist and "roughness" in hist[0]:
+        ax2 = ax1.twinx()
+        ax2.plot([0] + sweeps, [record["roughness_before"]] + [h["roughness"] for h in hist],
+                 "^-", color="C2", label="roughness (deg)")
+        ax2.set_ylabel("mean dihedral angle (deg)")
+        l2, lab2 = ax2.get_legend_handles_labels()
+        lines, labels = lines + l2, labels + lab2
+    ax1.legend(lines, labels, loc="upper right")
     ax1.set_title(f"{record['method']}: roughness {record['roughness_before']:.2f} -> "
                   f"{record['roughness_after']:.2f} deg")
     _render(fig.add_subplot(1, 3, 2, projection="3d"), before, "before")

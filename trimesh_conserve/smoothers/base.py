@@ -90,6 +90,10 @@ class SurfaceGeometry:
     def n_points(self):
         return self.table.n_vertices
 
+    def roughness(self):
+        """Mean dihedral angle (degrees) of the current positions."""
+        return float(np.nanmean(self.table.dihedral_angles(self.positions)))
+
     def quantity(self, kernels=None, positions=None):
         """Signed (cone) volume about the initial centroid."""
         P = self.positions if positions is None else positions
@@ -143,6 +147,14 @@ class CurveGeometry:
     @property
     def n_points(self):
         return self.curves.n_points
+
+    def roughness(self):
+        """Mean turning angle (degrees) of the current positions."""
+        c, P = self.curves, self.positions
+        angles = [checks.turning_angles(P[a:b], closed=bool(k))
+                  for a, b, k in zip(c.offsets[:-1], c.offsets[1:], c.closed)]
+        a = np.concatenate(angles) if angles else np.zeros(0)
+        return float(np.degrees(a.mean())) if len(a) else 0.0
 
     def quantity(self, kernels=None, positions=None):
         """Per-curve signed areas (2-D curves only)."""
@@ -262,10 +274,16 @@ class Smoother:
         self.history.append(entry)
         return entry
 
-    def run(self, sweeps=10, tol=None, progress=False):
+    def run(self, sweeps=10, tol=None, progress=False, callback=None):
         """
         Sweep ``sweeps`` times, or until the largest move of a sweep falls below
         ``tol`` times the initial mean edge length, whichever comes first.
+
+        Parameters
+        ----------
+        callback : callable, optional
+          Called as ``callback(entry, smoother)`` after every sweep; it may add keys to
+          the history entry.
 
         Returns
         -------
@@ -282,6 +300,8 @@ class Smoother:
         try:
             for _ in range(sweeps):
                 entry = self.sweep()
+                if callback is not None:
+                    callback(entry, self)
                 if bar is not None:
                     bar.update(1)
                 if limit is not None and entry["max_move"] < limit:
