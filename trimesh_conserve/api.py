@@ -6,6 +6,7 @@ import inspect
 
 import trimesh
 
+from .checks import not_a_geometry
 from .smoothers import (
     AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
     TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
@@ -44,9 +45,7 @@ def _kind(obj):
         return "surface"
     if _is_path2d(obj) or isinstance(obj, CurveTable):
         return "curve"
-    raise ValueError(
-        f"cannot smooth a {type(obj).__name__}: pass a trimesh.Trimesh or a "
-        "trimesh.path.Path2D (a trimesh.Scene: `scene.dump(concatenate=True)`)")
+    raise not_a_geometry(obj)
 
 
 def smoother_class(method, obj):

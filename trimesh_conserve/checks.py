@@ -11,10 +11,18 @@ import numbers
 import numpy as np
 
 __all__ = [
-    "check_indices", "check_relax", "check_sweeps", "check_tol", "check_backend", "check_feature_angle",
+    "not_a_geometry", "check_indices", "check_relax", "check_sweeps", "check_tol", "check_backend", "check_feature_angle",
     "check_positive", "signed_volume", "roughness", "inverted_faces", "body_volumes",
     "mean_edge_length", "turning_angles",
 ]
+
+
+def not_a_geometry(obj):
+    """The ValueError for an object that is neither a Trimesh nor a Path2D."""
+    return ValueError(
+        f"cannot smooth a {type(obj).__name__}: pass a trimesh.Trimesh or a "
+        "trimesh.path.Path2D (a trimesh.Scene: `scene.dump(concatenate=True)`; a planar "
+        "Path3D: `path.to_planar()[0]`; a polygon in space: `smooth_polygon_3d`)")
 
 
 def check_relax(relax):

@@ -193,9 +193,7 @@ def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True,
             raise ValueError("`feature_angle` applies to meshes only; pin curve points with `fixed`")
         geo = CurveGeometry(obj, fixed=fixed)
     else:
-        raise ValueError(
-            f"cannot smooth a {type(obj).__name__}: pass a trimesh.Trimesh or a "
-            "trimesh.path.Path2D (trimesh.Scene: use `scene.dump(concatenate=True)`)")
+        raise checks.not_a_geometry(obj)
     if geo.kind not in kinds:
         raise ValueError(f"method {method!r} does not apply to a {geo.kind}")
     return geo
