@@ -353,3 +353,69 @@ def test_stair_steps_need_edge_relaxation():
     tsur = checks.roughness(tc.smooth(ball, "tsur", sweeps=10))
     assert edge < r0 / 3 and tsur < r0 / 3
     assert node > edge and node > tsur
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_inverse_edge_length_targets(method):
+    mesh = noisy_sphere(3, 0.3, seed=4)
+    s = assert_conserved_each_sweep(mesh, method, sweeps=5, weights="edge")
+    assert checks.roughness(s.to_trimesh()) < checks.roughness(mesh)
+    if have_numba():
+        a = make_smoother(mesh, method, weights="edge", backend="numba").run(5)
+        b = make_smoother(mesh, method, weights="edge", backend="numpy").run(5)
+        np.testing.assert_allclose(a.geometry.positions, b.geometry.positions, atol=1e-10)
+    with pytest.raises(ValueError, match="cotangent"):
+        make_smoother(mesh, method, weights="cotangent")
+
+
+def test_weighted_node_target_is_the_weighted_ring_mean():
+    mesh = noisy_sphere(2, 0.3, seed=5)
+    s = tc.VolumeNodeSmoother(mesh, weights="edge", guard=False)
+    t = s.geometry.table
+    P0 = s.geometry.positions.copy()
+    first = s._nodes.schedule.order[s._nodes.schedule.offsets[0]:s._nodes.schedule.offsets[1]]
+    s.sweep()
+    for i in first[:20]:  # the first batch reads only unmoved positions
+        nb = t.vv_indices[t.vv_offsets[i]:t.vv_offsets[i + 1]]
+        w = 1 / np.linalg.norm(P0[nb] - P0[i], axis=1)
+        d = (w[:, None] * P0[nb]).sum(axis=0) / w.sum() - P0[i]
+        sl = slice(t.vf_offsets[i], t.vf_offsets[i + 1])
+        A = np.cross(P0[t.vf_next[sl]] - P0[i], P0[t.vf_prev[sl]] - P0[i]).sum(axis=0)
+        d -= (d @ A) / (A @ A) * A
+        np.testing.assert_allclose(s.geometry.positions[i], P0[i] + d, atol=1e-13)
+
+
+@pytest.mark.parametrize("weights", ["umbrella", "edge"])
+def test_edge_move_is_the_joint_target_plus_a_common_shift(weights):
+    mesh = noisy_sphere(2, 0.3, seed=6)
+    s = tc.VolumeEdgeSmoother(mesh, weights=weights, guard=False)
+    t = s.geometry.table
+    P0 = s.geometry.positions.copy()
+    sched = s._edges.schedule
+    first = np.ascontiguousarray(sched.order[sched.offsets[0]:sched.offsets[1]])
+    # run the first batch only: its edges read unmoved positions
+    P = P0.copy()
+    moved = np.zeros(len(first))
+    rejected = np.zeros(len(first), dtype=np.int8)
+    s.kernels.sweep_volume_edge(P, first, np.array([0, len(first)]), t.edges, t.edge_wings,
+                                t.vf_offsets, t.vf_next, t.vf_prev, s.vf_ref, 1.0,
+                                weights == "edge", False, moved, rejected)
+    assert (moved > 0).all()
+    for e in first[:20]:
+        i, j = t.edges[e]
+
+        def ring(v, other):
+            nb = t.vv_indices[t.vv_offsets[v]:t.vv_offsets[v + 1]]
+            w = (1 / np.linalg.norm(P0[nb] - P0[v], axis=1) if weights == "edge"
+                 else np.ones(len(nb)))
+            keep = nb != other
+            return w.sum(), (w[keep, None] * P0[nb[keep]]).sum(axis=0), w[~keep][0]
+
+        W1, S1, w = ring(i, j)
+        W2, S2, _ = ring(j, i)
+        # solve X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2
+        M = np.array([[W1, -w], [-w, W2]])
+        X = np.linalg.solve(M, np.vstack((S1, S2)))
+        shift_i = P[i] - X[0]
+        shift_j = P[j] - X[1]
+        np.testing.assert_allclose(shift_i, shift_j, atol=1e-12)  # common shift h n

@@ -28,6 +28,9 @@ def _add_smoothing_options(p):
     p.add_argument("--no-guard", action="store_true",
                    help="do not refuse moves that would invert faces")
     p.add_argument("--backend", choices=("auto", "numba", "numpy"), default=None)
+    p.add_argument("--weights", choices=("umbrella", "edge", "cotangent"), default=None,
+                   help="Laplacian target: ring centroid (default), inverse edge length, "
+                        "or cotangent (baselines only)")
     p.add_argument("--non-manifold", choices=("raise", "pin"), default=None,
                    help="edges shared by more than two faces (e.g. voxels touching along "
                         "an edge): fail (default) or hold their vertices fixed (meshes)")
@@ -42,7 +45,8 @@ def _add_smoothing_options(p):
 
 def _options(args):
     opts = {"relax": args.relax, "feature_angle": args.feature_angle,
-            "backend": args.backend, "non_manifold": args.non_manifold}
+            "backend": args.backend, "non_manifold": args.non_manifold,
+            "weights": args.weights}
     if args.no_guard:
         opts["guard"] = False
     return {k: v for k, v in opts.items() if v is not None}

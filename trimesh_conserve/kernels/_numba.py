@@ -71,6 +71,36 @@ def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
 
 
 @njit(cache=True)
+def _weighted_ring(P, i, vf_off, vf_next, skip):
+    """
+    Inverse-edge-length weights around interior vertex i: their total W, the
+    weighted sum S of the neighbours other than ``skip`` and the weight of ``skip``.
+    """
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    total = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    wskip = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        dx = P[b, 0] - xi0
+        dy = P[b, 1] - xi1
+        dz = P[b, 2] - xi2
+        w = 1.0 / max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-300)
+        total += w
+        if b == skip:
+            wskip = w
+        else:
+            sx += w * P[b, 0]
+            sy += w * P[b, 1]
+            sz += w * P[b, 2]
+    return total, sx, sy, sz, wskip
+
+
+@njit(cache=True)
 def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
     """
     As ``_area_and_ring``, plus the squared radius r2 of moves of i alone that can
@@ -213,7 +243,7 @@ def _move_pair(P, i, j, n1x, n1y, n1z, n2x, n2y, n2z, shared, ia, ib, ja, jb, gu
 
 @njit(cache=True, parallel=True)
 def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
-                      guard, moved, rejected):
+                      weighted, guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -261,7 +291,10 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
                 dy = dt * ty
                 dz = dt * tz
             else:
-                deg = vf_off[i + 1] - vf_off[i]
+                if weighted:  # inverse-edge-length target
+                    deg, sx, sy, sz, _ = _weighted_ring(P, i, vf_off, vf_next, -1)
+                else:
+                    deg = vf_off[i + 1] - vf_off[i]
                 dx = sx / deg - xi0  # thesis eq. 4.4: umbrella target
                 dy = sy / deg - xi1
                 dz = sz / deg - xi2
@@ -288,7 +321,7 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
 
 @njit(cache=True, parallel=True)
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      relax, guard, moved, rejected):
+                      relax, weighted, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
 
@@ -317,21 +350,28 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                 a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
                 r1 = np.inf
                 r2 = np.inf
-            # sums of the other neighbours
-            s1x -= P[j, 0]
-            s1y -= P[j, 1]
-            s1z -= P[j, 2]
-            s2x -= P[i, 0]
-            s2y -= P[i, 1]
-            s2z -= P[i, 2]
-            den = n1 * n2 - 1.0
-            # joint umbrella targets, thesis eq. 4.3 and 4.4
-            x1x = (n2 * s1x + s2x) / den
-            x1y = (n2 * s1y + s2y) / den
-            x1z = (n2 * s1z + s2z) / den
-            x2x = (x1x + s2x) / n2
-            x2y = (x1y + s2y) / n2
-            x2z = (x1z + s2z) / n2
+            if weighted:  # inverse-edge-length weights
+                w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
+                w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
+            else:  # umbrella: unit weights, sums of the other neighbours
+                w1 = float(n1)
+                w2 = float(n2)
+                w = 1.0
+                s1x -= P[j, 0]
+                s1y -= P[j, 1]
+                s1z -= P[j, 2]
+                s2x -= P[i, 0]
+                s2y -= P[i, 1]
+                s2z -= P[i, 2]
+            # joint targets X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2 (thesis eq.
+            # 4.3-4.4 for unit weights: X1 = (n2 S1 + S2) / (n1 n2 - 1))
+            den = w1 * w2 - w * w
+            x1x = (w2 * s1x + w * s2x) / den
+            x1y = (w2 * s1y + w * s2y) / den
+            x1z = (w2 * s1z + w * s2z) / den
+            x2x = (s2x + w * x1x) / w2
+            x2y = (s2y + w * x1y) / w2
+            x2z = (s2z + w * x1z) / w2
             # under-relaxed moves, thesis eq. 4.5
             d1x = relax * (x1x - P[i, 0])
             d1y = relax * (x1y - P[i, 1])

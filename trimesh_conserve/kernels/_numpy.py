@@ -32,6 +32,22 @@ def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
     return np.add.reduceat(c, seg, axis=0), np.add.reduceat(Pb, seg, axis=0), counts
 
 
+def _weighted_ring(P, items, vf_off, vf_next, skip=None):
+    """Inverse-edge-length weights: totals W, weighted sums S without ``skip``, w_skip."""
+    flat, seg, counts = _gather(vf_off, items)
+    X = np.repeat(P[items], counts, axis=0)
+    b = vf_next[flat]
+    d = P[b] - X
+    w = 1.0 / np.maximum(np.sqrt(_dot(d, d)), 1e-300)
+    total = np.add.reduceat(w, seg)
+    if skip is None:
+        return total, np.add.reduceat(w[:, None] * P[b], seg, axis=0), None
+    hit = b == np.repeat(skip, counts)
+    ws = np.where(hit, 0.0, w)
+    return (total, np.add.reduceat(ws[:, None] * P[b], seg, axis=0),
+            np.add.reduceat(np.where(hit, w, 0.0), seg))
+
+
 def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref):
     """
     Per item: would moving it (and ``other``, or -1) flip or collapse a face that is
@@ -70,13 +86,15 @@ def _batches(order, offsets):
 
 
 def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
-                      guard, moved, rejected):
+                      weighted, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A, sums, deg = _area_and_ring(P, V, vf_off, vf_next, vf_prev)
         aa = _dot(A, A)
         ok = aa != 0.0
         aa_safe = np.where(ok, aa, 1.0)
+        if weighted:  # inverse-edge-length target
+            deg, sums, _ = _weighted_ring(P, V, vf_off, vf_next)
         d = sums / deg[:, None] - X  # thesis eq. 4.4
         d -= (_dot(d, A) / aa_safe)[:, None] * A  # thesis Alg 4
         crease = cn0[V] >= 0
@@ -122,16 +140,22 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
 
 
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      relax, guard, moved, rejected):
+                      relax, weighted, guard, moved, rejected):
     def propose(i, j, Es):
         A1, s1, n1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
         A2, s2, n2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-        s1 = s1 - P[j]
-        s2 = s2 - P[i]
-        n1 = n1.astype(np.float64)[:, None]
-        n2 = n2.astype(np.float64)[:, None]
-        x1 = (n2 * s1 + s2) / (n1 * n2 - 1.0)  # thesis eq. 4.3
-        x2 = (x1 + s2) / n2  # thesis eq. 4.4
+        if weighted:
+            w1, s1, w = _weighted_ring(P, i, vf_off, vf_next, j)
+            w2, s2, _ = _weighted_ring(P, j, vf_off, vf_next, i)
+            w1, w2, w = w1[:, None], w2[:, None], w[:, None]
+        else:
+            s1 = s1 - P[j]
+            s2 = s2 - P[i]
+            w1 = n1.astype(np.float64)[:, None]
+            w2 = n2.astype(np.float64)[:, None]
+            w = 1.0
+        x1 = (w2 * s1 + w * s2) / (w1 * w2 - w * w)  # thesis eq. 4.3
+        x2 = (s2 + w * x1) / w2  # thesis eq. 4.4
         d1 = relax * (x1 - P[i])  # thesis eq. 4.5
         d2 = relax * (x2 - P[j])
         v = P[wings[Es, 0]] - P[wings[Es, 1]]

@@ -49,10 +49,17 @@ class _Plan:
 class _VolumeSmoother(Smoother):
     kinds = ("surface",)
 
-    def __init__(self, geometry, *, relax=1.0, fixed=None, feature_angle=None,
-                 guard=True, backend="auto", weld=True, non_manifold="raise"):
+    def __init__(self, geometry, *, relax=1.0, weights="umbrella", fixed=None,
+                 feature_angle=None, guard=True, backend="auto", weld=True,
+                 non_manifold="raise"):
         super().__init__(geometry, fixed=fixed, feature_angle=feature_angle, relax=relax,
                          guard=guard, backend=backend, weld=weld, non_manifold=non_manifold)
+        if weights not in ("umbrella", "edge"):
+            hint = (" (cotangent targets are not available in the conserving methods)"
+                    if weights == "cotangent" else "")
+            raise ValueError(f"`weights` must be 'umbrella' or 'edge', got {weights!r}{hint}")
+        self.weights = weights
+        self._weighted = weights == "edge"
         t = self.geometry.table
         self._t = t
         # read by the kernels only when the guard is on
@@ -91,15 +98,17 @@ class _VolumeSmoother(Smoother):
         t, g, s = self._t, self.geometry, plan.schedule
         self.kernels.sweep_volume_node(
             g.positions, s.order, s.offsets, t.vf_offsets, t.vf_next, t.vf_prev,
-            self.vf_ref, g.crease_n0, g.crease_n1, self.relax, self.guard, plan.moved,
-            plan.rejected)
+            self.vf_ref, g.crease_n0, g.crease_n1, self.relax, self._weighted, self.guard,
+            plan.moved, plan.rejected)
         return plan.summary()
 
-    def _run_edge(self, plan, kernel):
+    def _run_edge(self, plan, kernel, weighted=None):
         t, g, s = self._t, self.geometry, plan.schedule
-        kernel(g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-               t.vf_next, t.vf_prev, self.vf_ref, self.relax, self.guard, plan.moved,
-               plan.rejected)
+        args = (g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
+                t.vf_next, t.vf_prev, self.vf_ref, self.relax)
+        if weighted is not None:
+            args = args + (weighted,)
+        kernel(*args, self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
 
@@ -113,6 +122,9 @@ class VolumeNodeSmoother(_VolumeSmoother):
       Consistently wound; closed (positive volume) or open.
     relax : float in (0, 1]
       Fraction of the tangential move; any fraction conserves.
+    weights : {"umbrella", "edge"}
+      Laplacian target: the ring centroid (thesis eq. 4.4) or the inverse-edge-length
+      weighted mean of the ring.
     fixed : (k,) int or (N,) bool, optional
       Vertices (indices of ``mesh.vertices``) that must not move.
     feature_angle : float, optional
@@ -165,7 +177,7 @@ class VolumeEdgeSmoother(_VolumeSmoother):
         self._creases = self._node_plan(crease) if crease.any() else None
 
     def _sweep(self):
-        m, r = self._run_edge(self._edges, self.kernels.sweep_volume_edge)
+        m, r = self._run_edge(self._edges, self.kernels.sweep_volume_edge, self._weighted)
         if self._creases is not None:
             m2, r2 = self._run_node(self._creases)
             m, r = max(m, m2), r + r2
