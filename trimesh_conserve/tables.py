@@ -352,7 +352,7 @@ class SurfaceTable:
         a, b = a[keep], b[keep]
         order = np.argsort(a * self.n_vertices + b, kind="stable")
         a, b = a[order], b[order]
-        return a[0::2].copy(), np.column_stack((b[0::2], b[1::2]))
+        return a[0::2].astype(np.int64), np.column_stack((b[0::2], b[1::2])).astype(np.int64)
 
 
 class CurveTable:
