@@ -105,20 +105,20 @@ def test_numba_and_numpy_agree(method):
     assert [h["rejected"] for h in a.history] == [h["rejected"] for h in b.history]
 
 
-def _sweep_order(s):
-    return s.schedule.order.tolist()
+def _assert_matches_loop(cls, pts, closed, sweeps, reference):
+    """The smoother equals a point-by-point reference run in the schedule's order."""
+    curves = tc.CurveTable(pts, [0, len(pts)], [closed])
+    s = cls(curves, guard=False)
+    order = s.schedule.order.tolist()
+    ref = pts.copy()
+    for _ in range(sweeps):
+        s.sweep()
+        ref = reference(ref, order, closed=closed)
+    np.testing.assert_allclose(s.geometry.positions, ref, atol=1e-12)
 
 
 def test_area_node_equals_the_thesis_algorithm_in_the_same_order():
-    pts = noisy_ring(40, seed=3)
-    curves = tc.CurveTable(pts, [0, len(pts)], [True])
-    s = tc.AreaNodeSmoother(curves, guard=False)
-    order = _sweep_order(s)
-    ref = pts.copy()
-    for _ in range(3):
-        s.sweep()
-        ref = area_node_loop(ref, order)
-    np.testing.assert_allclose(s.geometry.positions, ref, atol=1e-12)
+    _assert_matches_loop(tc.AreaNodeSmoother, noisy_ring(40, seed=3), True, 3, area_node_loop)
 
 
 @pytest.mark.parametrize("closed", [True, False])
@@ -126,14 +126,7 @@ def test_tsur_2d_is_the_edge_relaxation(closed):
     """Thesis Alg 6 (TSUR 2-D) as printed gives what area-edge gives."""
     pts = noisy_ring(37, seed=5) if closed else np.column_stack(
         (np.linspace(0, 6, 37), np.random.default_rng(1).normal(scale=0.2, size=37)))
-    curves = tc.CurveTable(pts, [0, len(pts)], [closed])
-    s = tc.AreaEdgeSmoother(curves, guard=False)
-    order = _sweep_order(s)
-    ref = pts.copy()
-    for _ in range(4):
-        s.sweep()
-        ref = tsur_2d_loop(ref, order, closed=closed)
-    np.testing.assert_allclose(s.geometry.positions, ref, atol=1e-12)
+    _assert_matches_loop(tc.AreaEdgeSmoother, pts, closed, 4, tsur_2d_loop)
     # and the public method names agree
     path = _path_from_loops([pts], [closed])
     a = tc.smooth(path, "tsur", sweeps=4)

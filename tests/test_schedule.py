@@ -17,12 +17,16 @@ def _adjacent(table):
     return adj
 
 
+def _setup(mesh):
+    t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+    return t, _adjacent(t)
+
+
 @pytest.mark.parametrize("mesh", [trimesh.creation.icosphere(2), open_hemisphere(2)])
 def test_node_batches_are_independent(mesh):
-    t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+    t, adj = _setup(mesh)
     movable = ~t.boundary_vertices
     s = schedule.node_schedule(t, movable)
-    adj = _adjacent(t)
     seen = []
     for batch in s.batches():
         members = set(batch.tolist())
@@ -39,10 +43,9 @@ def test_node_batches_are_independent(mesh):
 
 @pytest.mark.parametrize("mesh", [trimesh.creation.icosphere(2), open_hemisphere(2)])
 def test_edge_batches_are_independent(mesh):
-    t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+    t, adj = _setup(mesh)
     active = ~t.boundary_edges
     s = schedule.edge_schedule(t, active)
-    adj = _adjacent(t)
     seen = []
     for batch in s.batches():
         ends = t.edges[batch]
