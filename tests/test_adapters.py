@@ -42,8 +42,8 @@ def test_seams_are_welded_and_move_together(name):
     assert len(out.vertices) == len(mesh.vertices)
     assert np.array_equal(out.faces, mesh.faces)
     # vertices that coincided before still coincide: no cracks
-    groups = a.inverse
-    ref = out.vertices[a.first][groups]
+    groups = a.welded_of_original
+    ref = out.vertices[a.original_of_welded][groups]
     np.testing.assert_array_equal(out.vertices, ref)
     assert np.abs(out.vertices - mesh.vertices).max() > 0
     if name == "quadknot.obj":
@@ -168,7 +168,7 @@ def test_scattered_numbering_is_reordered_and_written_back():
     mesh = trimesh.Trimesh(base.vertices[shuffle] * 1.0, rank[base.faces], process=False)
     assert poor_locality(mesh.faces) and not poor_locality(base.faces)
     a = MeshAdapter(mesh)
-    assert not np.array_equal(a.first, np.arange(len(mesh.vertices)))
+    assert not np.array_equal(a.original_of_welded, np.arange(len(mesh.vertices)))
     assert not poor_locality(a.table.faces)
     same = a.to_trimesh(a.vertices)
     assert np.array_equal(same.vertices, mesh.vertices)

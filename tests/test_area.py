@@ -288,9 +288,11 @@ def test_shared_drawings(path, method):
     assert out.area == pytest.approx(discretised.area, rel=1e-11)
 
 
-def test_tsur_class_on_a_curve_is_the_edge_relaxation():
+def test_tsur_on_a_curve_is_the_edge_relaxation_through_the_registry():
     path = pixel_disk()
-    s = tc.TsurSmoother(path)
-    assert isinstance(s, tc.AreaEdgeSmoother)
-    out = s.run(5).to_path2d()
+    assert tc.REGISTRY[("tsur", "curve")] is tc.AreaEdgeSmoother
+    out = tc.smooth(path, "tsur", sweeps=5)
     assert np.array_equal(out.vertices, tc.smooth(path, "area-edge", sweeps=5).vertices)
+    # the surface class does not turn into another class: it points to the right call
+    with pytest.raises(ValueError, match="method='tsur'.*AreaEdgeSmoother"):
+        tc.TsurSmoother(path)

@@ -145,16 +145,19 @@ def test_fixed_out_of_range_on_polygon():
 
 
 def test_curve_method_on_mesh(mesh):
-    with pytest.raises(ValueError, match="smooths curves"):
+    with pytest.raises(ValueError, match="'area-edge' smooths a trimesh.path.Path2D, not a "
+                       "trimesh.Trimesh: .*use one of the methods .*volume-edge"):
         tc.smooth(mesh, "area-edge")
-    with pytest.raises(ValueError, match="smooths curves"):
+    with pytest.raises(ValueError, match="AreaNodeSmoother works on a trimesh.path.Path2D, "
+                       "not a trimesh.Trimesh"):
         tc.AreaNodeSmoother(mesh)
 
 
 def test_surface_method_on_path(path):
-    with pytest.raises(ValueError, match="smooths meshes"):
+    with pytest.raises(ValueError, match="'volume-edge' smooths a trimesh.Trimesh, not a "
+                       "trimesh.path.Path2D: .*use one of the methods .*area-edge"):
         tc.smooth(path, "volume-edge")
-    with pytest.raises(ValueError, match="smooths meshes"):
+    with pytest.raises(ValueError, match="VolumeNodeSmoother works on a trimesh.Trimesh"):
         tc.VolumeNodeSmoother(path)
 
 

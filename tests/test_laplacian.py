@@ -20,7 +20,7 @@ def test_edge_weights_equal_trimesh_inverse_distance(sphere):
     s = tc.LaplacianSmoother(sphere, weights="edge")
     W = weight_matrix(s.geometry, "edge").toarray()
     L = trimesh.smoothing.laplacian_calculation(sphere, equal_weight=False).toarray()
-    first = s.geometry.adapter.first  # working order -> mesh order
+    first = s.geometry.adapter.original_of_welded  # working order -> mesh order
     np.testing.assert_allclose(W, L[np.ix_(first, first)], atol=1e-13)
 
 

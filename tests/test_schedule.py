@@ -88,9 +88,8 @@ def test_numpy_colouring_equals_greedy_in_priority_order():
 
     if not have_numba():
         pytest.skip("numba not installed")
-    from trimesh_conserve.kernels import get_backend
-
-    k = get_backend("numba")
+    from trimesh_conserve.kernels import colour_numba as k
+    from trimesh_conserve.kernels import colour_numpy
     # a cone apex of valence 80 forces more than 64 edge colours (two mask words)
     n = 80
     t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
@@ -104,13 +103,13 @@ def test_numpy_colouring_equals_greedy_in_priority_order():
         act_v[::7] = False
         act_e = np.ones(t.n_edges, bool)
         act_e[::5] = False
-        _, order_v = schedule._priorities(t.n_vertices)
-        _, order_e = schedule._priorities(t.n_edges)
+        _, order_v = colour_numpy._priorities(t.n_vertices)
+        _, order_e = colour_numpy._priorities(t.n_edges)
         greedy_v = k.greedy_color_nodes(order_v, act_v, t.vv_offsets, t.vv_indices)
         e0 = np.ascontiguousarray(t.edges[:, 0])
         e1 = np.ascontiguousarray(t.edges[:, 1])
         greedy_e = k.greedy_color_edges(order_e, act_e, e0, e1, t.vv_offsets, t.vv_indices,
-                                        schedule._edge_color_words(t))
+                                        schedule.edge_color_words(t))
         assert np.array_equal(schedule.node_schedule(t, act_v, "numpy").colors,
                               schedule.Schedule(greedy_v).colors)
         assert np.array_equal(schedule.edge_schedule(t, act_e, "numpy").colors,

@@ -22,8 +22,8 @@ def _meshes():
     }
 
 
-def check_against_reference(faces, n, method="auto"):
-    t = tc.SurfaceTable(faces, n, method=method)
+def check_against_reference(faces, n, backend="auto"):
+    t = tc.SurfaceTable(faces, n, backend=backend)
     ref = surface_tables(faces, n)
     # twins
     for h in range(3 * len(faces)):
@@ -177,12 +177,12 @@ def test_compiled_and_numpy_tables_are_identical():
         np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), process=False)
     cases = [(m, "raise") for m in _meshes().values()] + [(bowtie, "pin")]
     for mesh, mode in cases:
-        a = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, method="numba")
-        b = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, method="numpy")
+        a = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, backend="numba")
+        b = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, backend="numpy")
         for name in ARRAYS:
             x, y = getattr(a, name), getattr(b, name)
             assert x.dtype == y.dtype and np.array_equal(x, y), name
     with pytest.raises(ValueError, match="non-manifold"):
-        tc.SurfaceTable(bowtie.faces, 5, method="numba")
+        tc.SurfaceTable(bowtie.faces, 5, backend="numba")
     with pytest.raises(ValueError, match="fix_normals"):
-        tc.SurfaceTable(np.array([[0, 1, 2], [0, 1, 3]]), 4, method="numba")
+        tc.SurfaceTable(np.array([[0, 1, 2], [0, 1, 3]]), 4, backend="numba")

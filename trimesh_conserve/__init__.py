@@ -12,7 +12,8 @@ plus the Laplacian, Taubin and global least-squares baselines.
 
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
-from .api import CONSERVING_METHODS, CURVE_METHODS, METHODS, SURFACE_METHODS, register, smooth
+from .api import register, smooth
+from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
 from .smoothers import (
     AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
@@ -27,7 +28,7 @@ __all__ = [
     "TaubinSmoother", "GlobalLaplacianSmoother", "AreaNodeSmoother", "AreaEdgeSmoother",
     "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "SurfaceTable",
     "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
-    "edge_schedule", "register",
+    "edge_schedule", "register", "REGISTRY",
 ]
 
 register()

@@ -24,7 +24,7 @@ import numpy as np
 import trimesh
 from trimesh import grouping
 
-from .checks import check_indices
+from .options import check_indices
 from .tables import CurveTable, SurfaceTable
 
 __all__ = ["MeshAdapter", "PathAdapter", "morton_order", "poor_locality", "plane_basis",
@@ -106,10 +106,12 @@ class MeshAdapter:
     vertices : (n, 3) float64
       Welded vertex positions (the first of every group of duplicates), in the
       working order (see ``reorder``).
-    inverse : (N,) int64
-      Welded vertex of every original vertex.
-    first : (n,) int64
-      Original vertex of every welded vertex.
+    welded_of_original : (N,) int64
+      Maps original to welded: the welded (working) vertex of every vertex of
+      ``mesh.vertices``.
+    original_of_welded : (n,) int64
+      Maps welded to original: one vertex of ``mesh.vertices`` for every welded
+      vertex (the first of its duplicates).
     """
 
     def __init__(self, mesh, weld=True, digits=None, non_manifold="raise", reorder="auto"):
@@ -160,8 +162,8 @@ class MeshAdapter:
             first = first[perm]
         self.mesh = mesh
         self.original = original
-        self.inverse = inverse
-        self.first = first
+        self.welded_of_original = inverse
+        self.original_of_welded = first
         self.vertices = original[first].copy()
         try:
             self.table = SurfaceTable(inverse[faces], len(first), non_manifold=non_manifold)
@@ -176,12 +178,12 @@ class MeshAdapter:
     def map_vertex_indices(self, indices, what="fixed"):
         """Welded indices of original vertex indices, with a range check."""
         idx = check_indices(indices, len(self.original), what)
-        return np.unique(self.inverse[idx])
+        return np.unique(self.welded_of_original[idx])
 
     def displaced(self, positions):
         """Original vertices moved by the welded displacement."""
         positions = np.asarray(positions, dtype=np.float64)
-        return self.original + (positions - self.vertices)[self.inverse]
+        return self.original + (positions - self.vertices)[self.welded_of_original]
 
     def to_trimesh(self, positions):
         """

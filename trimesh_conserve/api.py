@@ -1,98 +1,43 @@
 """
-The one-off entry point ``smooth`` and the method registry.
+The one-off entry point ``smooth`` and the ``smooth_conserving`` methods that
+trimesh objects get on import. Which class serves which method is the registry's
+business (:mod:`trimesh_conserve.registry`).
 """
-
-import inspect
 
 import trimesh
 
-from .checks import not_a_geometry
-from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
-    TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
+from .geometry import input_kind
+from .registry import (
+    CONSERVING_METHODS, CURVE_METHODS, METHODS, SURFACE_METHODS, default_method,
+    smoother_class,
 )
-from .smoothers.base import _is_path2d
-from .tables import CurveTable
 
-__all__ = ["smooth", "METHODS", "SURFACE_METHODS", "CURVE_METHODS", "smoother_class",
-           "register"]
-
-#: method name -> (class for surfaces or None, class for curves or None)
-_REGISTRY = {
-    "laplacian": (LaplacianSmoother, LaplacianSmoother),
-    "taubin": (TaubinSmoother, TaubinSmoother),
-    "global-laplacian": (GlobalLaplacianSmoother, GlobalLaplacianSmoother),
-    "area-node": (None, AreaNodeSmoother),
-    "area-edge": (None, AreaEdgeSmoother),
-    "volume-node": (VolumeNodeSmoother, None),
-    "volume-edge": (VolumeEdgeSmoother, None),
-    # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3)
-    "tsur": (TsurSmoother, AreaEdgeSmoother),
-}
-
-#: every method name
-METHODS = tuple(_REGISTRY)
-#: methods that apply to meshes
-SURFACE_METHODS = tuple(m for m, (s, _) in _REGISTRY.items() if s is not None)
-#: methods that apply to curves
-CURVE_METHODS = tuple(m for m, (_, c) in _REGISTRY.items() if c is not None)
-#: methods that conserve volume or area exactly
-CONSERVING_METHODS = ("area-node", "area-edge", "volume-node", "volume-edge", "tsur")
-
-
-def _kind(obj):
-    if isinstance(obj, trimesh.Trimesh):
-        return "surface"
-    if _is_path2d(obj) or isinstance(obj, CurveTable):
-        return "curve"
-    raise not_a_geometry(obj)
-
-
-def smoother_class(method, obj):
-    """The smoother class that runs ``method`` on ``obj``."""
-    if method not in _REGISTRY:
-        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
-    kind = _kind(obj)
-    cls = _REGISTRY[method][0 if kind == "surface" else 1]
-    if cls is None:
-        if kind == "surface":
-            raise ValueError(
-                f"method {method!r} smooths curves (Path2D), not meshes: use one of "
-                f"{', '.join(SURFACE_METHODS)}")
-        raise ValueError(
-            f"method {method!r} smooths meshes (Trimesh), not curves: use one of "
-            f"{', '.join(CURVE_METHODS)}")
-    return cls
-
-
-def _options(cls):
-    sig = inspect.signature(cls.__init__)
-    names = {p for p in sig.parameters if p not in ("self", "geometry", "kwargs")}
-    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        # subclasses that forward **kwargs take the options of the volume base class
-        for base in cls.__mro__[1:]:
-            if "__init__" in vars(base):
-                names |= _options(base)
-                break
-    return names
+__all__ = ["smooth", "make_smoother", "METHODS", "SURFACE_METHODS", "CURVE_METHODS",
+           "CONSERVING_METHODS", "register"]
 
 
 def make_smoother(obj, method=None, **options):
-    """Build the smoother for ``method`` on ``obj`` (default method by type)."""
+    """
+    Build the smoother for ``method`` on ``obj`` from a dict of options (the form
+    the command line and the batch runner hold them in). ``None`` values mean the
+    method's default; an option the method's class does not take raises.
+    """
     if method is None:
-        method = "volume-edge" if _kind(obj) == "surface" else "area-edge"
+        method = default_method(input_kind(obj))
     cls = smoother_class(method, obj)
-    allowed = _options(cls)
     given = {k: v for k, v in options.items() if v is not None}
-    unknown = sorted(set(given) - allowed)
+    unknown = sorted(set(given) - set(cls.options))
     if unknown:
         raise ValueError(
             f"method {method!r} takes no option {', '.join(map(repr, unknown))}; "
-            f"its options are: {', '.join(sorted(allowed))}")
+            f"its options are: {', '.join(sorted(cls.options))}")
     return cls(obj, **given)
 
 
-def smooth(obj, method=None, sweeps=10, tol=None, progress=False, **options):
+def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
+           weights=None, fixed=None, feature_angle=None, guard=None, backend=None,
+           weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
+           laplacian_weight=None, barycenter_weight=None, anchor_weight=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -110,11 +55,15 @@ def smooth(obj, method=None, sweeps=10, tol=None, progress=False, **options):
       edge length.
     progress : bool
       Show a progress bar (tqdm) over the sweeps.
-    **options
-      Options of the method's smoother class: ``relax``, ``fixed``,
-      ``feature_angle``, ``guard``, ``backend`` for the conserving methods; ``lamb``,
-      ``weights``, ``mu``, ``pass_band``, ... for the baselines. ``None`` means the
-      default.
+    relax, weights, fixed, feature_angle, guard, backend, weld, non_manifold
+      Options of the conserving smoothers (see :class:`VolumeEdgeSmoother`;
+      the curve methods take ``fixed``, ``relax``, ``guard`` and ``backend``).
+    lamb, mu, pass_band, laplacian_weight, barycenter_weight, anchor_weight
+      Options of the baselines (:class:`LaplacianSmoother`, :class:`TaubinSmoother`,
+      :class:`GlobalLaplacianSmoother`).
+
+      ``None`` means the method's default. An option that the method does not
+      take raises a ``ValueError`` listing the ones it does.
 
     Returns
     -------
@@ -128,7 +77,11 @@ def smooth(obj, method=None, sweeps=10, tol=None, progress=False, **options):
     >>> bool(abs(out.volume - m.volume) < 1e-12 * m.volume)
     True
     """
-    s = make_smoother(obj, method, **options)
+    s = make_smoother(
+        obj, method, relax=relax, weights=weights, fixed=fixed, feature_angle=feature_angle,
+        guard=guard, backend=backend, weld=weld, non_manifold=non_manifold, lamb=lamb, mu=mu,
+        pass_band=pass_band, laplacian_weight=laplacian_weight,
+        barycenter_weight=barycenter_weight, anchor_weight=anchor_weight)
     s.run(sweeps=sweeps, tol=tol, progress=progress)
     return s.result()
 

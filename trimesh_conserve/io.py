@@ -69,11 +69,11 @@ def load_geometry(path):
 
 def describe(geom):
     """What a user needs to know before smoothing: a dict of plain values."""
-    from .api import CONSERVING_METHODS, CURVE_METHODS, SURFACE_METHODS
+    from .registry import CONSERVING_METHODS, CURVE_METHODS, SURFACE_METHODS
 
     if isinstance(geom, trimesh.Trimesh):
         info = {
-            "kind": "mesh",
+            "kind": "surface",
             "vertices": int(len(geom.vertices)),
             "faces": int(len(geom.faces)),
         }
@@ -114,7 +114,7 @@ def describe(geom):
     adapter = PathAdapter(geom)
     c = adapter.curves
     return {
-        "kind": "path",
+        "kind": "curve",
         "vertices": int(len(geom.vertices)),
         "entities": int(len(geom.entities)),
         "closed_loops": int(c.closed.sum()),

@@ -27,10 +27,11 @@ along each loop, with the remainder of a closed loop in phases of its own.
 
 import numpy as np
 
-__all__ = ["Schedule", "node_schedule", "edge_schedule", "curve_node_schedule",
-           "curve_edge_schedule"]
+from .kernels import layer
+from .kernels.colour_numpy import segment_reduce
 
-_SEED = 20010301
+__all__ = ["Schedule", "node_schedule", "edge_schedule", "curve_node_schedule",
+           "curve_edge_schedule", "edge_color_words"]
 
 
 class Schedule:
@@ -43,8 +44,9 @@ class Schedule:
       Operation indices sorted by batch.
     offsets : (b + 1,) int64
       Batch ``j`` is ``order[offsets[j]:offsets[j + 1]]``.
-    colors : (k_all,) int64
-      Batch of every operation, -1 for operations that are not scheduled.
+    colors : (k_all,) int32
+      Batch of every operation (colours renumbered 0..b-1 in order), -1 for
+      operations that are not scheduled.
     """
 
     def __init__(self, colors):
@@ -82,116 +84,32 @@ class Schedule:
         return len(self.order)
 
 
-def _segment_reduce(ufunc, values, offsets, empty):
-    """``ufunc.reduceat`` over CSR segments, with ``empty`` for empty segments."""
-    n = len(offsets) - 1
-    out = np.zeros((n,) + values.shape[1:], dtype=values.dtype)
-    out[...] = empty
-    if len(values) == 0:
-        return out
-    nonempty = offsets[1:] > offsets[:-1]
-    starts = offsets[:-1][nonempty]
-    out[nonempty] = ufunc.reduceat(values, starts, axis=0)
-    return out
-
-
-def _lowest_zero_bit(mask):
-    """Index of the lowest zero bit of every row of (k, W) uint64 words."""
-    full = mask == np.uint64(0xFFFFFFFFFFFFFFFF)
-    word = np.argmin(full, axis=1)  # first word with a zero bit
-    w = mask[np.arange(len(mask)), word]
-    free = ~w
-    low = free & (~free + np.uint64(1))
-    # exact for powers of two
-    bit = np.frexp(low.astype(np.float64))[1] - 1
-    return 64 * word.astype(np.int64) + bit
-
-
-def _priorities(n_ops):
-    """Fixed pseudo-random priorities and the order of decreasing priority."""
-    priority = np.random.default_rng(_SEED).permutation(n_ops).astype(np.int64)
-    order = np.empty(n_ops, dtype=np.int64)
-    order[n_ops - 1 - priority] = np.arange(n_ops)
-    return priority, order
-
-
-def _jones_plassmann(priority, incident, conflict, active, words):
-    """
-    Vectorised Jones-Plassmann colouring with the smallest-free-colour rule.
-
-    ``incident(values, ufunc, empty)`` reduces per-operation values to per-vertex
-    values; ``conflict(vertex_values, ufunc, empty)`` reduces them back to every
-    operation over the vertices it conflicts through. Colour masks have ``words``
-    64-bit words. The result equals greedy colouring in decreasing priority order.
-    """
-    n_ops = len(priority)
-    colors = np.full(n_ops, -1, dtype=np.int64)
-    remaining = active.copy()
-    zero = np.zeros(words, dtype=np.uint64)
-    while remaining.any():
-        pr = np.where(remaining, priority, -1)
-        best = conflict(incident(pr, np.maximum, -1), np.maximum, -1)
-        chosen = remaining & (pr >= best)
-        bits = np.zeros((n_ops, words), dtype=np.uint64)
-        done = np.flatnonzero(colors >= 0)
-        c = colors[done]
-        bits[done, c // 64] = np.left_shift(np.uint64(1), (c % 64).astype(np.uint64))
-        forbidden = conflict(incident(bits, np.bitwise_or, zero), np.bitwise_or, zero)
-        colors[chosen] = _lowest_zero_bit(forbidden[chosen])
-        remaining &= ~chosen
-    return colors
-
-
-def _vertex_edges(table):
-    """Vertex -> incident edges, CSR."""
-    n = table.n_vertices
-    ends = table.edges.ravel()
-    ve_order = np.argsort(ends, kind="stable")
-    ve_edges = ve_order // 2
-    ve_off = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(ends, minlength=n), out=ve_off[1:])
-    return ve_off, ve_edges
-
-
-def node_schedule(table, movable, method="auto"):
+def node_schedule(table, movable, backend="auto"):
     """
     Batches of vertices, no two of a batch equal or adjacent.
 
-    Colours are those of greedy colouring in a fixed pseudo-random order (compiled
-    when numba is present; otherwise the same colouring by vectorised
-    Jones-Plassmann rounds).
+    Colours are those of greedy colouring: in index order when compiled (numba),
+    in a fixed pseudo-random priority order by vectorised Jones-Plassmann rounds
+    otherwise.
 
     Parameters
     ----------
     table : SurfaceTable
     movable : (n,) bool
       Vertices that get an operation.
-    method : {"auto", "numba", "numpy"}
+    backend : {"auto", "numba", "numpy"}
 
     Returns
     -------
     schedule : Schedule
       Operations are vertex indices.
     """
-    off, idx = table.vv_offsets, table.vv_indices
     active = np.ascontiguousarray(movable, dtype=bool)
-    k = _schedule_kernels(method)
-    if k is not None:
-        order = np.arange(table.n_vertices, dtype=np.int64)
-        return Schedule(k.greedy_color_nodes(order, active, off, idx))
-    priority, _ = _priorities(table.n_vertices)
-
-    def incident(values, ufunc, empty):
-        return values  # one operation per vertex
-
-    def conflict(vertex_values, ufunc, empty):
-        return ufunc(vertex_values, _segment_reduce(ufunc, vertex_values[idx], off, empty))
-
-    words = int(table.degree.max(initial=0)) // 64 + 1
-    return Schedule(_jones_plassmann(priority, incident, conflict, active, words))
+    k = layer("colour", backend)
+    return Schedule(k.color_nodes(active, table.vv_offsets, table.vv_indices))
 
 
-def edge_schedule(table, active, method="auto"):
+def edge_schedule(table, active, backend="auto"):
     """
     Batches of edges; no end point of one edge of a batch is equal or adjacent to
     an end point of another.
@@ -201,7 +119,7 @@ def edge_schedule(table, active, method="auto"):
     table : SurfaceTable
     active : (e,) bool
       Edges that get an operation.
-    method : {"auto", "numba", "numpy"}
+    backend : {"auto", "numba", "numpy"}
 
     Returns
     -------
@@ -209,49 +127,22 @@ def edge_schedule(table, active, method="auto"):
       Operations are edge indices into ``table.edges``.
     """
     edges = table.edges
-    off, idx = table.vv_offsets, table.vv_indices
     active = np.ascontiguousarray(active, dtype=bool)
-    words = _edge_color_words(table)
-    k = _schedule_kernels(method)
-    if k is not None:
-        e0 = np.ascontiguousarray(edges[:, 0])
-        e1 = np.ascontiguousarray(edges[:, 1])
-        order = np.arange(len(edges), dtype=np.int64)
-        return Schedule(k.greedy_color_edges(order, active, e0, e1, off, idx, words))
-    ve_off, ve_edges = _vertex_edges(table)
-    priority, _ = _priorities(len(edges))
-
-    def incident(values, ufunc, empty):
-        return _segment_reduce(ufunc, values[ve_edges], ve_off, empty)
-
-    def conflict(vertex_values, ufunc, empty):
-        # reduce over the closed neighbourhood, then over both end points
-        closed = ufunc(vertex_values, _segment_reduce(ufunc, vertex_values[idx], off, empty))
-        return ufunc(closed[edges[:, 0]], closed[edges[:, 1]])
-
-    return Schedule(_jones_plassmann(priority, incident, conflict, active, words))
+    e0 = np.ascontiguousarray(edges[:, 0])
+    e1 = np.ascontiguousarray(edges[:, 1])
+    k = layer("colour", backend)
+    return Schedule(k.color_edges(active, e0, e1, table.vv_offsets, table.vv_indices,
+                                  edge_color_words(table)))
 
 
-def _edge_color_words(table):
+def edge_color_words(table):
     """64-bit words enough for every greedy edge colour (bound: conflicting edges)."""
     deg = table.degree
     off, idx = table.vv_offsets, table.vv_indices
-    closed_sum = deg + _segment_reduce(np.add, deg[idx], off, 0)
+    closed_sum = deg + segment_reduce(np.add, deg[idx], off, 0)
     e = table.edges
     bound = int((closed_sum[e[:, 0]] + closed_sum[e[:, 1]]).max(initial=0))
     return bound // 64 + 1
-
-
-def _schedule_kernels(method):
-    if method not in ("auto", "numba", "numpy"):
-        raise ValueError(f"`method` must be 'auto', 'numba' or 'numpy', got {method!r}")
-    if method == "numpy":
-        return None
-    from .kernels import get_backend, have_numba
-
-    if method == "auto" and not have_numba():
-        return None
-    return get_backend("numba")
 
 
 def _curve_phases(curves, active, stride):

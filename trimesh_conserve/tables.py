@@ -32,20 +32,16 @@ A closed curve does not repeat its first point; ``closed[c]`` tells which.
 
 import numpy as np
 
+from .kernels import have_numba, layer, tables_numpy
+from .kernels.tables_numpy import csr_offsets
+from .options import check_backend, check_non_manifold
+
 __all__ = ["SurfaceTable", "CurveTable"]
 
 
 def _readonly(*arrays):
     for a in arrays:
         a.flags.writeable = False
-
-
-def _csr(keys, n):
-    """Offsets of a CSR layout for sorted integer keys in ``[0, n)``."""
-    counts = np.bincount(keys, minlength=n)
-    offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    return offsets
 
 
 class SurfaceTable:
@@ -61,7 +57,7 @@ class SurfaceTable:
     non_manifold : {"raise", "pin"}
       What to do with edges shared by more than two faces: raise, or record them
       (smoothers then hold their end points fixed).
-    method : {"auto", "numba", "numpy"}
+    backend : {"auto", "numba", "numpy"}
       Build with one compiled pass (numba, when installed) or with vectorised
       sorting (numpy); both give the same arrays.
 
@@ -100,9 +96,8 @@ class SurfaceTable:
       more than two faces, or inconsistent winding.
     """
 
-    def __init__(self, faces, n_vertices, non_manifold="raise", method="auto"):
-        if non_manifold not in ("raise", "pin"):
-            raise ValueError(f"`non_manifold` must be 'raise' or 'pin', got {non_manifold!r}")
+    def __init__(self, faces, n_vertices, non_manifold="raise", backend="auto"):
+        non_manifold = check_non_manifold(non_manifold)
         faces = np.asarray(faces)
         n = int(n_vertices)
         it = np.int32 if max(3 * len(faces), n) < 2 ** 31 - 1 else np.int64
@@ -128,110 +123,21 @@ class SurfaceTable:
                 f"{int(np.flatnonzero(repeated)[0])}): remove them with "
                 "`mesh.update_faces(mesh.nondegenerate_faces())`"
             )
-        m = len(faces)
         faces = np.ascontiguousarray(faces, dtype=it)
         self.faces = faces
         self.n_vertices = n
-        if method not in ("auto", "numba", "numpy"):
-            raise ValueError(f"`method` must be 'auto', 'numba' or 'numpy', got {method!r}")
+        backend = check_backend(backend)
         built = None
-        if method != "numpy":
-            from .kernels import get_backend, have_numba
+        if backend == "numba" or (backend == "auto" and have_numba()):
+            built = layer("tables", "numba").build_surface_tables(faces, n)
+            if built[0] == 2 or (built[0] == 1 and non_manifold == "raise"):
+                built = None  # the numpy construction names the problem
+        if built is None:
+            built = tables_numpy.build_surface_tables(faces, n, non_manifold)
+        self._finish(n, *built[1:])
 
-            if method == "numba" or have_numba():
-                built = get_backend("numba").build_surface_tables(faces, n)
-                if built[0] == 2 or (built[0] == 1 and non_manifold == "raise"):
-                    built = None  # the numpy construction names the problem
-        if built is not None:
-            (_, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices, edges,
-             halfedge_edge, twin, edge_wings, edge_faces, counts) = built
-            self._finish(n, twin, halfedge_edge, edges, edge_wings, edge_faces, counts,
-                         vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices)
-            return
-
-        # directed half-edges h = 3f + k : faces[f, k] -> faces[f, (k+1) % 3]
-        src = faces.ravel()
-        dst = faces[:, [1, 2, 0]].ravel()
-        lo = np.minimum(src, dst)
-        hi = np.maximum(src, dst)
-        key = lo.astype(np.int64) * n + hi
-        order = np.argsort(key, kind="stable")
-        skey = key[order]
-        del key
-        start = np.ones(len(skey), dtype=bool)
-        start[1:] = skey[1:] != skey[:-1]
-        del skey
-        group = (np.cumsum(start) - 1).astype(it)
-        counts = np.bincount(group)
-        if counts.max() > 2 and non_manifold == "raise":
-            bad = int(np.count_nonzero(counts > 2))
-            e = order[np.flatnonzero(start)[np.argmax(counts > 2)]]
-            sorted_faces = np.sort(faces, axis=1)
-            n_dup = len(faces) - len(np.unique(sorted_faces, axis=0))
-            hint = (f"{n_dup} faces are duplicates (remove them with "
-                    "`mesh.update_faces(mesh.unique_faces())`); " if n_dup else "")
-            raise ValueError(
-                f"{bad} edges are shared by more than two faces (e.g. vertices "
-                f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; {hint}split it "
-                "into manifold pieces, or pass non_manifold='pin' (--non-manifold pin on "
-                "the command line) to hold the vertices of those edges fixed"
-            )
-        halfedge_edge = np.zeros(3 * m, dtype=it)
-        halfedge_edge[order] = group
-        first = order[np.flatnonzero(start)]
-        n_edges = len(first)
-        edges = np.column_stack((lo[first], hi[first]))
-
-        # twins: groups of two
-        pair = counts[group] == 2
-        h_pair = order[pair]
-        # in sorted order the two members of a pair are consecutive
-        h1 = h_pair[0::2]
-        h2 = h_pair[1::2]
-        same_dir = src[h1] == src[h2]
-        if same_dir.any():
-            e = h1[np.argmax(same_dir)]
-            raise ValueError(
-                f"{int(same_dir.sum())} edges are traversed in the same direction by both "
-                f"of their faces (e.g. vertices {int(src[e])}-{int(dst[e])}): the winding "
-                "is inconsistent; call `mesh.fix_normals()` first"
-            )
-        twin = np.full(3 * m, -1, dtype=it)
-        twin[h1] = h2
-        twin[h2] = h1
-        del h1, h2, h_pair, pair, order, group
-        # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
-        third = faces[:, [2, 0, 1]].ravel()
-        fwd = src < dst
-        slot = np.where(fwd, 0, 1)
-        edge_wings = np.full((n_edges, 2), -1, dtype=it)
-        edge_faces = np.full((n_edges, 2), -1, dtype=it)
-        edge_wings[halfedge_edge, slot] = third
-        edge_faces[halfedge_edge, slot] = np.arange(3 * m, dtype=it) // 3
-        del fwd, slot
-        edge_wings[counts > 2] = -1
-        edge_faces[counts > 2] = -1
-
-        # vertex -> faces
-        vf_order = np.argsort(src, kind="stable")
-        vf_offsets = _csr(src, n).astype(it)
-        vf_faces = (vf_order // 3).astype(it)
-        vf_next = dst[vf_order]
-        vf_prev = third[vf_order]
-        del vf_order, third, dst, src, lo, hi
-
-        # vertex -> neighbours, ascending
-        a = np.concatenate((edges[:, 0], edges[:, 1]))
-        b = np.concatenate((edges[:, 1], edges[:, 0]))
-        vv_order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
-        vv_indices = b[vv_order]
-        vv_offsets = _csr(a, n).astype(it)
-        del a, b, vv_order
-        self._finish(n, twin, halfedge_edge, edges.astype(it), edge_wings, edge_faces, counts,
-                     vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices)
-
-    def _finish(self, n, twin, halfedge_edge, edges, edge_wings, edge_faces, counts,
-                vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices):
+    def _finish(self, n, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices,
+                edges, halfedge_edge, twin, edge_wings, edge_faces, counts):
         nonmanifold_edges = counts > 2
         boundary_edges = counts == 1
         boundary_vertices = np.zeros(n, dtype=bool)
@@ -447,7 +353,7 @@ class CurveTable:
         keep = dst >= 0
         src, dst = src[keep], dst[keep]
         order = np.argsort(src, kind="stable")
-        return _csr(src, p), dst[order]
+        return csr_offsets(src, p), dst[order]
 
     def signed_areas(self, points=None):
         """

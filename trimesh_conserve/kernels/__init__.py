@@ -1,65 +1,119 @@
 """
-Compiled kernels (numba) and their numpy twins.
+Compiled kernels (numba) and their numpy twins, one pair of modules per layer.
 
-``get_backend(name)`` returns the module that implements the sweep kernels:
-``"numba"`` (compiled, each independent batch in parallel), ``"numpy"``
-(vectorised per batch) or ``"auto"`` (numba when it imports, else numpy). Both have
-the same functions with the same signatures and give the same results up to
-round-off.
+=========  ======================  ======================  ==============================
+layer      compiled                numpy twin              used by
+=========  ======================  ======================  ==============================
+tables     ``tables_numba``        ``tables_numpy``        :mod:`trimesh_conserve.tables`
+colour     ``colour_numba``        ``colour_numpy``        :mod:`trimesh_conserve.schedule`
+guard      ``guard_numba``         ``guard_numpy``         the surface sweeps
+surface    ``surface_numba``       ``surface_numpy``       volume-conserving smoothers
+curve      ``curve_numba``         ``curve_numpy``         area-conserving smoothers
+=========  ======================  ======================  ==============================
+
+Imports run one way: tables -> schedule -> kernels -> smoothers. Nothing here
+imports the tables, the schedules or the smoothers.
+
+``get_backend(name)`` returns the sweep functions of one backend (surface sweeps,
+curve sweeps, guard references and measures) as one :class:`Backend`:
+``"numba"`` (compiled, each independent batch in parallel), ``"numpy"`` (vectorised
+per batch) or ``"auto"`` (numba when it imports, else numpy). Both have the same
+functions with the same signatures and give the same results up to round-off.
 """
 
-from . import _numpy
+import importlib
 
-__all__ = ["get_backend", "have_numba"]
+from ..options import check_backend
 
-_numba_module = None
+__all__ = ["get_backend", "have_numba", "layer", "Backend"]
+
+_LAYERS = ("tables", "colour", "guard", "surface", "curve")
+#: the layers whose functions a Backend carries
+_SWEEP_LAYERS = ("guard", "surface", "curve")
+
 _numba_error = None
-
-
-def _load_numba():
-    global _numba_module, _numba_error
-    if _numba_module is None and _numba_error is None:
-        try:
-            from . import _numba as module
-        except Exception as exc:  # numba missing or broken on this platform
-            _numba_error = exc
-        else:
-            _numba_module = module
-    return _numba_module
+_checked = False
 
 
 def have_numba():
-    """True when the numba kernels can be used."""
-    return _load_numba() is not None
+    """True when the compiled kernels can be used."""
+    global _numba_error, _checked
+    if not _checked:
+        _checked = True
+        try:
+            import numba  # noqa: F401
+        except Exception as exc:  # numba missing or broken on this platform
+            _numba_error = exc
+    return _numba_error is None
+
+
+def _resolve(backend):
+    backend = check_backend(backend)
+    if backend == "auto":
+        return "numba" if have_numba() else "numpy"
+    if backend == "numba" and not have_numba():
+        raise ValueError(
+            f"backend='numba' was asked for but numba cannot be imported ({_numba_error}); "
+            "install numba or use backend='numpy'")
+    return backend
+
+
+def layer(name, backend="auto"):
+    """
+    The kernel module of one layer for a backend.
+
+    Parameters
+    ----------
+    name : {"tables", "colour", "guard", "surface", "curve"}
+    backend : {"auto", "numba", "numpy"}
+    """
+    if name not in _LAYERS:
+        raise ValueError(f"unknown kernel layer {name!r}: one of {', '.join(_LAYERS)}")
+    return importlib.import_module(f"{__name__}.{name}_{_resolve(backend)}")
+
+
+class Backend:
+    """
+    The sweep functions of one backend: every name in the ``__all__`` of its guard,
+    surface and curve modules, as attributes.
+
+    Attributes
+    ----------
+    name : {"numba", "numpy"}
+    """
+
+    def __init__(self, name):
+        self.name = name
+        for part in _SWEEP_LAYERS:
+            module = layer(part, name)
+            for func in module.__all__:
+                setattr(self, func, getattr(module, func))
+
+    def __repr__(self):
+        return f"Backend({self.name!r})"
+
+
+_backends = {}
 
 
 def get_backend(name="auto"):
     """
-    The kernel module for a backend name.
+    The sweep functions for a backend name.
 
     Parameters
     ----------
     name : {"auto", "numba", "numpy"}
+
+    Returns
+    -------
+    backend : Backend
 
     Raises
     ------
     ValueError
       For another name, or ``"numba"`` when numba cannot be imported.
     """
-    if name == "numpy":
-        return _numpy
-    if name in ("auto", "numba"):
-        module = _load_numba()
-        if module is not None:
-            return module
-        if name == "numba":
-            raise ValueError(
-                f"backend='numba' was asked for but numba cannot be imported ({_numba_error}); "
-                "install numba or use backend='numpy'"
-            )
-        return _numpy
-    raise ValueError(f"`backend` must be 'auto', 'numba' or 'numpy', got {name!r}")
-
-
-def backend_name(module):
-    return "numba" if module is _numba_module and module is not None else "numpy"
+    resolved = _resolve(name)
+    if resolved not in _backends:
+        _backends[resolved] = Backend(resolved)
+    return _backends[resolved]

@@ -18,11 +18,15 @@ References
 .. [1] A. Kuprat, A. Khamayseh, D. George, L. Larkey, "Volume conserving smoothing
    for piecewise linear curves, surfaces, and triple lines", J. Comput. Phys. 172
    (2001) 99-118.
+.. [2] The thesis on non-parametric area-, volume- and mass-conserving smoothing
+   that this package follows (built on [1]_): Alg 2 and 3 and section 3.3 in
+   chapter 3, Alg 6 in chapter 5.
 """
 
 import numpy as np
 
 from .. import schedule
+from ..options import check_bool, check_relax, check_sweeps
 from ..adapters import from_plane, plane_basis, to_plane  # noqa: F401
 from ..tables import CurveTable
 from .base import Smoother
@@ -32,9 +36,13 @@ __all__ = ["AreaNodeSmoother", "AreaEdgeSmoother", "smooth_polygon_3d"]
 
 class _AreaSmoother(Smoother):
     kinds = ("curve",)
+    conserves = "area"
+    options = ("fixed", "relax", "guard", "backend")
 
     def __init__(self, geometry, *, fixed=None, relax=1.0, guard=True, backend="auto"):
-        super().__init__(geometry, fixed=fixed, relax=relax, guard=guard, backend=backend)
+        self._setup(geometry, fixed=fixed, feature_angle=None, backend=backend)
+        self.relax = check_relax(relax)
+        self.guard = check_bool(guard, "guard")
         c = self.geometry.curves
         if c.dimension != 2:
             raise ValueError(
@@ -45,6 +53,7 @@ class _AreaSmoother(Smoother):
         self.schedule = self._schedule()
         self._moved = np.zeros(len(self.schedule.order))
         self._rejected = np.zeros(len(self.schedule.order), dtype=np.int8)
+        self._start()
 
     def _sweep(self):
         s = self.schedule
@@ -55,7 +64,12 @@ class _AreaSmoother(Smoother):
 
 class AreaNodeSmoother(_AreaSmoother):
     """
-    Single-node area-conserving smoothing of curves (thesis Alg 2).
+    Single-node area-conserving smoothing of curves (thesis Alg 2 of [2]_).
+
+    Point X1 with neighbours X0, X2 moves parallel to the chord X0X2 to the foot of
+    the chord's perpendicular bisector: ``X1 <- (X0 + X2) / 2 + (2A / |c|^2) c_perp``
+    with ``c = X2 - X0``, ``c_perp = (-c_y, c_x)`` and ``2A = c_perp . (X1 - X0)``,
+    so the signed area of the triangle X0 X1 X2, and of the loop, is unchanged.
 
     Parameters
     ----------
@@ -87,11 +101,15 @@ class AreaNodeSmoother(_AreaSmoother):
 
 class AreaEdgeSmoother(_AreaSmoother):
     """
-    Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 = TSUR 2-D).
+    Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 of [2]_ =
+    TSUR 2-D, Alg 6).
 
-    Parameters as :class:`AreaNodeSmoother`. With ``relax`` < 1 both points go that
-    fraction of the way to the trapezoid and then shift together along the chord
-    normal by the amount that restores the area exactly.
+    In the window X0 X1 X2 X3, X1 and X2 move to 1/3 and 2/3 along the chord X0X3 at
+    the common height ``h = 3A / (2 |X3 - X0|)`` above it, with A the signed area of
+    the quadrilateral X0 X1 X2 X3, which the trapezoid keeps. With ``relax`` < 1
+    both points go that fraction of the way and then shift together along the chord
+    normal by the amount that restores the area exactly (the area is linear in it).
+    Parameters as :class:`AreaNodeSmoother`.
     """
 
     method = "area-edge"
@@ -146,8 +164,6 @@ def smooth_polygon_3d(points, method="area-edge", sweeps=10, fixed=None, relax=1
     >>> np.round(out[1], 3)   # thesis Example 3.1, orientation kept
     array([3.056, 3.111, 1.889])
     """
-    from .. import checks
-
     x = np.array(points, dtype=np.float64)
     if x.ndim == 2 and x.shape[1] == 2:
         raise ValueError("`points` are 2-D: smooth them with a Path2D or CurveTable instead")
@@ -158,7 +174,7 @@ def smooth_polygon_3d(points, method="area-edge", sweeps=10, fixed=None, relax=1
     if method not in classes:
         raise ValueError(
             f"`method` for a polygon must be one of {sorted(classes)}, got {method!r}")
-    sweeps = checks.check_sweeps(sweeps)
+    sweeps = check_sweeps(sweeps)
     origin, basis = plane_basis(x, rtol=rtol)
     uv = to_plane(x, origin, basis)
     curves = CurveTable(uv, [0, len(uv)], [bool(closed)])

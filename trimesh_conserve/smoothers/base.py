@@ -1,209 +1,33 @@
 """
-What every smoother shares: the geometry it works on, the sweep loop, the history.
+What every smoother shares: the sweep loop, the history and the output.
 
-A smoother precomputes once in its constructor (tables, schedule), ``sweep()`` does
-one sweep, ``run(sweeps, tol)`` loops and records one history entry per sweep, and
+A smoother precomputes once in its constructor (its geometry from
+:mod:`trimesh_conserve.geometry`, then its schedules), ``sweep()`` does one sweep,
+``run(sweeps, tol)`` loops and records one history entry per sweep, and
 ``to_trimesh()`` / ``to_path2d()`` write a new object. The input is never modified.
+
+A smoother class declares, as class attributes, the ``method`` name it is
+registered under, the input ``kinds`` it works on, what it ``conserves`` (``"volume"``,
+``"area"`` or ``None``) and the keyword ``options`` its constructor takes.
 """
 
 import time
 
 import numpy as np
-import trimesh
 
-from .. import checks
-from ..adapters import MeshAdapter, PathAdapter
-from ..kernels import backend_name, get_backend
-from ..tables import CurveTable
+from ..geometry import make_geometry
+from ..kernels import get_backend
+from ..options import check_backend, check_sweeps, check_tol
 
-__all__ = ["Smoother", "SurfaceGeometry", "CurveGeometry", "make_geometry"]
-
-
-def _is_path2d(obj):
-    try:
-        from trimesh.path import Path2D
-    except Exception:  # pragma: no cover - trimesh.path needs networkx/shapely
-        return False
-    return isinstance(obj, Path2D)
-
-
-class SurfaceGeometry:
-    """
-    A triangle surface ready for smoothing.
-
-    Attributes
-    ----------
-    adapter : MeshAdapter
-    table : SurfaceTable
-    positions : (n, 3) float64
-      Working copy of the welded vertex positions, updated by the smoothers.
-    movable : (n,) bool
-      Not on a boundary, not pinned by ``fixed``, not a crease corner, not isolated.
-    crease_n0, crease_n1 : (n,) int64
-      Crease neighbours of vertices on exactly two crease edges, else -1.
-    free : (n,) bool
-      Movable and not on a crease: these vertices take part in edge operations.
-    """
-
-    kind = "surface"
-    quantity_name = "volume"
-
-    def __init__(self, mesh, fixed=None, feature_angle=None, weld=True, non_manifold="raise"):
-        adapter = (mesh if isinstance(mesh, MeshAdapter)
-                   else MeshAdapter(mesh, weld=weld, non_manifold=non_manifold))
-        table = adapter.table
-        self.adapter = adapter
-        self.table = table
-        self.positions = adapter.vertices.copy()
-        n = table.n_vertices
-        movable = (~table.boundary_vertices & ~table.isolated_vertices
-                   & ~table.nonmanifold_vertices)
-        if fixed is not None:
-            movable[adapter.map_vertex_indices(fixed)] = False
-        self.feature_angle = checks.check_feature_angle(feature_angle)
-        self.crease_n0 = np.full(n, -1, dtype=np.int64)
-        self.crease_n1 = np.full(n, -1, dtype=np.int64)
-        self.crease_edges = np.zeros(table.n_edges, dtype=bool)
-        if self.feature_angle is not None:
-            crease = table.crease_edges(self.positions, self.feature_angle)
-            count = table.crease_vertices(crease)
-            # crease ends and corners stay fixed
-            movable &= (count == 0) | (count == 2)
-            v, nb = table.crease_neighbors(crease)
-            self.crease_n0[v] = nb[:, 0]
-            self.crease_n1[v] = nb[:, 1]
-            self.crease_edges = crease
-        self.movable = movable
-        self.free = movable & (self.crease_n0 < 0)
-        self.origin = self.positions.mean(axis=0)
-        k = get_backend("auto")
-        self.mean_edge_length = float(k.mean_edge_length(self.positions, table.edges))
-        if table.is_closed:
-            vol = self.quantity(k)
-            if vol < 0:
-                raise ValueError(
-                    f"the closed mesh encloses a negative volume ({vol:.6g}): its faces "
-                    "point inwards; call `mesh.invert()` (or `mesh.fix_normals()`) first"
-                )
-
-    @property
-    def n_points(self):
-        return self.table.n_vertices
-
-    def roughness(self):
-        """Mean dihedral angle (degrees) of the current positions."""
-        return float(np.nanmean(self.table.dihedral_angles(self.positions)))
-
-    def quantity(self, kernels=None, positions=None):
-        """Signed (cone) volume about the initial centroid."""
-        P = self.positions if positions is None else positions
-        if kernels is None:
-            return checks.signed_volume(P, self.table.faces, self.origin)
-        o = self.origin
-        return float(kernels.signed_volume(P, self.table.faces, o[0], o[1], o[2]))
-
-    def neighbors_csr(self):
-        return self.table.vv_offsets, self.table.vv_indices
-
-    def output(self):
-        return self.adapter.to_trimesh(self.positions)
-
-
-class CurveGeometry:
-    """
-    Polylines ready for smoothing: from a Path2D, or a CurveTable directly.
-
-    Attributes
-    ----------
-    curves : CurveTable
-    positions : (p, d) float64
-    movable : (p,) bool
-      Not an end point of an open curve, not shared between curves, not ``fixed``.
-    """
-
-    kind = "curve"
-    quantity_name = "area"
-
-    def __init__(self, source, fixed=None):
-        if isinstance(source, CurveTable):
-            self.adapter = None
-            curves = source
-            movable = ~curves.endpoints
-            if fixed is not None:
-                movable[checks.check_indices(fixed, curves.n_points)] = False
-        else:
-            self.adapter = PathAdapter(source)
-            curves = self.adapter.curves
-            movable = ~curves.endpoints & ~self.adapter.shared
-            if fixed is not None:
-                movable[self.adapter.map_vertex_indices(fixed)] = False
-        self.curves = curves
-        self.positions = curves.points.copy()
-        self.movable = movable
-        self.free = movable
-        seg = self.positions[curves.next[curves.next >= 0]] - self.positions[curves.next >= 0]
-        self.mean_edge_length = float(np.linalg.norm(seg, axis=1).mean()) if len(seg) else 0.0
-
-    @property
-    def n_points(self):
-        return self.curves.n_points
-
-    def roughness(self):
-        """Mean turning angle (degrees) of the current positions."""
-        c, P = self.curves, self.positions
-        angles = [checks.turning_angles(P[a:b], closed=bool(k))
-                  for a, b, k in zip(c.offsets[:-1], c.offsets[1:], c.closed)]
-        a = np.concatenate(angles) if angles else np.zeros(0)
-        return float(np.degrees(a.mean())) if len(a) else 0.0
-
-    def quantity(self, kernels=None, positions=None):
-        """Per-curve signed areas (2-D curves only)."""
-        P = self.positions if positions is None else positions
-        if kernels is None or P.shape[1] != 2:
-            return self.curves.signed_areas(P)
-        return kernels.curve_signed_areas(P, self.curves.offsets)
-
-    def neighbors_csr(self):
-        return self.curves.neighbors_csr()
-
-    def output(self):
-        if self.adapter is None:
-            return self.positions.copy()
-        return self.adapter.to_path2d(self.positions)
-
-
-def make_geometry(obj, kinds, method, fixed=None, feature_angle=None, weld=True,
-                  non_manifold="raise"):
-    """Wrap a Trimesh, Path2D or CurveTable, checking the method applies to it."""
-    if isinstance(obj, (SurfaceGeometry, CurveGeometry)):
-        geo = obj
-    elif isinstance(obj, (trimesh.Trimesh, MeshAdapter)):
-        if "surface" not in kinds:
-            raise ValueError(
-                f"method {method!r} smooths curves (Path2D), not meshes: use 'volume-node', "
-                "'volume-edge', 'tsur' or a baseline method on a Trimesh")
-        geo = SurfaceGeometry(obj, fixed=fixed, feature_angle=feature_angle, weld=weld,
-                              non_manifold=non_manifold)
-    elif _is_path2d(obj) or isinstance(obj, CurveTable):
-        if "curve" not in kinds:
-            raise ValueError(
-                f"method {method!r} smooths meshes (Trimesh), not curves: use 'area-node', "
-                "'area-edge', 'tsur' or a baseline method on a Path2D")
-        if feature_angle is not None:
-            raise ValueError("`feature_angle` applies to meshes only; pin curve points with `fixed`")
-        geo = CurveGeometry(obj, fixed=fixed)
-    else:
-        raise checks.not_a_geometry(obj)
-    if geo.kind not in kinds:
-        raise ValueError(f"method {method!r} does not apply to a {geo.kind}")
-    return geo
+__all__ = ["Smoother"]
 
 
 class Smoother:
     """
     Base class: the sweep loop and the history.
 
-    Subclasses set ``method``, ``kinds`` and implement ``_sweep()``, which moves
+    Subclasses set the class attributes below, build in ``__init__`` (calling
+    ``_setup`` first and ``_start`` last) and implement ``_sweep()``, which moves
     ``self.geometry.positions`` in place and returns ``(max_move, rejected)``.
 
     Attributes
@@ -215,20 +39,27 @@ class Smoother:
       ``rejected`` (moves the guard refused) and ``seconds``.
     """
 
+    #: name in the registry (:data:`trimesh_conserve.METHODS`)
     method = None
-    kinds = ("surface", "curve")
+    #: input kinds this class works on: "surface", "curve"
+    kinds = ()
+    #: what the class keeps exactly: "volume", "area" or None
+    conserves = None
+    #: keyword options of the constructor (what ``tc.smooth`` accepts for it)
+    options = ()
 
-    def __init__(self, geometry, *, fixed=None, feature_angle=None, relax=1.0,
-                 guard=True, backend="auto", weld=True, non_manifold="raise"):
+    def _setup(self, geometry, *, fixed, feature_angle, backend, weld=True,
+               non_manifold="raise"):
+        """Build the geometry and pick the kernels; called first by every constructor."""
         self.geometry = make_geometry(
-            geometry, self.kinds, self.method, fixed=fixed,
-            feature_angle=feature_angle, weld=weld, non_manifold=non_manifold)
-        self.relax = checks.check_relax(relax)
-        self.guard = bool(guard)
-        checks.check_backend(backend)
-        self.kernels = get_backend(backend)
-        self.backend = backend_name(self.kernels)
+            geometry, type(self), fixed=fixed, feature_angle=feature_angle, weld=weld,
+            non_manifold=non_manifold)
+        self.kernels = get_backend(check_backend(backend))
+        self.backend = self.kernels.name
         self.history = []
+
+    def _start(self):
+        """Record the conserved quantity at the start; called last by every constructor."""
         self._q0 = self._quantity()
 
     # -- the conserved quantity
@@ -287,8 +118,8 @@ class Smoother:
         -------
         self
         """
-        sweeps = checks.check_sweeps(sweeps)
-        tol = checks.check_tol(tol)
+        sweeps = check_sweeps(sweeps)
+        tol = check_tol(tol)
         limit = None if tol is None else tol * self.geometry.mean_edge_length
         bar = None
         if progress and sweeps > 1:

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import factorized
 
-from .. import checks
+from ..options import check_positive, check_weights
 from .base import Smoother
 
 __all__ = ["LaplacianSmoother", "TaubinSmoother", "GlobalLaplacianSmoother",
@@ -28,8 +28,7 @@ WEIGHTS = ("umbrella", "edge", "cotangent")
 
 
 def _check_weights(weights, geometry):
-    if weights not in WEIGHTS:
-        raise ValueError(f"`weights` must be one of {WEIGHTS}, got {weights!r}")
+    check_weights(weights, WEIGHTS)
     if weights == "cotangent" and geometry.kind != "surface":
         raise ValueError("cotangent weights need triangles: use 'umbrella' or 'edge' on curves")
     return weights
@@ -89,15 +88,18 @@ def weight_matrix(geometry, weights="umbrella", positions=None):
 
 
 class _Linear(Smoother):
-    def __init__(self, geometry, *, lamb=0.5, weights="umbrella", fixed=None,
-                 feature_angle=None, backend="auto", weld=True, non_manifold="raise"):
-        super().__init__(geometry, fixed=fixed, feature_angle=feature_angle,
-                         guard=False, backend=backend, weld=weld, non_manifold=non_manifold)
-        self.lamb = checks.check_positive(lamb, "lamb")
+    kinds = ("surface", "curve")
+    conserves = None
+
+    def _setup_linear(self, geometry, *, lamb, weights, fixed, feature_angle, backend,
+                      weld, non_manifold):
+        self._setup(geometry, fixed=fixed, feature_angle=feature_angle, backend=backend,
+                    weld=weld, non_manifold=non_manifold)
+        self.lamb = check_positive(lamb, "lamb")
         self.weights = _check_weights(weights, self.geometry)
         self._W = None
         # crease vertices are held too: the baselines know no constrained motion
-        self._mask = self.geometry.free.astype(np.float64)[:, None]
+        self._mask = self.geometry.unconstrained.astype(np.float64)[:, None]
 
     def _matrix(self):
         if self.weights == "umbrella":
@@ -134,6 +136,15 @@ class LaplacianSmoother(_Linear):
     """
 
     method = "laplacian"
+    options = ("lamb", "weights", "fixed", "feature_angle", "backend", "weld",
+               "non_manifold")
+
+    def __init__(self, geometry, *, lamb=0.5, weights="umbrella", fixed=None,
+                 feature_angle=None, backend="auto", weld=True, non_manifold="raise"):
+        self._setup_linear(geometry, lamb=lamb, weights=weights, fixed=fixed,
+                           feature_angle=feature_angle, backend=backend, weld=weld,
+                           non_manifold=non_manifold)
+        self._start()
 
     def _sweep(self):
         return self._step(self.lamb), 0
@@ -149,12 +160,15 @@ class TaubinSmoother(_Linear):
     """
 
     method = "taubin"
+    options = ("lamb", "mu", "pass_band", "weights", "fixed", "feature_angle", "backend",
+               "weld", "non_manifold")
 
     def __init__(self, geometry, *, lamb=0.6307, mu=None, pass_band=None,
                  weights="umbrella", fixed=None, feature_angle=None, backend="auto",
                  weld=True, non_manifold="raise"):
-        super().__init__(geometry, lamb=lamb, weights=weights, fixed=fixed,
-                         feature_angle=feature_angle, backend=backend, weld=weld, non_manifold=non_manifold)
+        self._setup_linear(geometry, lamb=lamb, weights=weights, fixed=fixed,
+                           feature_angle=feature_angle, backend=backend, weld=weld,
+                           non_manifold=non_manifold)
         if mu is not None and pass_band is not None:
             raise ValueError("give `mu` or `pass_band`, not both")
         if mu is None:
@@ -168,6 +182,7 @@ class TaubinSmoother(_Linear):
                 f"Taubin smoothing needs mu < -lamb < 0, got lamb={self.lamb}, mu={mu:.6g}; "
                 "choose a smaller `pass_band` (k_PB < 1/lamb - ... ) or a more negative `mu`")
         self.mu = mu
+        self._start()
 
     def transfer(self, k):
         """Per-sweep gain (1 - lamb k)(1 - mu k) at eigenvalue k of I - W."""
@@ -198,24 +213,28 @@ class GlobalLaplacianSmoother(_Linear):
     """
 
     method = "global-laplacian"
+    options = ("laplacian_weight", "barycenter_weight", "anchor_weight", "weights", "fixed",
+               "feature_angle", "backend", "weld", "non_manifold")
 
     def __init__(self, geometry, *, laplacian_weight=1.0, barycenter_weight=1.0,
                  anchor_weight=None, weights="umbrella", fixed=None,
                  feature_angle=None, backend="auto", weld=True, non_manifold="raise"):
-        super().__init__(geometry, lamb=1.0, weights=weights, fixed=fixed,
-                         feature_angle=feature_angle, backend=backend, weld=weld, non_manifold=non_manifold)
-        self.laplacian_weight = checks.check_positive(laplacian_weight, "laplacian_weight")
+        self._setup_linear(geometry, lamb=1.0, weights=weights, fixed=fixed,
+                           feature_angle=feature_angle, backend=backend, weld=weld,
+                           non_manifold=non_manifold)
+        self.laplacian_weight = check_positive(laplacian_weight, "laplacian_weight")
         self.barycenter_weight = float(barycenter_weight)
         if self.barycenter_weight < 0:
             raise ValueError(f"`barycenter_weight` must be >= 0, got {barycenter_weight!r}")
         self.anchor_weight = (None if anchor_weight is None
-                              else checks.check_positive(anchor_weight, "anchor_weight"))
+                              else check_positive(anchor_weight, "anchor_weight"))
         geo = self.geometry
-        self._anchors = ~geo.free
+        self._anchors = ~geo.unconstrained
         if self.barycenter_weight == 0 and not self._anchors.any():
             raise ValueError(
                 "the global Laplacian needs anchors or barycenter rows: with no fixed "
                 "vertices set `barycenter_weight` > 0")
+        self._start()
 
     def _system(self):
         geo = self.geometry

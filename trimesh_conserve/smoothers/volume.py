@@ -24,14 +24,46 @@ References
    (2001) 99-118.
 .. [2] TSUR: trapezoidal sub-grid undulation removal for free-surface flow (thesis
    chapter 5, its reference [12]).
+.. [3] The thesis on non-parametric area-, volume- and mass-conserving smoothing
+   that this package follows (built on [1]_ and [2]_); its numbering is used
+   throughout: Alg 4 and 5 and eq. 4.3-4.5 in chapter 4, eq. 5.2 in chapter 5.
 """
 
 import numpy as np
 
 from .. import schedule
+from ..options import check_bool, check_relax, check_weights
 from .base import Smoother
 
 __all__ = ["VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother"]
+
+
+_PARAMETERS = """\
+    Parameters
+    ----------
+    geometry : trimesh.Trimesh
+      Consistently wound; closed (positive volume) or open.
+    relax : float in (0, 1]
+      Under-relaxation omega (thesis eq. 4.5): the fraction of the Laplacian move
+      taken before the volume-restoring correction; any value conserves.
+    weights : {"umbrella", "edge"}
+      Laplacian target: the ring centroid (thesis eq. 4.4) or the inverse-edge-length
+      weighted mean of the ring.
+    fixed : (k,) int or (N,) bool, optional
+      Vertices (indices of ``mesh.vertices``) that must not move.
+    feature_angle : float, optional
+      Dihedral angle in degrees above which an edge is a crease.
+    guard : bool
+      Refuse moves that would flip or collapse an incident face (counted in
+      ``history``).
+    backend : {"auto", "numba", "numpy"}
+    weld : bool
+      Weld vertices at the same position (UV seams) for topology; duplicates move
+      together.
+    non_manifold : {"raise", "pin"}
+      Edges with more than two faces raise a ValueError, or (``"pin"``) have their
+      end points held fixed while the rest is smoothed exactly.
+"""
 
 
 class _Plan:
@@ -47,23 +79,36 @@ class _Plan:
 
 
 class _VolumeSmoother(Smoother):
+    """
+    Base of the volume-conserving smoothers; its parameters are theirs.
+    """
+
     kinds = ("surface",)
+    conserves = "volume"
+    options = ("relax", "weights", "fixed", "feature_angle", "guard", "backend", "weld",
+               "non_manifold")
 
     def __init__(self, geometry, *, relax=1.0, weights="umbrella", fixed=None,
                  feature_angle=None, guard=True, backend="auto", weld=True,
                  non_manifold="raise"):
-        super().__init__(geometry, fixed=fixed, feature_angle=feature_angle, relax=relax,
-                         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold)
-        if weights not in ("umbrella", "edge"):
-            hint = (" (cotangent targets are not available in the conserving methods)"
-                    if weights == "cotangent" else "")
-            raise ValueError(f"`weights` must be 'umbrella' or 'edge', got {weights!r}{hint}")
-        self.weights = weights
+        self._setup(geometry, fixed=fixed, feature_angle=feature_angle, backend=backend,
+                    weld=weld, non_manifold=non_manifold)
+        self.relax = check_relax(relax)
+        self.guard = check_bool(guard, "guard")
+        hint = (" (cotangent targets are not available in the conserving methods)"
+                if weights == "cotangent" else "")
+        self.weights = check_weights(weights, ("umbrella", "edge"), hint)
         self._weighted = weights == "edge"
         t = self.geometry.table
         self._t = t
         # read by the kernels only when the guard is on
         self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
+        self._plan()
+        self._start()
+
+    def _plan(self):  # pragma: no cover - abstract
+        """Build the schedules of one sweep."""
+        raise NotImplementedError
 
     def _references(self):
         """
@@ -88,7 +133,7 @@ class _VolumeSmoother(Smoother):
         return _Plan(schedule.node_schedule(self._t, vertices))
 
     def _edge_plan(self):
-        free = self.geometry.free
+        free = self.geometry.unconstrained
         e = self._t.edges
         active = (free[e[:, 0]] & free[e[:, 1]] & ~self._t.boundary_edges
                   & ~self._t.nonmanifold_edges)
@@ -114,32 +159,16 @@ class _VolumeSmoother(Smoother):
 
 class VolumeNodeSmoother(_VolumeSmoother):
     """
-    Single-node volume-conserving smoothing (thesis Alg 4).
+    Single-node volume-conserving smoothing (thesis Alg 4 of [1]_).
 
-    Parameters
-    ----------
-    geometry : trimesh.Trimesh
-      Consistently wound; closed (positive volume) or open.
-    relax : float in (0, 1]
-      Fraction of the tangential move; any fraction conserves.
-    weights : {"umbrella", "edge"}
-      Laplacian target: the ring centroid (thesis eq. 4.4) or the inverse-edge-length
-      weighted mean of the ring.
-    fixed : (k,) int or (N,) bool, optional
-      Vertices (indices of ``mesh.vertices``) that must not move.
-    feature_angle : float, optional
-      Dihedral angle in degrees above which an edge is a crease.
-    guard : bool
-      Refuse moves that would flip or collapse an incident face (counted in
-      ``history``).
-    backend : {"auto", "numba", "numpy"}
-    weld : bool
-      Weld vertices at the same position (UV seams) for topology; duplicates move
-      together.
-    non_manifold : {"raise", "pin"}
-      Edges with more than two faces raise a ValueError, or (``"pin"``) have their
-      end points held fixed while the rest is smoothed exactly.
+    Every movable vertex moves to ``X + d - (d . n) n``, with ``d`` the move to its
+    Laplacian target (the ring centroid, thesis eq. 4.4) times ``relax`` and
+    ``n = A / |A|``, ``A = sum over its faces (X, b, c) of (b - X) x (c - X)``.
+    Moving one vertex by ``d`` changes the enclosed volume by exactly ``d . A / 6``,
+    so the tangential move keeps it. Crease vertices move along their crease, with
+    the move made perpendicular to ``A``.
 
+    {parameters}
     Examples
     --------
     >>> import trimesh, trimesh_conserve as tc
@@ -151,8 +180,7 @@ class VolumeNodeSmoother(_VolumeSmoother):
 
     method = "volume-node"
 
-    def __init__(self, geometry, **kwargs):
-        super().__init__(geometry, **kwargs)
+    def _plan(self):
         self._nodes = self._node_plan(self.geometry.movable)
 
     def _sweep(self):
@@ -161,17 +189,27 @@ class VolumeNodeSmoother(_VolumeSmoother):
 
 class VolumeEdgeSmoother(_VolumeSmoother):
     """
-    Edge-relaxation volume-conserving smoothing (thesis Alg 5).
+    Edge-relaxation volume-conserving smoothing (thesis Alg 5 of [1]_).
 
-    Parameters as :class:`VolumeNodeSmoother`; ``relax`` is the thesis' omega
-    (eq. 4.5). Edges with a fixed or crease end point are skipped; crease vertices are
-    relaxed along their creases by single-node operations in the same sweep.
-    """
+    Both ends X1, X2 of an edge move toward their joint Laplacian targets
+    ``X1* = (n2 S1 + S2) / (n1 n2 - 1)``, ``X2* = (X1* + S2) / n2`` (``n_i`` the
+    degrees, ``S_i`` the sums of each end's other neighbours; thesis eq. 4.3-4.4),
+    by ``d_i = relax (X_i* - X_i)``, then by a common shift ``h u``. With ``Pa`` and
+    ``Pb`` the wing vertices of the faces holding X1->X2 and X2->X1 and
+    ``v = Pa - Pb``, moving X1 by a and X2 by b changes the volume by exactly
+    ``(a . A1 + b . A2 + b . (v x a)) / 6``; the shift's square drops out, so
+    ``A = A1 + A2 + v x (d1 - d2)``, ``u = A / |A|`` and
+    ``h = -(d1 . A1 + d2 . A2 + d2 . (v x d1)) / |A|`` keep the volume exactly.
+    An edge with ``|A|`` below 1e-13 times ``|A1| + |A2|`` is skipped.
+
+    Edges with a fixed or crease end point are skipped; crease vertices are relaxed
+    along their creases by single-node operations in the same sweep.
+
+    {parameters}    """
 
     method = "volume-edge"
 
-    def __init__(self, geometry, **kwargs):
-        super().__init__(geometry, **kwargs)
+    def _plan(self):
         self._edges = self._edge_plan()
         crease = self.geometry.movable & (self.geometry.crease_n0 >= 0)
         self._creases = self._node_plan(crease) if crease.any() else None
@@ -190,25 +228,23 @@ class TsurSmoother(_VolumeSmoother):
 
     One sweep is the vertex balance of every movable vertex (the single-node method
     with the ring centroid as target) followed by undulation removal on every edge
-    whose end points are free. Given a Path2D or CurveTable it returns an
-    :class:`~trimesh_conserve.AreaEdgeSmoother`: on curves TSUR is the edge relaxation.
-    """
+    whose end points are unconstrained. For edge V1 V2: ``n`` = normalised
+    ``n1 + n2`` of the two vertex normals (thesis eq. 5.2), ``m`` the midpoint,
+    ``h_i = (V_i - m) . n`` and ``p_i = V_i - h_i n``; both vertices go to the same
+    height ``h`` above their ``p_i``. The common shift makes the volume of the two
+    stars linear in ``h``, so ``h = (sum_i h_i g_i) / (sum_i g_i)`` with
+    ``g_i = n . A_i`` keeps it exactly (the thesis' ``h = V / V_u`` is this with
+    the stars treated as disjoint). ``relax`` scales both moves.
+
+    On curves TSUR is the edge relaxation (thesis Alg 6 = Alg 3): the registry
+    serves ``tc.smooth(path, method="tsur")`` with
+    :class:`~trimesh_conserve.AreaEdgeSmoother`; this class takes surfaces only.
+
+    {parameters}    """
 
     method = "tsur"
 
-    def __new__(cls, geometry=None, **kwargs):
-        # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
-        from .base import _is_path2d
-        from ..tables import CurveTable
-
-        if _is_path2d(geometry) or isinstance(geometry, CurveTable):
-            from .area import AreaEdgeSmoother
-
-            return AreaEdgeSmoother(geometry, **kwargs)
-        return super().__new__(cls)
-
-    def __init__(self, geometry, **kwargs):
-        super().__init__(geometry, **kwargs)
+    def _plan(self):
         self._nodes = self._node_plan(self.geometry.movable)
         self._edges = self._edge_plan()
 
@@ -216,3 +252,7 @@ class TsurSmoother(_VolumeSmoother):
         m1, r1 = self._run_node(self._nodes)
         m2, r2 = self._run_edge(self._edges, self.kernels.sweep_tsur_edge)
         return max(m1, m2), r1 + r2
+
+
+for _cls in (VolumeNodeSmoother, VolumeEdgeSmoother, TsurSmoother):
+    _cls.__doc__ = _cls.__doc__.replace("{parameters}", _PARAMETERS.strip() + "\n")

@@ -1,0 +1,230 @@
+"""
+The set-up of what a smoother works on, apart from the sweep loop.
+
+A *geometry* holds the working copy of the positions, the tables, and the masks
+that say which points may move: boundaries, ``fixed`` points, creases (with
+``feature_angle``), pinned non-manifold edges. It validates the input once, here.
+
+Input kinds have one name everywhere (registry keys, reports, messages):
+
+* ``"surface"``: a ``trimesh.Trimesh`` (:class:`SurfaceGeometry`);
+* ``"curve"``: a ``trimesh.path.Path2D`` or a :class:`~trimesh_conserve.CurveTable`
+  (:class:`CurveGeometry`).
+"""
+
+import numpy as np
+import trimesh
+
+from . import checks
+from .adapters import MeshAdapter, PathAdapter
+from .kernels import get_backend
+from .options import check_feature_angle, check_indices
+from .tables import CurveTable
+
+__all__ = ["SurfaceGeometry", "CurveGeometry", "make_geometry", "input_kind",
+           "not_a_geometry", "KINDS"]
+
+#: input kinds, with what the user passes for each
+KINDS = {"surface": "a trimesh.Trimesh", "curve": "a trimesh.path.Path2D"}
+
+
+def _is_path2d(obj):
+    try:
+        from trimesh.path import Path2D
+    except Exception:  # pragma: no cover - trimesh.path needs networkx/shapely
+        return False
+    return isinstance(obj, Path2D)
+
+
+def not_a_geometry(obj):
+    """The ValueError for an object that is neither a Trimesh nor a Path2D."""
+    return ValueError(
+        f"cannot smooth a {type(obj).__name__}: pass a trimesh.Trimesh or a "
+        "trimesh.path.Path2D (a trimesh.Scene: `scene.dump(concatenate=True)`; a planar "
+        "Path3D: `path.to_planar()[0]`; a polygon in space: `smooth_polygon_3d`)")
+
+
+def input_kind(obj):
+    """``"surface"`` or ``"curve"`` for what a user passes; ValueError otherwise."""
+    if isinstance(obj, (trimesh.Trimesh, MeshAdapter, SurfaceGeometry)):
+        return "surface"
+    if _is_path2d(obj) or isinstance(obj, (CurveTable, CurveGeometry)):
+        return "curve"
+    raise not_a_geometry(obj)
+
+
+class SurfaceGeometry:
+    """
+    A triangle surface ready for smoothing.
+
+    Attributes
+    ----------
+    adapter : MeshAdapter
+    table : SurfaceTable
+    positions : (n, 3) float64
+      Working copy of the welded vertex positions, updated by the smoothers.
+    movable : (n,) bool
+      May move at all: not on a boundary, not pinned by ``fixed``, not a crease
+      corner or end, not isolated, not on a pinned non-manifold edge.
+    crease_n0, crease_n1 : (n,) int64
+      Crease neighbours of vertices on exactly two crease edges, else -1.
+    unconstrained : (n,) bool
+      Movable and off the creases, so free to move in any direction: only these
+      take part in edge operations (a movable crease vertex moves along its crease
+      only, by node operations).
+    """
+
+    kind = "surface"
+    quantity_name = "volume"
+
+    def __init__(self, mesh, fixed=None, feature_angle=None, weld=True, non_manifold="raise"):
+        adapter = (mesh if isinstance(mesh, MeshAdapter)
+                   else MeshAdapter(mesh, weld=weld, non_manifold=non_manifold))
+        table = adapter.table
+        self.adapter = adapter
+        self.table = table
+        self.positions = adapter.vertices.copy()
+        n = table.n_vertices
+        movable = (~table.boundary_vertices & ~table.isolated_vertices
+                   & ~table.nonmanifold_vertices)
+        if fixed is not None:
+            movable[adapter.map_vertex_indices(fixed)] = False
+        self.feature_angle = check_feature_angle(feature_angle)
+        self.crease_n0 = np.full(n, -1, dtype=np.int64)
+        self.crease_n1 = np.full(n, -1, dtype=np.int64)
+        self.crease_edges = np.zeros(table.n_edges, dtype=bool)
+        if self.feature_angle is not None:
+            crease = table.crease_edges(self.positions, self.feature_angle)
+            count = table.crease_vertices(crease)
+            # crease ends and corners stay fixed
+            movable &= (count == 0) | (count == 2)
+            v, nb = table.crease_neighbors(crease)
+            self.crease_n0[v] = nb[:, 0]
+            self.crease_n1[v] = nb[:, 1]
+            self.crease_edges = crease
+        self.movable = movable
+        self.unconstrained = movable & (self.crease_n0 < 0)
+        self.origin = self.positions.mean(axis=0)
+        k = get_backend("auto")
+        self.mean_edge_length = float(k.mean_edge_length(self.positions, table.edges))
+        if table.is_closed:
+            vol = self.quantity(k)
+            if vol < 0:
+                raise ValueError(
+                    f"the closed mesh encloses a negative volume ({vol:.6g}): its faces "
+                    "point inwards; call `mesh.invert()` (or `mesh.fix_normals()`) first"
+                )
+
+    @property
+    def n_points(self):
+        return self.table.n_vertices
+
+    def roughness(self):
+        """Mean dihedral angle (degrees) of the current positions."""
+        return float(np.nanmean(self.table.dihedral_angles(self.positions)))
+
+    def quantity(self, kernels=None, positions=None):
+        """Signed (cone) volume about the initial centroid."""
+        P = self.positions if positions is None else positions
+        if kernels is None:
+            return checks.signed_volume(P, self.table.faces, self.origin)
+        o = self.origin
+        return float(kernels.signed_volume(P, self.table.faces, o[0], o[1], o[2]))
+
+    def neighbors_csr(self):
+        return self.table.vv_offsets, self.table.vv_indices
+
+    def output(self):
+        return self.adapter.to_trimesh(self.positions)
+
+
+class CurveGeometry:
+    """
+    Polylines ready for smoothing: from a Path2D, or a CurveTable directly.
+
+    Attributes
+    ----------
+    curves : CurveTable
+    positions : (p, d) float64
+    movable : (p,) bool
+      Not an end point of an open curve, not shared between curves, not ``fixed``.
+    unconstrained : (p,) bool
+      The same as ``movable`` (curves have no creases).
+    """
+
+    kind = "curve"
+    quantity_name = "area"
+
+    def __init__(self, source, fixed=None):
+        if isinstance(source, CurveTable):
+            self.adapter = None
+            curves = source
+            movable = ~curves.endpoints
+            if fixed is not None:
+                movable[check_indices(fixed, curves.n_points)] = False
+        else:
+            self.adapter = PathAdapter(source)
+            curves = self.adapter.curves
+            movable = ~curves.endpoints & ~self.adapter.shared
+            if fixed is not None:
+                movable[self.adapter.map_vertex_indices(fixed)] = False
+        self.curves = curves
+        self.positions = curves.points.copy()
+        self.movable = movable
+        self.unconstrained = movable
+        seg = self.positions[curves.next[curves.next >= 0]] - self.positions[curves.next >= 0]
+        self.mean_edge_length = float(np.linalg.norm(seg, axis=1).mean()) if len(seg) else 0.0
+
+    @property
+    def n_points(self):
+        return self.curves.n_points
+
+    def roughness(self):
+        """Mean turning angle (degrees) of the current positions."""
+        c, P = self.curves, self.positions
+        angles = [checks.turning_angles(P[a:b], closed=bool(k))
+                  for a, b, k in zip(c.offsets[:-1], c.offsets[1:], c.closed)]
+        a = np.concatenate(angles) if angles else np.zeros(0)
+        return float(np.degrees(a.mean())) if len(a) else 0.0
+
+    def quantity(self, kernels=None, positions=None):
+        """Per-curve signed areas (2-D curves only)."""
+        P = self.positions if positions is None else positions
+        if kernels is None or P.shape[1] != 2:
+            return self.curves.signed_areas(P)
+        return kernels.curve_signed_areas(P, self.curves.offsets)
+
+    def neighbors_csr(self):
+        return self.curves.neighbors_csr()
+
+    def output(self):
+        if self.adapter is None:
+            return self.positions.copy()
+        return self.adapter.to_path2d(self.positions)
+
+
+def make_geometry(obj, smoother, fixed=None, feature_angle=None, weld=True,
+                  non_manifold="raise"):
+    """
+    Wrap a Trimesh, Path2D or CurveTable for the smoother class ``smoother``.
+
+    Raises
+    ------
+    ValueError
+      When ``smoother`` does not work on this kind of input (the message of
+      :func:`trimesh_conserve.registry.wrong_kind`), or for an option that does not
+      apply to it.
+    """
+    kind = input_kind(obj)
+    if kind not in smoother.kinds:
+        from .registry import wrong_kind
+
+        raise wrong_kind(smoother, kind)
+    if isinstance(obj, (SurfaceGeometry, CurveGeometry)):
+        return obj
+    if kind == "surface":
+        return SurfaceGeometry(obj, fixed=fixed, feature_angle=feature_angle, weld=weld,
+                               non_manifold=non_manifold)
+    if feature_angle is not None:
+        raise ValueError("`feature_angle` applies to meshes only; pin curve points with `fixed`")
+    return CurveGeometry(obj, fixed=fixed)

@@ -1,0 +1,58 @@
+"""
+numpy twin of ``guard_numba.py``: ring primitives (area vectors, ring sums) and
+the guard's face check for a batch of independent operations at once, and the
+guard references. Same rules, same results up to round-off.
+"""
+
+import numpy as np
+
+from ._batch import CHUNK, dot as _dot, gather as _gather
+
+__all__ = ["slot_references"]
+
+
+def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
+    """Area vectors and ring sums (over the ``next`` corners), as the numba twin."""
+    flat, seg, counts = _gather(vf_off, items)
+    X = np.repeat(P[items], counts, axis=0)
+    Pb = P[vf_next[flat]]
+    c = np.cross(Pb - X, P[vf_prev[flat]] - X)
+    return np.add.reduceat(c, seg, axis=0), np.add.reduceat(Pb, seg, axis=0), counts
+
+def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref):
+    """
+    Per item: would moving it (and ``other``, or -1) flip or collapse a face that is
+    well oriented with respect to its reference? See the numba twin for the rule.
+    """
+    flat, seg, counts = _gather(vf_off, items)
+    R = vf_ref[flat]
+    X = np.repeat(P[items], counts, axis=0)
+    Xn = np.repeat(new_items, counts, axis=0)
+    b = vf_next[flat]
+    c = vf_prev[flat]
+    Pb = P[b]
+    Pc = P[c]
+    old = np.cross(Pb - X, Pc - X)
+    if other is not None:
+        o = np.repeat(other, counts)
+        on = np.repeat(new_other, counts, axis=0)
+        Pb = np.where((b == o)[:, None], on, Pb)
+        Pc = np.where((c == o)[:, None], on, Pc)
+    new = np.cross(Pb - Xn, Pc - Xn)
+    good = _dot(old, R) > 0.0
+    bad = good & ((_dot(new, old) <= 0.0) | (_dot(new, R) <= 0.0))
+    return np.logical_or.reduceat(bad, seg)
+
+def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
+    n = len(vf_off) - 1
+    A = np.zeros((n, 3))
+    nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
+    for lo in range(0, len(nz), 8 * CHUNK):  # in pieces, to bound the temporaries
+        part = nz[lo:lo + 8 * CHUNK]
+        A[part] = _area_and_ring(P, part, vf_off, vf_next, vf_prev)[0]
+    ref = A[faces[:, 0]]
+    ref += A[faces[:, 1]]
+    ref += A[faces[:, 2]]
+    r = np.sqrt(_dot(ref, ref))
+    ref /= np.where(r > 0, r, 1.0)[:, None]
+    return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])

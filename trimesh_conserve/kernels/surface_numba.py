@@ -1,0 +1,334 @@
+"""
+Compiled surface sweeps (numba ``prange`` over the operations of a batch, batches
+one after another). The numpy twin is ``surface_numpy.py``: same names, same
+signatures, same results up to round-off.
+
+Arguments shared by the sweep kernels
+-------------------------------------
+P : (n, 3) float64
+  Positions, updated in place.
+order, offsets : int64
+  Operations sorted by batch; batch ``j`` is ``order[offsets[j]:offsets[j + 1]]``.
+vf_off, vf_next, vf_prev : int
+  The vertex-face CSR of a SurfaceTable: ``(i, vf_next[s], vf_prev[s])`` is a
+  rotation of the face of slot s of vertex i.
+vf_ref : (3m, 3) float32
+  Guard reference per vertex-face slot (read only when ``guard``).
+relax : float
+  Under-relaxation factor omega in (0, 1] (thesis eq. 4.5).
+guard : bool
+  Refuse a move that would flip or collapse a well-oriented incident face.
+moved : (len(order),) float64
+  Output: length of the applied move of each operation (0 when skipped).
+rejected : (len(order),) int8
+  Output: 1 where the guard rejected the move.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .guard_numba import (_SAFE, _area_and_ring, _area_ring_radius, _cross, _faces_flip,
+                          _move_pair, edge_rings)
+
+__all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "signed_volume",
+           "mean_edge_length"]
+
+_TINY = 1e-13
+
+
+@njit(cache=True)
+def _weighted_ring(P, i, vf_off, vf_next, skip):
+    """
+    Inverse-edge-length weights around interior vertex i: their total W, the
+    weighted sum S of the neighbours other than ``skip`` and the weight of ``skip``.
+    """
+    xi0 = P[i, 0]
+    xi1 = P[i, 1]
+    xi2 = P[i, 2]
+    total = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    wskip = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        b = vf_next[s]
+        dx = P[b, 0] - xi0
+        dy = P[b, 1] - xi1
+        dz = P[b, 2] - xi2
+        w = 1.0 / max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-300)
+        total += w
+        if b == skip:
+            wskip = w
+        else:
+            sx += w * P[b, 0]
+            sy += w * P[b, 1]
+            sz += w * P[b, 2]
+    return total, sx, sy, sz, wskip
+
+
+@njit(cache=True, parallel=True)
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
+                      weighted, guard, moved, rejected):
+    """
+    Single-node volume-conserving relaxation (thesis Alg 4).
+
+    ``cn0[i], cn1[i]`` are the crease neighbours of vertex i (-1 when i is not on a
+    crease): such a vertex targets their midpoint and moves only along the crease
+    direction, made perpendicular to its area vector.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            i = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            xi0 = P[i, 0]
+            xi1 = P[i, 1]
+            xi2 = P[i, 2]
+            if guard:
+                ax, ay, az, sx, sy, sz, r2, _, _ = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, -1)
+            else:
+                ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                r2 = np.inf
+            aa = ax * ax + ay * ay + az * az
+            if aa == 0.0:
+                continue
+            if cn0[i] >= 0:
+                p = cn0[i]
+                q = cn1[i]
+                dx = 0.5 * (P[p, 0] + P[q, 0]) - xi0
+                dy = 0.5 * (P[p, 1] + P[q, 1]) - xi1
+                dz = 0.5 * (P[p, 2] + P[q, 2]) - xi2
+                tx = P[q, 0] - P[p, 0]
+                ty = P[q, 1] - P[p, 1]
+                tz = P[q, 2] - P[p, 2]
+                ta = (tx * ax + ty * ay + tz * az) / aa
+                tx -= ta * ax
+                ty -= ta * ay
+                tz -= ta * az
+                tt = tx * tx + ty * ty + tz * tz
+                if tt == 0.0:
+                    continue
+                dt = (dx * tx + dy * ty + dz * tz) / tt
+                dx = dt * tx
+                dy = dt * ty
+                dz = dt * tz
+            else:
+                if weighted:  # inverse-edge-length target
+                    deg, sx, sy, sz, _ = _weighted_ring(P, i, vf_off, vf_next, -1)
+                else:
+                    deg = vf_off[i + 1] - vf_off[i]
+                dx = sx / deg - xi0  # thesis eq. 4.4: umbrella target
+                dy = sy / deg - xi1
+                dz = sz / deg - xi2
+                da = (dx * ax + dy * ay + dz * az) / aa  # thesis Alg 4: remove d.n n
+                dx -= da * ax
+                dy -= da * ay
+                dz -= da * az
+            dx *= relax
+            dy *= relax
+            dz *= relax
+            newx = xi0 + dx
+            newy = xi1 + dy
+            newz = xi2 + dz
+            safe = dx * dx + dy * dy + dz * dz < _SAFE * r2
+            if guard and not safe and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
+                                                  -1, newx, newy, newz, 0.0, 0.0, 0.0):
+                rejected[t] = 1
+                continue
+            P[i, 0] = newx
+            P[i, 1] = newy
+            P[i, 2] = newz
+            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, parallel=True)
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, weighted, guard, moved, rejected):
+    """
+    Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
+
+    For edge e = (edges[e, 0], edges[e, 1]) with wings[e, 0] (opposite in the face
+    holding edges[e, 0] -> edges[e, 1]) and wings[e, 1].
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            i = edges[e, 0]
+            j = edges[e, 1]
+            deg1 = vf_off[i + 1] - vf_off[i]
+            deg2 = vf_off[j + 1] - vf_off[j]
+            (a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib,
+             a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb) = edge_rings(
+                P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref)
+            if weighted:  # inverse-edge-length weights
+                w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
+                w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
+            else:  # umbrella: unit weights, sums of the other neighbours
+                w1 = float(deg1)
+                w2 = float(deg2)
+                w = 1.0
+                s1x -= P[j, 0]
+                s1y -= P[j, 1]
+                s1z -= P[j, 2]
+                s2x -= P[i, 0]
+                s2y -= P[i, 1]
+                s2z -= P[i, 2]
+            # joint targets X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2 (thesis eq.
+            # 4.3-4.4 for unit weights: X1 = (n2 S1 + S2) / (n1 n2 - 1))
+            den = w1 * w2 - w * w
+            x1x = (w2 * s1x + w * s2x) / den
+            x1y = (w2 * s1y + w * s2y) / den
+            x1z = (w2 * s1z + w * s2z) / den
+            x2x = (s2x + w * x1x) / w2
+            x2y = (s2y + w * x1y) / w2
+            x2z = (s2z + w * x1z) / w2
+            # under-relaxed moves, thesis eq. 4.5
+            d1x = relax * (x1x - P[i, 0])
+            d1y = relax * (x1y - P[i, 1])
+            d1z = relax * (x1z - P[i, 2])
+            d2x = relax * (x2x - P[j, 0])
+            d2y = relax * (x2y - P[j, 1])
+            d2z = relax * (x2z - P[j, 2])
+            pa = wings[e, 0]
+            pb = wings[e, 1]
+            vx = P[pa, 0] - P[pb, 0]
+            vy = P[pa, 1] - P[pb, 1]
+            vz = P[pa, 2] - P[pb, 2]
+            cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
+            Ax = a1x + a2x + cx
+            Ay = a1y + a2y + cy
+            Az = a1z + a2z + cz
+            norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+            scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+                     + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
+            if norm_a <= _TINY * scale or norm_a == 0.0:
+                continue
+            wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
+            h = -(d1x * a1x + d1y * a1y + d1z * a1z
+                  + d2x * a2x + d2y * a2y + d2z * a2z
+                  + d2x * wx + d2y * wy + d2z * wz) / norm_a
+            ux = Ax / norm_a
+            uy = Ay / norm_a
+            uz = Az / norm_a
+            d1x += h * ux
+            d1y += h * uy
+            d1z += h * uz
+            d2x += h * ux
+            d2y += h * uy
+            d2z += h * uz
+            new1x = P[i, 0] + d1x
+            new1y = P[i, 1] + d1y
+            new1z = P[i, 2] + d1z
+            new2x = P[j, 0] + d2x
+            new2y = P[j, 1] + d2y
+            new2z = P[j, 2] + d2z
+            # moves inside both safe radii need only the two shared faces checked
+            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib, ja, jb,
+                              guard, vf_off, vf_next, vf_prev, vf_ref):
+                rejected[t] = 1
+                continue
+            moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                           np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+
+
+@njit(cache=True, parallel=True)
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                    relax, guard, moved, rejected):
+    """
+    TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
+
+    Both end points get the same height along n = normalised(n1 + n2) above their
+    projections onto the plane through the edge midpoint; the common height is the
+    one that keeps the volume, which is linear in it.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            i = edges[e, 0]
+            j = edges[e, 1]
+            (a1x, a1y, a1z, _, _, _, r1, ia, ib,
+             a2x, a2y, a2z, _, _, _, r2, ja, jb) = edge_rings(
+                P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref)
+            l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+            l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
+            if l1 == 0.0 or l2 == 0.0:
+                continue
+            # thesis eq. 5.2: the star normal equals the area vector direction
+            nx = a1x / l1 + a2x / l2
+            ny = a1y / l1 + a2y / l2
+            nz = a1z / l1 + a2z / l2
+            ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+            if ln <= _TINY:
+                continue
+            nx /= ln
+            ny /= ln
+            nz /= ln
+            # heights above the midpoint plane
+            hx = 0.5 * (P[i, 0] - P[j, 0])
+            hy = 0.5 * (P[i, 1] - P[j, 1])
+            hz = 0.5 * (P[i, 2] - P[j, 2])
+            h1 = hx * nx + hy * ny + hz * nz
+            h2 = -h1
+            g1 = nx * a1x + ny * a1y + nz * a1z
+            g2 = nx * a2x + ny * a2y + nz * a2z
+            den = g1 + g2
+            if abs(den) <= _TINY * (l1 + l2):
+                continue
+            h = (h1 * g1 + h2 * g2) / den
+            s1 = relax * (h - h1)
+            s2 = relax * (h - h2)
+            new1x = P[i, 0] + s1 * nx
+            new1y = P[i, 1] + s1 * ny
+            new1z = P[i, 2] + s1 * nz
+            new2x = P[j, 0] + s2 * nx
+            new2y = P[j, 1] + s2 * ny
+            new2z = P[j, 2] + s2 * nz
+            shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib, ja, jb,
+                              guard, vf_off, vf_next, vf_prev, vf_ref):
+                rejected[t] = 1
+                continue
+            moved[t] = max(abs(s1), abs(s2))
+
+
+@njit(cache=True, parallel=True)
+def signed_volume(P, faces, ox, oy, oz):
+    """Signed volume of the triangles as cones from (ox, oy, oz)."""
+    total = 0.0
+    for f in prange(len(faces)):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ax = P[a, 0] - ox
+        ay = P[a, 1] - oy
+        az = P[a, 2] - oz
+        cx, cy, cz = _cross(P[b, 0] - ox, P[b, 1] - oy, P[b, 2] - oz,
+                            P[c, 0] - ox, P[c, 1] - oy, P[c, 2] - oz)
+        total += ax * cx + ay * cy + az * cz
+    return total / 6.0
+
+
+@njit(cache=True, parallel=True)
+def mean_edge_length(P, edges):
+    total = 0.0
+    for e in prange(len(edges)):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        dx = P[a, 0] - P[b, 0]
+        dy = P[a, 1] - P[b, 1]
+        dz = P[a, 2] - P[b, 2]
+        total += np.sqrt(dx * dx + dy * dy + dz * dz)
+    return total / max(len(edges), 1)

@@ -1,0 +1,150 @@
+"""
+Compiled construction of the arrays of a SurfaceTable (one pass of counting sorts
+and per-vertex lists). ``tables_numpy.py`` builds the same arrays by vectorised
+sorting and names any problem it finds.
+"""
+
+import numpy as np
+from numba import njit
+
+__all__ = ["build_surface_tables"]
+
+
+@njit(cache=True)
+def _sorted_unique(buf, k):
+    """Sort buf[:k] in place (insertion sort, short lists) and return the unique count."""
+    for a in range(1, k):
+        x = buf[a]
+        b = a - 1
+        while b >= 0 and buf[b] > x:
+            buf[b + 1] = buf[b]
+            b -= 1
+        buf[b + 1] = x
+    u = 0
+    for a in range(k):
+        if a == 0 or buf[a] != buf[u - 1]:
+            buf[u] = buf[a]
+            u += 1
+    return u
+
+
+@njit(cache=True)
+def _find(arr, lo, hi, x):
+    """Index of x in the sorted arr[lo:hi] (binary search), -1 if absent."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if arr[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def build_surface_tables(faces, n):
+    """
+    The arrays of a SurfaceTable in one compiled pass (counting sorts and per-vertex
+    lists), equal to the numpy construction. ``status`` is 0 when the surface is a
+    consistently wound manifold, 1 when an edge has more than two faces, 2 when two
+    faces traverse an edge in the same direction.
+    """
+    m = faces.shape[0]
+    it = faces.dtype
+    vf_off = np.zeros(n + 1, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            vf_off[faces[f, k] + 1] += 1
+    for i in range(n):
+        vf_off[i + 1] += vf_off[i]
+    pos = vf_off[:-1].copy()
+    vf_faces = np.zeros(3 * m, dtype=it)
+    vf_next = np.zeros(3 * m, dtype=it)
+    vf_prev = np.zeros(3 * m, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            v = faces[f, k]
+            s = pos[v]
+            pos[v] += 1
+            vf_faces[s] = f
+            vf_next[s] = faces[f, (k + 1) % 3]
+            vf_prev[s] = faces[f, (k + 2) % 3]
+    maxslots = 0
+    for i in range(n):
+        maxslots = max(maxslots, vf_off[i + 1] - vf_off[i])
+    buf = np.zeros(2 * maxslots + 1, dtype=it)
+    vv_off = np.zeros(n + 1, dtype=it)
+    for i in range(n):
+        k = 0
+        for s in range(vf_off[i], vf_off[i + 1]):
+            buf[k] = vf_next[s]
+            buf[k + 1] = vf_prev[s]
+            k += 2
+        vv_off[i + 1] = vv_off[i] + _sorted_unique(buf, k)
+    vv_idx = np.zeros(vv_off[n], dtype=it)
+    for i in range(n):
+        k = 0
+        for s in range(vf_off[i], vf_off[i + 1]):
+            buf[k] = vf_next[s]
+            buf[k + 1] = vf_prev[s]
+            k += 2
+        u = _sorted_unique(buf, k)
+        for a in range(u):
+            vv_idx[vv_off[i] + a] = buf[a]
+    n_edges = vv_off[n] // 2
+    edges = np.zeros((n_edges, 2), dtype=it)
+    vv_edge = np.full(vv_off[n], -1, dtype=it)
+    e = 0
+    for i in range(n):
+        for s in range(vv_off[i], vv_off[i + 1]):
+            j = vv_idx[s]
+            if j > i:
+                edges[e, 0] = i
+                edges[e, 1] = j
+                vv_edge[s] = e
+                e += 1
+    for i in range(n):
+        for s in range(vv_off[i], vv_off[i + 1]):
+            j = vv_idx[s]
+            if j < i:
+                vv_edge[s] = vv_edge[_find(vv_idx, vv_off[j], vv_off[j + 1], i)]
+    halfedge_edge = np.zeros(3 * m, dtype=it)
+    count = np.zeros(n_edges, dtype=np.int64)
+    forward = np.zeros(n_edges, dtype=np.int64)
+    first = np.full(n_edges, -1, dtype=np.int64)
+    twin = np.full(3 * m, -1, dtype=it)
+    wings = np.full((n_edges, 2), -1, dtype=it)
+    edge_faces = np.full((n_edges, 2), -1, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            a = faces[f, k]
+            b = faces[f, (k + 1) % 3]
+            h = 3 * f + k
+            eid = vv_edge[_find(vv_idx, vv_off[a], vv_off[a + 1], b)]
+            halfedge_edge[h] = eid
+            count[eid] += 1
+            slot = 0 if a < b else 1
+            forward[eid] += 1 - slot
+            wings[eid, slot] = faces[f, (k + 2) % 3]
+            edge_faces[eid, slot] = f
+            if first[eid] < 0:
+                first[eid] = h
+            else:
+                twin[h] = first[eid]
+                twin[first[eid]] = h
+    status = 0
+    for eid in range(n_edges):
+        if count[eid] > 2:
+            status = 1
+            wings[eid, 0] = -1
+            wings[eid, 1] = -1
+            edge_faces[eid, 0] = -1
+            edge_faces[eid, 1] = -1
+        elif count[eid] == 2 and forward[eid] != 1 and status == 0:
+            status = 2
+    if status == 1:
+        # twins only on manifold edges
+        for h in range(3 * m):
+            if count[halfedge_edge[h]] > 2:
+                twin[h] = -1
+    return (status, vf_off, vf_faces, vf_next, vf_prev, vv_off, vv_idx, edges,
+            halfedge_edge, twin, wings, edge_faces, count)

@@ -1,0 +1,116 @@
+"""
+Construction of the arrays of a SurfaceTable by vectorised sorting (argsort of
+edge keys, CSR offsets), with the problem named when the faces are not a
+consistently wound manifold. ``tables_numba.py`` builds the same arrays in one
+compiled pass.
+"""
+
+import numpy as np
+
+__all__ = ["build_surface_tables", "csr_offsets"]
+
+
+def csr_offsets(keys, n):
+    """Offsets of a CSR layout for sorted integer keys in ``[0, n)``."""
+    counts = np.bincount(keys, minlength=n)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    return offsets
+
+
+def build_surface_tables(faces, n, non_manifold="raise"):
+    """
+    The arrays of a SurfaceTable, in the order of the compiled
+    ``tables_numba.build_surface_tables`` (its first item, the status, is always 0
+    here: problems raise instead).
+
+    Raises
+    ------
+    ValueError
+      For an edge with more than two faces (with ``non_manifold="raise"``) and for
+      an edge that both its faces traverse in the same direction.
+    """
+    faces = np.ascontiguousarray(faces)
+    it = faces.dtype
+    m = len(faces)
+    # directed half-edges h = 3f + k : faces[f, k] -> faces[f, (k+1) % 3]
+    src = faces.ravel()
+    dst = faces[:, [1, 2, 0]].ravel()
+    lo = np.minimum(src, dst)
+    hi = np.maximum(src, dst)
+    key = lo.astype(np.int64) * n + hi
+    order = np.argsort(key, kind="stable")
+    skey = key[order]
+    del key
+    start = np.ones(len(skey), dtype=bool)
+    start[1:] = skey[1:] != skey[:-1]
+    del skey
+    group = (np.cumsum(start) - 1).astype(it)
+    counts = np.bincount(group)
+    if counts.max() > 2 and non_manifold == "raise":
+        bad = int(np.count_nonzero(counts > 2))
+        e = order[np.flatnonzero(start)[np.argmax(counts > 2)]]
+        sorted_faces = np.sort(faces, axis=1)
+        n_dup = len(faces) - len(np.unique(sorted_faces, axis=0))
+        hint = (f"{n_dup} faces are duplicates (remove them with "
+                "`mesh.update_faces(mesh.unique_faces())`); " if n_dup else "")
+        raise ValueError(
+            f"{bad} edges are shared by more than two faces (e.g. vertices "
+            f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; {hint}split it "
+            "into manifold pieces, or pass non_manifold='pin' (--non-manifold pin on "
+            "the command line) to hold the vertices of those edges fixed"
+        )
+    halfedge_edge = np.zeros(3 * m, dtype=it)
+    halfedge_edge[order] = group
+    first = order[np.flatnonzero(start)]
+    n_edges = len(first)
+    edges = np.column_stack((lo[first], hi[first]))
+
+    # twins: groups of two
+    pair = counts[group] == 2
+    h_pair = order[pair]
+    # in sorted order the two members of a pair are consecutive
+    h1 = h_pair[0::2]
+    h2 = h_pair[1::2]
+    same_dir = src[h1] == src[h2]
+    if same_dir.any():
+        e = h1[np.argmax(same_dir)]
+        raise ValueError(
+            f"{int(same_dir.sum())} edges are traversed in the same direction by both "
+            f"of their faces (e.g. vertices {int(src[e])}-{int(dst[e])}): the winding "
+            "is inconsistent; call `mesh.fix_normals()` first"
+        )
+    twin = np.full(3 * m, -1, dtype=it)
+    twin[h1] = h2
+    twin[h2] = h1
+    del h1, h2, h_pair, pair, order, group
+    # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
+    third = faces[:, [2, 0, 1]].ravel()
+    fwd = src < dst
+    slot = np.where(fwd, 0, 1)
+    edge_wings = np.full((n_edges, 2), -1, dtype=it)
+    edge_faces = np.full((n_edges, 2), -1, dtype=it)
+    edge_wings[halfedge_edge, slot] = third
+    edge_faces[halfedge_edge, slot] = np.arange(3 * m, dtype=it) // 3
+    del fwd, slot
+    edge_wings[counts > 2] = -1
+    edge_faces[counts > 2] = -1
+
+    # vertex -> faces
+    vf_order = np.argsort(src, kind="stable")
+    vf_offsets = csr_offsets(src, n).astype(it)
+    vf_faces = (vf_order // 3).astype(it)
+    vf_next = dst[vf_order]
+    vf_prev = third[vf_order]
+    del vf_order, third, dst, src, lo, hi
+
+    # vertex -> neighbours, ascending
+    a = np.concatenate((edges[:, 0], edges[:, 1]))
+    b = np.concatenate((edges[:, 1], edges[:, 0]))
+    vv_order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
+    vv_indices = b[vv_order]
+    vv_offsets = csr_offsets(a, n).astype(it)
+    del a, b, vv_order
+    return (0, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices,
+            edges.astype(it), halfedge_edge, twin, edge_wings, edge_faces, counts)
+

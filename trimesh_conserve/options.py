@@ -1,0 +1,131 @@
+"""
+The one place that validates every user option.
+
+Each ``check_*`` takes what the user gave and returns the normalised value, or
+raises a ``ValueError`` that names the option, what was received and what is
+allowed. The smoothers, tables, schedules, kernels and the command line all call
+these; none of them repeats a check.
+"""
+
+import numbers
+
+import numpy as np
+
+__all__ = [
+    "BACKENDS", "NON_MANIFOLD", "check_backend", "check_feature_angle", "check_indices",
+    "check_non_manifold", "check_positive", "check_relax", "check_sweeps", "check_tol",
+    "check_weights", "check_bool",
+]
+
+#: kernel backends
+BACKENDS = ("auto", "numba", "numpy")
+#: what to do with edges shared by more than two faces
+NON_MANIFOLD = ("raise", "pin")
+
+
+def check_backend(backend):
+    """``backend`` is one of :data:`BACKENDS`."""
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"`backend` must be 'auto', 'numba' or 'numpy', got {backend!r}")
+    return backend
+
+
+def check_non_manifold(mode):
+    """``non_manifold`` is ``"raise"`` or ``"pin"``."""
+    if not isinstance(mode, str) or mode not in NON_MANIFOLD:
+        raise ValueError(f"`non_manifold` must be 'raise' or 'pin', got {mode!r}")
+    return mode
+
+
+def check_relax(relax):
+    """Under-relaxation factor omega in (0, 1] (thesis eq. 4.5)."""
+    r = _number(relax, "relax")
+    if not (0.0 < r <= 1.0):
+        raise ValueError(f"`relax` must lie in (0, 1], got {relax!r}")
+    return r
+
+
+def check_sweeps(sweeps):
+    """A whole number of sweeps, >= 0."""
+    if isinstance(sweeps, bool) or not isinstance(sweeps, numbers.Integral) or sweeps < 0:
+        raise ValueError(f"`sweeps` must be a whole number >= 0, got {sweeps!r}")
+    return int(sweeps)
+
+
+def check_tol(tol):
+    """A positive stopping tolerance, or None."""
+    if tol is None:
+        return None
+    t = _number(tol, "tol")
+    if not (t > 0.0):
+        raise ValueError(f"`tol` must be a positive number or None, got {tol!r}")
+    return t
+
+
+def check_positive(value, name):
+    """A finite number > 0."""
+    v = _number(value, name)
+    if not (v > 0.0):
+        raise ValueError(f"`{name}` must be a positive number, got {value!r}")
+    return v
+
+
+def check_bool(value, name):
+    """A plain boolean (True/False, or numpy's)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"`{name}` must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_feature_angle(angle):
+    """A crease angle in (0, 180) degrees, or None."""
+    if angle is None:
+        return None
+    a = _number(angle, "feature_angle")
+    if not (0.0 < a < 180.0):
+        raise ValueError(
+            f"`feature_angle` must lie in (0, 180) degrees or be None, got {angle!r}")
+    return a
+
+
+def check_weights(weights, allowed, hint=""):
+    """``weights`` is one of ``allowed``; ``hint`` is added to the message."""
+    if not isinstance(weights, str) or weights not in allowed:
+        choices = ", ".join(repr(w) for w in allowed)
+        raise ValueError(f"`weights` must be one of {choices}, got {weights!r}{hint}")
+    return weights
+
+
+def check_indices(indices, n, what="fixed"):
+    """
+    Indices (or a boolean mask of length ``n``) as unique int64 indices in [0, n).
+
+    Raises
+    ------
+    ValueError
+      For a mask of the wrong length, a non-integer array or an index out of range.
+    """
+    idx = np.asarray(indices)
+    if idx.dtype == bool:
+        if idx.shape != (n,):
+            raise ValueError(f"`{what}` as a mask must have shape ({n},), got {idx.shape}")
+        return np.flatnonzero(idx)
+    if idx.size and not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"`{what}` must hold integer indices or be a boolean mask")
+    idx = idx.astype(np.int64, copy=False).ravel()
+    if len(idx) and (idx.min() < 0 or idx.max() >= n):
+        raise ValueError(
+            f"`{what}` vertex indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
+    return np.unique(idx)
+
+
+def _number(value, name):
+    if isinstance(value, bool):
+        raise ValueError(f"`{name}` must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be a number, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"`{name}` must be finite, got {value!r}")
+    return v
