@@ -25,6 +25,8 @@ DESCRIPTIONS = {
     "noisy_box": "unit cube subdivided 3 times, noise on the faces, creases straight",
     "pixel_disk": "stair-stepped pixel outline of a digital disk of radius 9.5 (Path2D)",
     "noisy_polyline": "open noisy half sine, 200 points, ends fixed (Path2D)",
+    "seam_sphere": "noisy icosphere with UVs, vertices duplicated along its UV seam",
+    "two_bodies": "two closed bodies in one mesh: a noisy icosphere and a noisy box",
 }
 
 
@@ -33,6 +35,9 @@ def main():
     rows = []
     for name, path in paths.items():
         g = trimesh.load(path) if path.endswith(".dxf") else trimesh.load(path, force="mesh")
+        if path.endswith(".obj"):  # trimesh keeps the seam's duplicates (their UVs differ)
+            g = g.copy()
+            g.merge_vertices(merge_tex=True, merge_norm=True)
         fname = os.path.basename(path)
         if isinstance(g, trimesh.Trimesh):
             rows.append(f"| `{fname}` | {DESCRIPTIONS[name]} | {len(g.vertices)} vertices, "
@@ -58,7 +63,8 @@ def main():
         *rows,
         "",
         "Coordinates are float32 values so that the PLY files (trimesh writes float32)",
-        "hold the samples exactly. The volume of a stair-stepped voxel surface is its voxel",
+        "hold the samples exactly (the OBJ file to the 8 digits trimesh writes); the",
+        "seam sphere's numbers are those of its welded mesh. The volume of a stair-stepped voxel surface is its voxel",
         "count. For the open polyline the conserved quantity is the area between the curve",
         "and its chord.",
         "",

@@ -1,48 +1,7 @@
-import os
+"""Fixtures; the helpers behind them are in ``_helpers.py`` (importable by tests)."""
 
-import numpy as np
 import pytest
-import trimesh
-
-SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "meshes")
-
-
-def shared_mesh_path(name):
-    """Path of a mesh in ../shared/meshes, or skip the test when it is absent."""
-    path = os.path.join(SHARED, name)
-    if not os.path.exists(path):
-        pytest.skip(f"{name} not available (../shared/meshes is absent)")
-    return path
-
-
-def load_shared(name, **kwargs):
-    kwargs.setdefault("force", "mesh")
-    return trimesh.load(shared_mesh_path(name), **kwargs)
-
-
-def noisy_sphere(subdivisions=3, noise=0.2, seed=0):
-    """Icosphere with noise of `noise` times the mean edge length."""
-    m = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(seed)
-    scale = noise * m.edges_unique_length.mean()
-    return trimesh.Trimesh(m.vertices + rng.normal(scale=scale, size=m.vertices.shape),
-                           m.faces, process=False)
-
-
-def open_hemisphere(subdivisions=3, noise=0.1, seed=0):
-    m = trimesh.creation.icosphere(subdivisions=subdivisions)
-    keep = m.vertices[m.faces].mean(axis=1)[:, 2] > 0
-    h = trimesh.Trimesh(m.vertices, m.faces[keep], process=True)
-    h.remove_unreferenced_vertices()
-    rng = np.random.default_rng(seed)
-    v = h.vertices.copy()
-    boundary = np.zeros(len(v), dtype=bool)
-    edges = np.sort(h.edges, axis=1)
-    u, c = np.unique(edges, axis=0, return_counts=True)
-    boundary[u[c == 1].ravel()] = True
-    scale = noise * h.edges_unique_length.mean()
-    v[~boundary] += rng.normal(scale=scale, size=(int((~boundary).sum()), 3))
-    return trimesh.Trimesh(v, h.faces, process=False)
+from _helpers import noisy_sphere, open_hemisphere
 
 
 @pytest.fixture

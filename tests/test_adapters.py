@@ -8,7 +8,7 @@ import trimesh_conserve as tc
 from trimesh_conserve.adapters import MeshAdapter, PathAdapter, from_plane, plane_basis, to_plane
 from reference import shoelace
 
-from conftest import load_shared, shared_mesh_path
+from _helpers import load_shared, shared_mesh_path
 
 
 def test_mesh_round_trip_is_bit_identical(sphere):
@@ -28,7 +28,7 @@ def test_smoothing_leaves_the_input_untouched(sphere):
     assert not np.array_equal(out.vertices, before)
 
 
-@pytest.mark.parametrize("name", ["suzanne.ply", "quadknot.obj"])
+@pytest.mark.parametrize("name", ["seam_sphere.obj", "suzanne.ply", "quadknot.obj"])
 def test_seams_are_welded_and_move_together(name):
     mesh = load_shared(name)
     a = MeshAdapter(mesh)
@@ -46,7 +46,8 @@ def test_seams_are_welded_and_move_together(name):
     ref = out.vertices[a.original_of_welded][groups]
     np.testing.assert_array_equal(out.vertices, ref)
     assert np.abs(out.vertices - mesh.vertices).max() > 0
-    if name == "quadknot.obj":
+    if name in ("quadknot.obj", "seam_sphere.obj"):
+        assert not mesh.is_watertight  # split at the seam until welded
         welded = mesh.copy()
         welded.merge_vertices(merge_tex=True, merge_norm=True)
         assert welded.is_watertight
@@ -163,7 +164,7 @@ def test_scattered_numbering_is_reordered_and_written_back():
     base = trimesh.creation.icosphere(5)
     rng = np.random.default_rng(0)
     shuffle = rng.permutation(len(base.vertices))
-    rank = np.empty_like(shuffle)
+    rank = np.zeros_like(shuffle)
     rank[shuffle] = np.arange(len(shuffle))
     mesh = trimesh.Trimesh(base.vertices[shuffle] * 1.0, rank[base.faces], process=False)
     assert poor_locality(mesh.faces) and not poor_locality(base.faces)

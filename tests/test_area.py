@@ -12,7 +12,7 @@ from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.samples import _path_from_loops, pixel_disk, pixel_outline
 from reference import area_node_loop, shoelace, tsur_2d_loop
 
-from conftest import SHARED
+from _helpers import SHARED
 
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
 
@@ -66,7 +66,8 @@ def test_every_loop_keeps_its_signed_area(method, backend, relax):
     for sweep in range(1, 11):
         s.sweep()
         P = s.geometry.positions
-        after = np.array([shoelace(P[a:b]) for a, b in zip(curves.offsets[:-1], curves.offsets[1:])])
+        after = np.array([shoelace(P[a:b])
+                          for a, b in zip(curves.offsets[:-1], curves.offsets[1:])])
         drift = np.abs(after - before) / np.abs(before)
         assert drift.max() <= 1e-12 * sweep, (sweep, drift.max())
         np.testing.assert_allclose(curves.signed_areas(P), after, rtol=1e-13, atol=1e-12)

@@ -183,7 +183,13 @@ def test_feature_angle_range(mesh, angle):
 
 
 def test_feature_angle_on_path(path):
-    with pytest.raises(ValueError, match="feature_angle"):
+    # the baselines take feature_angle on meshes: on a curve the geometry refuses it
+    with pytest.raises(ValueError, match="`feature_angle` applies to meshes only"):
+        tc.smooth(path, "laplacian", feature_angle=30)
+    with pytest.raises(ValueError, match="`feature_angle` applies to meshes only"):
+        tc.TaubinSmoother(path, feature_angle=30)
+    # the curve methods do not take it at all
+    with pytest.raises(ValueError, match="'area-edge' takes no option 'feature_angle'"):
         tc.smooth(path, "area-edge", feature_angle=30)
 
 

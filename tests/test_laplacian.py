@@ -6,7 +6,7 @@ import trimesh_conserve as tc
 from trimesh_conserve.samples import pixel_disk
 from trimesh_conserve.smoothers.laplacian import weight_matrix
 
-from conftest import open_hemisphere
+from _helpers import open_hemisphere
 
 
 def test_umbrella_laplacian_equals_trimesh(sphere):

@@ -19,18 +19,24 @@ def test_bundled_files_match_the_generator(name):
         assert np.array_equal(disk.vertices, mem.vertices)
         assert np.array_equal(disk.faces, mem.faces)
         assert mem.is_watertight and mem.is_winding_consistent and mem.volume > 0
+    elif filename.endswith(".obj"):  # split at its UV seam: trimesh keeps the duplicates
+        disk = trimesh.load(path, force="mesh")
+        assert len(disk.vertices) == len(mem.vertices) > len(np.unique(mem.vertices, axis=0))
+        assert not disk.is_watertight
+        for m in (disk, mem):
+            m.merge_vertices(merge_tex=True, merge_norm=True)
+            assert m.is_watertight and m.volume > 0
+        assert disk.volume == pytest.approx(mem.volume, rel=1e-12)
     else:
         disk = trimesh.load(path)
         assert disk.area == pytest.approx(mem.area, rel=1e-6)
 
 
 def test_voxel_surface_volume_is_the_voxel_count():
-    rng = np.random.default_rng(0)
     ball = samples._digital_ball(4.2)
     m = samples.voxel_surface(ball, spacing=(1.0, 2.0, 0.5))
     assert m.is_watertight
     assert m.volume == pytest.approx(ball.sum() * 1.0, rel=1e-12)
-    assert rng is not None
 
 
 def test_pixel_outline_area_is_the_pixel_count():

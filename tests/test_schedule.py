@@ -5,7 +5,7 @@ import trimesh
 import trimesh_conserve as tc
 from trimesh_conserve import schedule
 
-from conftest import open_hemisphere
+from _helpers import open_hemisphere
 
 
 def _adjacent(table):

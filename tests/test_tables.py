@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 import trimesh_conserve as tc
 from reference import shoelace, surface_tables
 
-from conftest import open_hemisphere
+from _helpers import open_hemisphere
 
 
 def _meshes():

@@ -9,7 +9,7 @@ from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.samples import noisy_box, voxel_ball, voxel_torus
 from reference import volume_node_loop
 
-from conftest import load_shared, noisy_sphere, open_hemisphere
+from _helpers import load_shared, noisy_sphere, open_hemisphere
 
 METHODS = ["volume-node", "volume-edge", "tsur"]
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
@@ -73,12 +73,13 @@ def test_shared_meshes_keep_their_volume(name, method):
     assert_conserved_each_sweep(mesh, method, sweeps=5)
 
 
+@pytest.mark.parametrize("name, bodies", [("two_bodies.ply", 2), ("rabbit.obj", 9)])
 @pytest.mark.parametrize("method", METHODS)
-def test_every_body_of_a_multi_body_mesh(method):
-    mesh = load_shared("rabbit.obj")
+def test_every_body_of_a_multi_body_mesh(method, name, bodies):
+    mesh = load_shared(name)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     before = checks.body_volumes(mesh)
-    assert len(before) == 9
+    assert len(before) == bodies
     out = tc.smooth(mesh, method, sweeps=10)
     after = checks.body_volumes(out)
     np.testing.assert_allclose(after, before, rtol=1e-11)
@@ -94,6 +95,19 @@ def test_translation_gives_the_translated_result(method):
     np.testing.assert_allclose(b.vertices - shift, a.vertices, rtol=0, atol=1e-9)
     back = trimesh.Trimesh(b.vertices - shift, b.faces, process=False)
     assert abs(back.volume / mesh.volume - 1) < 1e-9
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_rotation_gives_the_rotated_result(method):
+    mesh = noisy_sphere(3, 0.25)
+    R = trimesh.transformations.random_rotation_matrix(np.random.default_rng(5).random(3))[:3, :3]
+    turned = trimesh.Trimesh(mesh.vertices @ R.T, mesh.faces, process=False)
+    a = tc.smooth(mesh, method, sweeps=10)
+    b = tc.smooth(turned, method, sweeps=10)
+    moved = np.abs(a.vertices - mesh.vertices).max()
+    assert moved > 0.01  # something happened
+    np.testing.assert_allclose(b.vertices @ R, a.vertices, rtol=0, atol=1e-9)
+    assert abs(b.volume / mesh.volume - 1) < 1e-12 * 10
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -118,7 +132,7 @@ def test_volume_node_matches_the_thesis_algorithm_in_the_same_order():
 
 
 def test_exact_volume_change_of_an_edge_move():
-    # 6 dV = a.A1 + b.A2 + b.(v x a) with v = Pa - Pb (DESIGN.md, volume-edge)
+    # 6 dV = a.A1 + b.A2 + b.(v x a) with v = Pa - Pb (the volume-edge docstring)
     mesh = noisy_sphere(2, 0.3)
     t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
     rng = np.random.default_rng(0)
@@ -252,13 +266,11 @@ def test_guard_on_a_very_noisy_sphere(method):
     ref = s.face_ref
     good = np.einsum("ij,ij->i", _normals(P0, f), ref) > 0
     for _ in range(10):
-        before = s.geometry.positions.copy()
         s.sweep()
         P = s.geometry.positions
         # no well-oriented face is ever inverted or collapsed by the smoother
         assert not np.any(good & (np.einsum("ij,ij->i", _normals(P, f), ref) <= 0))
         assert not np.any(good & (np.einsum("ij,ij->i", _normals(P, f), _normals(P, f)) <= 0))
-        assert before.shape == P.shape
     assert abs(s.to_trimesh().volume / mesh.volume - 1) < 1e-12 * 10
     assert sum(h["rejected"] for h in s.history) > 0
     folded = inward(s.geometry.positions).sum()

@@ -13,7 +13,9 @@ __all__ = ["main"]
 
 
 def _add_smoothing_options(p):
-    from .api import METHODS
+    from .options import BACKENDS, NON_MANIFOLD
+    from .registry import METHODS
+    from .smoothers.laplacian import WEIGHTS
 
     p.add_argument("--method", choices=METHODS, default=None,
                    help="smoothing method (default: volume-edge for meshes, area-edge "
@@ -27,11 +29,11 @@ def _add_smoothing_options(p):
                    help="keep creases sharper than DEG degrees (meshes)")
     p.add_argument("--no-guard", action="store_true",
                    help="do not refuse moves that would invert faces")
-    p.add_argument("--backend", choices=("auto", "numba", "numpy"), default=None)
-    p.add_argument("--weights", choices=("umbrella", "edge", "cotangent"), default=None,
+    p.add_argument("--backend", choices=BACKENDS, default=None)
+    p.add_argument("--weights", choices=WEIGHTS, default=None,
                    help="Laplacian target: ring centroid (default), inverse edge length, "
                         "or cotangent (baselines only)")
-    p.add_argument("--non-manifold", choices=("raise", "pin"), default=None,
+    p.add_argument("--non-manifold", choices=NON_MANIFOLD, default=None,
                    help="edges shared by more than two faces (e.g. voxels touching along "
                         "an edge): fail (default) or hold their vertices fixed (meshes)")
     p.add_argument("--report", metavar="FILE.json", default=None,
@@ -153,13 +155,15 @@ def demo_table(sweeps=10):
     import trimesh
 
     from .api import smooth
+    from .geometry import input_kind
     from .io import measure
+    from .registry import default_method
     from .samples import SAMPLES, load_sample
 
     rows = []
     for name in SAMPLES:
         geom = load_sample(name)
-        method = "volume-edge" if isinstance(geom, trimesh.Trimesh) else "area-edge"
+        method = default_method(input_kind(geom))
         q, before, rough0 = measure(geom)
         out = smooth(geom, method=method, sweeps=sweeps)
         _, after, rough1 = measure(out)

@@ -94,7 +94,8 @@ def wrong_kind(smoother, kind):
             f"for {given} method {method!r} is {serving.__name__}: call "
             f"`tc.smooth(obj, method={method!r})` or `tc.{serving.__name__}(obj)`")
     if isinstance(smoother, str):
-        subject = f"method {method!r} smooths {_kinds_text(k for (m, k) in REGISTRY if m == method)}"
+        served = [k for (m, k) in REGISTRY if m == method]
+        subject = f"method {method!r} smooths {_kinds_text(served)}"
     else:
         subject = f"{smoother.__name__} works on {_kinds_text(smoother.kinds)}"
     return ValueError(f"{subject}, not {given}: for {given} use one of the methods "

@@ -9,6 +9,9 @@ and ``sample_meshes/``.
 * ``noisy_box``: a subdivided cube with noise off its creases.
 * ``pixel_disk``: the stair-stepped pixel outline of a digital disk, a Path2D.
 * ``noisy_polyline``: an open noisy polyline, a Path2D.
+* ``seam_sphere``: a noisy icosphere with texture coordinates, split at its UV seam
+  (vertices on the seam are duplicated, as OBJ/PLY exporters write them).
+* ``two_bodies``: two closed bodies in one mesh, a noisy icosphere and a noisy box.
 """
 
 import os
@@ -18,7 +21,7 @@ import trimesh
 
 __all__ = ["voxel_surface", "pixel_outline", "noisy_icosphere", "voxel_ball",
            "voxel_torus", "noisy_box", "pixel_disk", "noisy_polyline", "SAMPLES",
-           "write_samples", "load_sample"]
+           "seam_sphere", "two_bodies", "write_samples", "load_sample"]
 
 
 def voxel_surface(mask, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0)):
@@ -122,6 +125,40 @@ def noisy_box(subdivisions=3, noise=0.02, seed=0):
     return trimesh.Trimesh(_f32(v), m.faces, process=False)
 
 
+def seam_sphere(subdivisions=2, noise=0.03, seed=1):
+    """
+    A noisy icosphere split at the seam of a longitude/latitude UV map: every face
+    that straddles longitude 180 degrees gets its own copies of the vertices on the
+    far side, with u shifted by 1, so the mesh has duplicated vertices along a
+    closed seam and is watertight only after welding.
+    """
+    m = noisy_icosphere(subdivisions, noise, seed)
+    v = m.vertices
+    u = np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi) + 0.5
+    w = np.arccos(np.clip(v[:, 2] / np.linalg.norm(v, axis=1), -1, 1)) / np.pi
+    faces = np.array(m.faces)
+    fu = u[faces]
+    straddle = fu.max(axis=1) - fu.min(axis=1) > 0.5
+    low = straddle[:, None] & (fu < 0.5)
+    dup = np.unique(faces[low])
+    new_index = np.full(len(v), -1, dtype=np.int64)
+    new_index[dup] = len(v) + np.arange(len(dup))
+    faces[low] = new_index[faces[low]]
+    vertices = np.vstack((v, v[dup]))
+    uv = np.column_stack((np.concatenate((u, u[dup] + 1.0)), np.concatenate((w, w[dup]))))
+    visual = trimesh.visual.TextureVisuals(uv=_f32(uv))
+    return trimesh.Trimesh(vertices, faces, visual=visual, process=False)
+
+
+def two_bodies():
+    """A noisy icosphere and a noisy box beside it: two closed bodies in one mesh."""
+    a = noisy_icosphere(2, 0.02, seed=3)
+    b = noisy_box(2, 0.02, seed=4)
+    b = trimesh.Trimesh(_f32(b.vertices + [2.0, 0.0, 0.0]), b.faces, process=False)
+    return trimesh.Trimesh(np.vstack((a.vertices, b.vertices)),
+                           np.vstack((a.faces, b.faces + len(a.vertices))), process=False)
+
+
 def pixel_outline(mask):
     """
     Closed stair-stepped outline of a row- and column-convex pixel mask.
@@ -191,6 +228,8 @@ SAMPLES = {
     "noisy_box": (noisy_box, "noisy_box.ply"),
     "pixel_disk": (pixel_disk, "pixel_disk.dxf"),
     "noisy_polyline": (noisy_polyline, "noisy_polyline.dxf"),
+    "seam_sphere": (seam_sphere, "seam_sphere.obj"),
+    "two_bodies": (two_bodies, "two_bodies.ply"),
 }
 
 
@@ -207,6 +246,22 @@ def write_samples(folder):
     out = {}
     for name, (factory, filename) in SAMPLES.items():
         path = os.path.join(folder, filename)
-        factory().export(path)
+        if filename.endswith(".obj"):
+            _write_obj_with_uv(factory(), path)
+        else:
+            factory().export(path)
         out[name] = path
     return out
+
+
+def _write_obj_with_uv(mesh, path):
+    """OBJ with positions and UVs (17 digits, exact) and no material file."""
+    v = np.asarray(mesh.vertices)
+    uv = np.asarray(mesh.visual.uv)
+    f = np.asarray(mesh.faces) + 1
+    lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in v.tolist()]
+    lines += [f"vt {a!r} {b!r}" for a, b in uv.tolist()]
+    lines += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in f.tolist()]
+    with open(path, "w") as fh:
+        fh.write("# seam-split sample written by trimesh_conserve.samples\n")
+        fh.write("\n".join(lines) + "\n")

@@ -60,7 +60,8 @@ class Schedule:
         small = np.int16 if int(present.sum()) < 2 ** 15 else np.int64
         # a stable sort of small integers is a radix sort in numpy
         order = active[np.argsort(dense.astype(small), kind="stable")].astype(np.int64)
-        counts = np.bincount(dense, minlength=int(present.sum())) if len(c) else np.zeros(0, np.int64)
+        counts = (np.bincount(dense, minlength=int(present.sum())) if len(c)
+                  else np.zeros(0, np.int64))
         offsets = np.zeros(len(counts) + 1, dtype=np.int64)
         np.cumsum(counts, out=offsets[1:])
         out = np.full(len(colors), -1, dtype=np.int32)

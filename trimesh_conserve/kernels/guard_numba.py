@@ -120,7 +120,8 @@ def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
 
 
 @njit(cache=True)
-def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz, newjx, newjy, newjz):
+def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
+                newjx, newjy, newjz):
     """
     True if moving vertex i to (newix, newiy, newiz), and vertex j (or -1) to
     (newjx, newjy, newjz), would flip or collapse the face of vertex-face slot s.
@@ -160,10 +161,12 @@ def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz, newjx
 
 
 @njit(cache=True)
-def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz, newjx, newjy, newjz):
+def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
+                newjx, newjy, newjz):
     """True if the move of i (and j) would flip or collapse any face around i."""
     for s in range(vf_off[i], vf_off[i + 1]):
-        if _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz, newjx, newjy, newjz):
+        if _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
+                       newjx, newjy, newjz):
             return True
     return False
 

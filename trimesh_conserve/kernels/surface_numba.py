@@ -148,10 +148,16 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                       relax, weighted, guard, moved, rejected):
     """
-    Edge volume-conserving relaxation (thesis Alg 5, exact form of DESIGN.md).
+    Edge volume-conserving relaxation (thesis Alg 5), in exact form.
 
-    For edge e = (edges[e, 0], edges[e, 1]) with wings[e, 0] (opposite in the face
-    holding edges[e, 0] -> edges[e, 1]) and wings[e, 1].
+    For edge e = (X1, X2) = (edges[e, 0], edges[e, 1]) with wing vertices
+    Pa = wings[e, 0] (opposite in the face holding X1 -> X2) and Pb = wings[e, 1]:
+    both ends move by their under-relaxed joint Laplacian moves d1, d2 plus a common
+    shift h u. Moving X1 by a and X2 by b changes the volume by exactly
+    ``(a . A1 + b . A2 + b . (v x a)) / 6`` with ``v = Pa - Pb``; the shift's square
+    drops out, so ``A = A1 + A2 + v x (d1 - d2)``, ``u = A / |A|`` and
+    ``h = -(d1 . A1 + d2 . A2 + d2 . (v x d1)) / |A|`` conserve it. Skipped when
+    ``|A| <= 1e-13 (|A1| + |A2|)``.
     """
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -232,8 +238,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             # moves inside both safe radii need only the two shared faces checked
             shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
                       and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib, ja, jb,
-                              guard, vf_off, vf_next, vf_prev, vf_ref):
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
@@ -244,11 +250,13 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
 def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                     relax, guard, moved, rejected):
     """
-    TSUR undulation removal on edges (thesis section 5.3, exact form of DESIGN.md).
+    TSUR undulation removal on edges (thesis section 5.3), in exact form.
 
-    Both end points get the same height along n = normalised(n1 + n2) above their
-    projections onto the plane through the edge midpoint; the common height is the
-    one that keeps the volume, which is linear in it.
+    Both end points get the same height along n = normalised(n1 + n2) (the unit area
+    vectors of the two ends, thesis eq. 5.2) above their projections onto the plane
+    through the edge midpoint. With heights h_i above that plane and g_i = n . A_i,
+    moving end i by (h - h_i) n changes the volume by (h - h_i) g_i / 6, so the
+    common height ``h = (h1 g1 + h2 g2) / (g1 + g2)`` keeps it exactly.
     """
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -297,8 +305,8 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             new2y = P[j, 1] + s2 * ny
             new2z = P[j, 2] + s2 * nz
             shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
-            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib, ja, jb,
-                              guard, vf_off, vf_next, vf_prev, vf_ref):
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(abs(s1), abs(s2))

@@ -30,7 +30,10 @@ def _sorted_unique(buf, k):
 
 @njit(cache=True)
 def _find(arr, lo, hi, x):
-    """Index of x in the sorted arr[lo:hi] (binary search), -1 if absent."""
+    """
+    Position of x in the sorted arr[lo:hi] (binary search). x must be present: for
+    an absent x this is where it would be inserted, not -1.
+    """
     while lo < hi:
         mid = (lo + hi) // 2
         if arr[mid] < x:
