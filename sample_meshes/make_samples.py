@@ -63,10 +63,10 @@ def main():
         *rows,
         "",
         "Coordinates are float32 values so that the PLY files (trimesh writes float32)",
-        "hold the samples exactly (the OBJ file to the 8 digits trimesh writes); the",
-        "seam sphere's numbers are those of its welded mesh. The volume of a stair-stepped voxel surface is its voxel",
-        "count. For the open polyline the conserved quantity is the area between the curve",
-        "and its chord.",
+        "hold the samples exactly; the OBJ file is written with 17 digits and no material",
+        "file, and the seam sphere's numbers are those of its welded mesh. The volume of a",
+        "stair-stepped voxel surface is its voxel count. For the open polyline the",
+        "conserved quantity is the area between the curve and its chord.",
         "",
     ]
     with open(os.path.join(HERE, "README.md"), "w") as fh:
