@@ -12,6 +12,9 @@ References
    SIGGRAPH 1995.
 .. [2] L. Liu et al., "Non-iterative approach for global mesh optimization",
    Computer-Aided Design 39 (2007) - the barycenter constraints of thesis Fig. 2.7.
+.. [3] The thesis on non-parametric area-, volume- and mass-conserving smoothing
+   that this package follows: Laplacian smoothing in section 2.3 (eq. 2.1-2.2),
+   Taubin smoothing in section 2.4 (Alg 1, Note 2.2).
 """
 
 import numpy as np
