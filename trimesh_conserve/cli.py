@@ -68,8 +68,18 @@ def _write_json(data, path, overwrite):
     os.replace(tmp, path)
 
 
+def _need_plot(args):
+    """Fail before any work when --plot is asked for and matplotlib is missing."""
+    if getattr(args, "plot", None):
+        from .plots import _pyplot
+
+        _pyplot()
+
+
 def _cmd_smooth(args):
     from .batch import smooth_file
+
+    _need_plot(args)
 
     task = {"input": args.input, "output": args.output, "method": args.method,
             "sweeps": args.sweeps, "tol": args.tol, "options": _options(args),
@@ -101,6 +111,7 @@ def _cmd_smooth(args):
 def _cmd_batch(args):
     from .batch import run_batch
 
+    _need_plot(args)
     try:
         report = run_batch(args.inputs, args.out_dir, method=args.method,
                            sweeps=args.sweeps, tol=args.tol, options=_options(args),
@@ -257,7 +268,11 @@ def main(argv=None):
         parser.error("--sweeps must be >= 0")
     if getattr(args, "jobs", None) is not None and args.jobs < 1:
         parser.error("--jobs must be >= 1")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except ValueError as exc:  # what the user can fix: one line, no traceback
+        print(f"trimesh-conserve: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

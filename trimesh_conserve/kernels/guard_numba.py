@@ -203,7 +203,7 @@ def _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def edge_rings(P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref):
     """
     Area vectors, ring sums and guard radii of both ends of edge (i, j).

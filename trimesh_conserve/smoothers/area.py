@@ -64,7 +64,7 @@ class _AreaSmoother(Smoother):
 
 class AreaNodeSmoother(_AreaSmoother):
     """
-    Single-node area-conserving smoothing of curves (thesis Alg 2 of [2]_).
+    Single-node area-conserving smoothing of curves (thesis Alg 2).
 
     Point X1 with neighbours X0, X2 moves parallel to the chord X0X2 to the foot of
     the chord's perpendicular bisector: ``X1 <- (X0 + X2) / 2 + (2A / |c|^2) c_perp``
@@ -101,7 +101,7 @@ class AreaNodeSmoother(_AreaSmoother):
 
 class AreaEdgeSmoother(_AreaSmoother):
     """
-    Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 of [2]_ =
+    Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 =
     TSUR 2-D, Alg 6).
 
     In the window X0 X1 X2 X3, X1 and X2 move to 1/3 and 2/3 along the chord X0X3 at

@@ -159,7 +159,7 @@ class _VolumeSmoother(Smoother):
 
 class VolumeNodeSmoother(_VolumeSmoother):
     """
-    Single-node volume-conserving smoothing (thesis Alg 4 of [1]_).
+    Single-node volume-conserving smoothing (thesis Alg 4; Kuprat et al. 2001).
 
     Every movable vertex moves to ``X + d - (d . n) n``, with ``d`` the move to its
     Laplacian target (the ring centroid, thesis eq. 4.4) times ``relax`` and
@@ -189,7 +189,7 @@ class VolumeNodeSmoother(_VolumeSmoother):
 
 class VolumeEdgeSmoother(_VolumeSmoother):
     """
-    Edge-relaxation volume-conserving smoothing (thesis Alg 5 of [1]_).
+    Edge-relaxation volume-conserving smoothing (thesis Alg 5; Kuprat et al. 2001).
 
     Both ends X1, X2 of an edge move toward their joint Laplacian targets
     ``X1* = (n2 S1 + S2) / (n1 n2 - 1)``, ``X2* = (X1* + S2) / n2`` (``n_i`` the

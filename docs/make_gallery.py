@@ -1,0 +1,57 @@
+"""
+Write the gallery pictures with the project's own command line (``--plot``).
+
+    python docs/make_gallery.py
+
+Uses the real meshes in ``../shared/meshes`` when they are there and the bundled
+samples otherwise, and writes ``docs/gallery/*.png`` plus ``sources.rst`` saying which.
+"""
+
+import os
+import shutil
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, ROOT)
+
+from trimesh_conserve import cli  # noqa: E402
+
+SHARED = os.path.join(ROOT, "..", "shared", "meshes")
+SAMPLES = os.path.join(ROOT, "sample_meshes")
+
+# picture: (preferred source in ../shared, fallback sample, output ext, extra options)
+CASES = {
+    "voxel_ball": (None, "voxel_ball.ply", ".ply", ["--sweeps", "20"]),
+    "torus": ("torus.STL", "voxel_torus.ply", ".ply", ["--sweeps", "20"]),
+    "creases": ("fandisk.obj", "noisy_box.ply", ".ply",
+                ["--sweeps", "10", "--feature-angle", "30"]),
+    "drawing": ("2D/wrench.dxf", "pixel_disk.dxf", ".dxf", ["--sweeps", "10"]),
+}
+
+
+def main():
+    out_dir = os.path.join(HERE, "gallery")
+    os.makedirs(out_dir, exist_ok=True)
+    used = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (shared, sample, ext, extra) in CASES.items():
+            src = os.path.join(SHARED, shared) if shared else None
+            if src is None or not os.path.exists(src):
+                src = os.path.join(SAMPLES, sample)
+            out = os.path.join(tmp, name + ext)
+            png = os.path.join(tmp, name + ".png")
+            code = cli.main(["smooth", src, out, "--plot", png, "--quiet", *extra])
+            if code:
+                raise SystemExit(f"smoothing {src} failed with exit code {code}")
+            shutil.copyfile(png, os.path.join(out_dir, name + ".png"))
+            used.append(f"* {name}: ``{os.path.basename(src)}``, options "
+                        f"``{' '.join(extra)}``")
+    with open(os.path.join(out_dir, "sources.rst"), "w") as fh:
+        fh.write("Sources of this build:\n\n" + "\n".join(used) + "\n")
+    print("\n".join(used))
+
+
+if __name__ == "__main__":
+    main()
