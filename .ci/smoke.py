@@ -20,6 +20,13 @@ mesh.vertices += np.random.default_rng(0).normal(0, 0.02, mesh.vertices.shape)
 out = mesh.smooth_conserving(method="volume-edge", sweeps=10)
 assert abs(out.volume / mesh.volume - 1) < 1e-12, out.volume / mesh.volume - 1
 
+# a mesh with texture coordinates, split at its UV seam (needs pillow)
+from trimesh_conserve.samples import seam_sphere  # noqa: E402
+
+seam = seam_sphere()
+seam_out = tc.smooth(seam, method="volume-edge", sweeps=5)
+assert abs(seam_out.volume / seam.volume - 1) < 1e-12
+
 # a Path2D (needs shapely and rtree from the base install)
 t = np.linspace(0, 2 * np.pi, 60, endpoint=False)
 r = 1 + 0.1 * np.sin(7 * t)
