@@ -89,3 +89,13 @@ def test_backend_is_checked_in_one_place():
         with pytest.raises(ValueError, match="`backend` must be 'auto', 'numba' or 'numpy', "
                            "got 'fortran'"):
             call()
+
+
+def test_smooth_conserving_shows_the_explicit_options():
+    from trimesh.path import Path2D
+
+    for cls, default in ((trimesh.Trimesh, "volume-edge"), (Path2D, "area-edge")):
+        sig = inspect.signature(cls.smooth_conserving)
+        assert not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        assert sig.parameters["method"].default == default
+        assert {"sweeps", "relax", "fixed", "guard"} <= set(sig.parameters)

@@ -4,6 +4,8 @@ trimesh objects get on import. Which class serves which method is the registry's
 business (:mod:`trimesh_conserve.registry`).
 """
 
+import inspect
+
 import trimesh
 
 from .geometry import input_kind
@@ -86,24 +88,38 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     return s.result()
 
 
-def _trimesh_smooth_conserving(self, method="volume-edge", sweeps=10, **options):
+def _trimesh_smooth_conserving(self, method="volume-edge", **options):
     """
     Smooth this mesh without changing its volume (trimesh_conserve).
 
-    Returns a new Trimesh; this mesh is not modified. Same as
-    ``trimesh_conserve.smooth(mesh, method, sweeps, **options)``.
+    Returns a new Trimesh; this mesh is not modified. The same as
+    ``trimesh_conserve.smooth(mesh, method, **options)``, with the same keyword-only
+    options (``sweeps``, ``tol``, ``relax``, ``fixed``, ``feature_angle``, ...).
     """
-    return smooth(self, method=method, sweeps=sweeps, **options)
+    return smooth(self, method, **options)
 
 
-def _path_smooth_conserving(self, method="area-edge", sweeps=10, **options):
+def _path_smooth_conserving(self, method="area-edge", **options):
     """
     Smooth this path without changing the area of any loop (trimesh_conserve).
 
-    Returns a new Path2D; this path is not modified. Same as
-    ``trimesh_conserve.smooth(path, method, sweeps, **options)``.
+    Returns a new Path2D; this path is not modified. The same as
+    ``trimesh_conserve.smooth(path, method, **options)``, with the same keyword-only
+    options (``sweeps``, ``tol``, ``relax``, ``fixed``, ``guard``, ``backend``).
     """
-    return smooth(self, method=method, sweeps=sweeps, **options)
+    return smooth(self, method, **options)
+
+
+def _delegate_signature(func, default_method):
+    """Show ``smooth``'s explicit options in ``help(mesh.smooth_conserving)``."""
+    params = list(inspect.signature(smooth).parameters.values())
+    self_param = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    params = [self_param, params[1].replace(default=default_method)] + params[2:]
+    func.__signature__ = inspect.Signature(params)
+
+
+_delegate_signature(_trimesh_smooth_conserving, "volume-edge")
+_delegate_signature(_path_smooth_conserving, "area-edge")
 
 
 def register():
