@@ -203,32 +203,6 @@ def _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib
     return True
 
 
-@njit(cache=True, inline="always")
-def edge_rings(P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref):
-    """
-    Area vectors, ring sums and guard radii of both ends of edge (i, j).
-
-    Returns ``(a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib, a2x, ..., r2, ja, jb)``:
-    per end its area vector a, ring sum s, squared safe radius r (inf without the
-    guard) and
-    ia, ib (ja, jb) the slots of i (j) whose face holds the other end, -1 if absent
-    or without the guard. Without the guard ``vf_ref`` is a placeholder and is not read.
-    """
-    if guard:
-        a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib = _area_ring_radius(
-            P, i, vf_off, vf_next, vf_prev, vf_ref, j)
-        a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb = _area_ring_radius(
-            P, j, vf_off, vf_next, vf_prev, vf_ref, i)
-    else:
-        a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-        a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-        r1 = np.inf
-        r2 = np.inf
-        ia = ib = ja = jb = -1
-    return (a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib,
-            a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb)
-
-
 @njit(cache=True, parallel=True)
 def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     """

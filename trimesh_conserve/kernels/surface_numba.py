@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import (_SAFE, _area_and_ring, _area_ring_radius, _cross, _faces_flip,
-                          _move_pair, edge_rings)
+                          _move_pair)
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "signed_volume",
            "mean_edge_length"]
@@ -170,9 +170,19 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             j = edges[e, 1]
             deg1 = vf_off[i + 1] - vf_off[i]
             deg2 = vf_off[j + 1] - vf_off[j]
-            (a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib,
-             a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb) = edge_rings(
-                P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref)
+            # the same ring-and-guard block as in sweep_tsur_edge: a shared helper
+            # (inlined, an 18-tuple) measured 3-24 % slower, so it stays written out
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             if weighted:  # inverse-edge-length weights
                 w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
                 w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
@@ -267,9 +277,17 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            (a1x, a1y, a1z, _, _, _, r1, ia, ib,
-             a2x, a2y, a2z, _, _, _, r2, ja, jb) = edge_rings(
-                P, i, j, guard, vf_off, vf_next, vf_prev, vf_ref)
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
             l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
             if l1 == 0.0 or l2 == 0.0:
