@@ -17,7 +17,7 @@ import numpy as np
 
 from ..geometry import make_geometry
 from ..kernels import get_backend
-from ..options import check_backend, check_sweeps, check_tol
+from ..options import check_sweeps, check_tol
 
 __all__ = ["Smoother"]
 
@@ -54,7 +54,7 @@ class Smoother:
         self.geometry = make_geometry(
             geometry, type(self), fixed=fixed, feature_angle=feature_angle, weld=weld,
             non_manifold=non_manifold)
-        self.kernels = get_backend(check_backend(backend))
+        self.kernels = get_backend(backend)  # checks the name
         self.backend = self.kernels.name
         self.history = []
 
