@@ -58,29 +58,44 @@ def test_edge_batches_are_independent(mesh):
     assert s.n_batches <= 64
 
 
-@pytest.mark.parametrize("n", range(3, 14))
-@pytest.mark.parametrize("stride", [2, 3])
-def test_curve_phases_are_independent(n, stride):
+@pytest.mark.parametrize("n", list(range(3, 20)) + [31])
+@pytest.mark.parametrize("run", [1, 2])
+def test_curve_batches_are_independent_of_what_the_guard_reads(n, run):
+    # nothing an operation reads (its window and the guard's neighbourhood) may be
+    # written by another operation of the same batch
     pts = np.column_stack((np.cos(np.arange(n)), np.sin(np.arange(n))))
     c = tc.CurveTable(np.vstack((pts, pts)), [0, n, 2 * n], [True, False])
-    active = ~c.endpoints
-    if stride == 3:
-        active &= c.next >= 0
-        active[c.next >= 0] &= ~c.endpoints[c.next[c.next >= 0]]
-    s = schedule._curve_phases(c, active, stride)
+    active = ~c.endpoints & (c.prev >= 0) & (c.next >= 0)
+    if run == 2:
+        k2 = np.where(c.next >= 0, c.next, 0)
+        active &= (c.next >= 0) & ~c.endpoints[k2] & (c.next[k2] >= 0)
+        active &= ~(c.closed[c.curve_of_point] & (c.sizes[c.curve_of_point] < 4))
+        s = schedule.curve_edge_schedule(c, active)
+    else:
+        s = schedule.curve_node_schedule(c, active)
+    segs = c.guard_segments(run)
     seen = []
     for batch in s.batches():
         for a in batch:
+            writes = {int(a)} if run == 1 else {int(a), int(c.next[a])}
             for b in batch:
-                if a == b or c.curve_of_point[a] != c.curve_of_point[b]:
+                if a == b:
                     continue
-                la, lb = c.local_index[a], c.local_index[b]
-                gap = abs(la - lb)
-                if c.closed[c.curve_of_point[a]]:
-                    gap = min(gap, n - gap)
-                assert gap >= stride
+                reads = set(segs[b][segs[b] >= 0].ravel().tolist())
+                reads |= {int(c.prev[b]), int(b), int(c.next[b])}
+                assert not (writes & reads), (a, b)
         seen += batch.tolist()
     assert sorted(seen) == list(np.flatnonzero(active))
+
+
+def test_guard_neighbourhood_covers_a_short_loop_whole():
+    c = tc.CurveTable(np.column_stack((np.cos(np.arange(5)), np.sin(np.arange(5)))),
+                      [0, 5], [True])
+    segs = c.guard_segments(1)
+    for k in range(5):
+        rows = segs[k][segs[k, :, 0] >= 0]
+        assert sorted(map(tuple, rows.tolist())) == sorted(
+            (i, (i + 1) % 5) for i in range(5))
 
 
 def test_numpy_colouring_equals_greedy_in_priority_order():

@@ -29,6 +29,7 @@ import numpy as np
 
 from .kernels import layer
 from .kernels.colour_numpy import segment_reduce
+from .tables import GUARD_REACH
 
 __all__ = ["Schedule", "node_schedule", "edge_schedule", "curve_node_schedule",
            "curve_edge_schedule", "edge_color_words"]
@@ -169,12 +170,15 @@ def curve_node_schedule(curves, active):
     """
     Phases for single-node windows ``(prev, k, next)``, keyed by the moved point.
 
+    The guard reads ``GUARD_REACH + 1`` points on either side, so points in one
+    phase are ``GUARD_REACH + 2`` apart: nothing an operation reads moves in its batch.
+
     Returns
     -------
     schedule : Schedule
       Operations are point indices.
     """
-    return _curve_phases(curves, active, 2)
+    return _curve_phases(curves, active, GUARD_REACH + 2)
 
 
 def curve_edge_schedule(curves, active):
@@ -182,9 +186,12 @@ def curve_edge_schedule(curves, active):
     Phases for edge windows ``(k - 1, k, k + 1, k + 2)``, keyed by the first moved
     point ``k``.
 
+    An operation writes ``k, k + 1`` and (with the guard) reads ``GUARD_REACH + 1``
+    points on either side, so windows in one phase start ``GUARD_REACH + 3`` apart.
+
     Returns
     -------
     schedule : Schedule
       Operations are point indices of the first moved point.
     """
-    return _curve_phases(curves, active, 3)
+    return _curve_phases(curves, active, GUARD_REACH + 3)

@@ -261,6 +261,10 @@ class SurfaceTable:
         return a[0::2].astype(np.int64), np.column_stack((b[0::2], b[1::2])).astype(np.int64)
 
 
+#: how many segments away the curve guard looks for crossings
+GUARD_REACH = 5
+
+
 class CurveTable:
     """
     Many polylines in one ragged array.
@@ -382,3 +386,57 @@ class CurveTable:
         b = x[nxt] - origin
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         return 0.5 * np.bincount(self.curve_of_point, weights=cross, minlength=self.n_curves)
+
+    def guard_segments(self, run, reach=GUARD_REACH):
+        """
+        The segments near every window that the curve guard tests.
+
+        A window moves ``run`` consecutive points (1: node, 2: edge) starting at
+        point ``k``. Its neighbourhood is ``reach + 1`` points on either side along
+        the curve, so every moved segment is tested against the segments up to
+        ``reach`` steps away; a loop too short for that is taken whole.
+
+        Parameters
+        ----------
+        run : {1, 2}
+        reach : int
+
+        Returns
+        -------
+        segments : (p, S, 2) int64
+          End points of the neighbourhood's segments, by first moved point;
+          ``-1`` rows where there is none (past an open end, or padding).
+        """
+        side = reach + 1
+        width = 2 * side + run
+        n = self.n_points
+        k = np.arange(n)
+        prev = np.append(self.prev, -1)   # index -1 stays -1
+        nxt = np.append(self.next, -1)
+        last = k if run == 1 else nxt[k]
+        back = [prev[k]]
+        fwd = [nxt[last]]
+        for _ in range(side - 1):
+            back.append(prev[back[-1]])
+            fwd.append(nxt[fwd[-1]])
+        run_cols = [k] if run == 1 else [k, last]
+        cols = np.column_stack(back[::-1] + run_cols + fwd)
+        size = self.sizes[self.curve_of_point]
+        small = self.closed[self.curve_of_point] & (size < width)
+        if small.any():
+            # the whole loop, from the window's first point round to the point before it
+            steps = [k[small]]
+            for _ in range(width - 1):
+                steps.append(nxt[steps[-1]])
+            whole = np.column_stack(steps)
+            j = np.arange(width)
+            whole[j[None, :] >= size[small, None]] = -1
+            cols[small] = whole
+        a, b = cols[:, :-1], cols[:, 1:]
+        closing = np.full((n, 1, 2), -1, dtype=np.int64)
+        if small.any():
+            closing[small, 0, 0] = cols[small, size[small] - 1]
+            closing[small, 0, 1] = k[small]
+        seg = np.concatenate((np.stack((a, b), axis=2), closing), axis=1)
+        seg[(seg < 0).any(axis=2)] = -1
+        return np.ascontiguousarray(seg)

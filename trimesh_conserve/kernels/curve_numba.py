@@ -1,8 +1,10 @@
 """
 Compiled curve sweeps (thesis Alg 2, Alg 3 = Alg 6) and per-curve signed areas.
 The numpy twin is ``curve_numpy.py``. ``prev[k]`` / ``nxt[k]`` are the neighbours
-of point k along its curve (-1 past the end of an open curve); the other arguments
-are those of the surface sweeps (``surface_numba``).
+of point k along its curve (-1 past the end of an open curve); ``segs[k]`` are the
+segments near the window that starts at k, which the guard tests for crossings
+(``CurveTable.guard_segments``); the other arguments are those of the surface
+sweeps (``surface_numba``).
 """
 
 import numpy as np
@@ -28,8 +30,46 @@ def _cross_segments(p1x, p1y, p2x, p2y, p3x, p3y, p4x, p4y):
     return d1 * d2 < 0.0 and d3 * d4 < 0.0
 
 
+@njit(cache=True, inline="always")
+def _at(P, i, k, ax, ay, k2, bx, by):
+    if i == k:
+        return ax, ay
+    if i == k2:
+        return bx, by
+    return P[i, 0], P[i, 1]
+
+
+@njit(cache=True)
+def _window_crosses(P, seg, k, ax, ay, k2, bx, by):
+    """
+    True if a segment of the neighbourhood ``seg`` (rows of end points, -1 unused)
+    that touches a moved point (k at (ax, ay), k2 at (bx, by)) properly crosses
+    another segment of it that shares no end point with it.
+    """
+    S = seg.shape[0]
+    for i in range(S):
+        i0 = seg[i, 0]
+        i1 = seg[i, 1]
+        if i0 < 0 or not (i0 == k or i1 == k or i0 == k2 or i1 == k2):
+            continue
+        p1x, p1y = _at(P, i0, k, ax, ay, k2, bx, by)
+        p2x, p2y = _at(P, i1, k, ax, ay, k2, bx, by)
+        for j in range(S):
+            j0 = seg[j, 0]
+            j1 = seg[j, 1]
+            if j0 < 0 or j == i or j0 == i0 or j0 == i1 or j1 == i0 or j1 == i1:
+                continue
+            if j < i and (j0 == k or j1 == k or j0 == k2 or j1 == k2):
+                continue  # a pair of moved segments is tested once
+            p3x, p3y = _at(P, j0, k, ax, ay, k2, bx, by)
+            p4x, p4y = _at(P, j1, k, ax, ay, k2, bx, by)
+            if _cross_segments(p1x, p1y, p2x, p2y, p3x, p3y, p4x, p4y):
+                return True
+    return False
+
+
 @njit(cache=True, parallel=True)
-def sweep_area_node(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
     """Single-node area-conserving relaxation of curve points (thesis Alg 2)."""
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -59,24 +99,16 @@ def sweep_area_node(P, order, offsets, prev, nxt, relax, guard, moved, rejected)
             dy = relax * (ty - P[k, 1])
             newx = P[k, 0] + dx
             newy = P[k, 1] + dy
-            if guard:
-                pp = prev[p]
-                qq = nxt[q]
-                bad = False
-                if pp >= 0 and pp != q:
-                    bad = _cross_segments(newx, newy, x2, y2, P[pp, 0], P[pp, 1], x0, y0)
-                if not bad and qq >= 0 and qq != p:
-                    bad = _cross_segments(x0, y0, newx, newy, x2, y2, P[qq, 0], P[qq, 1])
-                if bad:
-                    rejected[t] = 1
-                    continue
+            if guard and _window_crosses(P, segs[k], k, newx, newy, -2, 0.0, 0.0):
+                rejected[t] = 1
+                continue
             P[k, 0] = newx
             P[k, 1] = newy
             moved[t] = np.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True, parallel=True)
-def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
     """
     Edge area-conserving relaxation of curve points (thesis Alg 3 = TSUR 2-D, Alg 6).
 
@@ -129,23 +161,10 @@ def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected)
             q1y += c * ny
             q2x += c * nx
             q2y += c * ny
-            if guard:
-                pp = prev[p]
-                qq = nxt[q]
-                bad = _cross_segments(0.0, 0.0, q1x, q1y, q2x, q2y, x3, y3)
-                if not bad and pp >= 0 and pp != q:
-                    ax = P[pp, 0] - x0
-                    ay = P[pp, 1] - y0
-                    bad = (_cross_segments(q1x, q1y, q2x, q2y, ax, ay, 0.0, 0.0)
-                           or _cross_segments(q2x, q2y, x3, y3, ax, ay, 0.0, 0.0))
-                if not bad and qq >= 0 and qq != p:
-                    bx = P[qq, 0] - x0
-                    by = P[qq, 1] - y0
-                    bad = (_cross_segments(0.0, 0.0, q1x, q1y, x3, y3, bx, by)
-                           or _cross_segments(q1x, q1y, q2x, q2y, x3, y3, bx, by))
-                if bad:
-                    rejected[t] = 1
-                    continue
+            if guard and _window_crosses(P, segs[k], k, x0 + q1x, y0 + q1y,
+                                         k2, x0 + q2x, y0 + q2y):
+                rejected[t] = 1
+                continue
             dx1 = x0 + q1x - P[k, 0]
             dy1 = y0 + q1y - P[k, 1]
             dx2 = x0 + q2x - P[k2, 0]

@@ -23,7 +23,44 @@ def _cross_segments(p1, p2, p3, p4):
     return (d1 * d2 < 0.0) & (d3 * d4 < 0.0)
 
 
-def sweep_area_node(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+_GUARD_CHUNK = 4096
+
+
+def _window_crosses(P, seg, K, new1, K2, new2):
+    """
+    Vectorised twin of ``curve_numba._window_crosses`` for a batch: ``seg`` (B, S, 2)
+    neighbourhoods, ``K`` / ``K2`` the moved points (``K2`` = -2 for none) with their
+    new positions.
+    """
+    out = np.zeros(len(K), dtype=bool)
+    for lo in range(0, len(K), _GUARD_CHUNK):
+        sl = slice(lo, lo + _GUARD_CHUNK)
+        g = seg[sl]
+        k = K[sl][:, None, None]
+        k2 = K2[sl][:, None, None]
+        xy = P[np.where(g >= 0, g, 0)]                        # (B, S, 2, 2)
+        xy = np.where((g == k)[..., None], new1[sl][:, None, None, :], xy)
+        xy = np.where((g == k2)[..., None], new2[sl][:, None, None, :], xy)
+        valid = g[:, :, 0] >= 0
+        touch = ((g == k) | (g == k2)).any(axis=2) & valid    # (B, S) moved segments
+        S = g.shape[1]
+        i, j = np.triu_indices(S, 1)
+        i, j = np.concatenate((i, j)), np.concatenate((j, i))  # both orders
+        gi, gj = g[:, i], g[:, j]
+        share = ((gi[:, :, :, None] == gj[:, :, None, :]).any(axis=(2, 3)))
+        # a moved segment against any other, a pair of moved segments once (i < j)
+        test = (touch[:, i] & valid[:, j] & ~share
+                & ~(touch[:, j] & (j < i)[None, :]))
+        a, b = xy[:, i, 0], xy[:, i, 1]
+        c, d = xy[:, j, 0], xy[:, j, 1]
+        B, T = test.shape
+        cross = _cross_segments(a.reshape(-1, 2), b.reshape(-1, 2),
+                                c.reshape(-1, 2), d.reshape(-1, 2)).reshape(B, T)
+        out[sl] = (cross & test).any(axis=1)
+    return out
+
+
+def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
     for lo, hi, K in _batches(order, offsets):
         p = prev[K]
         q = nxt[K]
@@ -38,20 +75,14 @@ def sweep_area_node(P, order, offsets, prev, nxt, relax, guard, moved, rejected)
         new = X1 + d
         bad = np.zeros(len(K), dtype=bool)
         if guard:
-            pp = prev[p]
-            qq = nxt[q]
-            m = (pp >= 0) & (pp != q)
-            bad[m] |= _cross_segments(new[m], X2[m], P[pp[m]], X0[m])
-            m = (qq >= 0) & (qq != p)
-            bad[m] |= _cross_segments(X0[m], new[m], X2[m], P[qq[m]])
-            bad &= ok
+            bad = _window_crosses(P, segs[K], K, new, np.full_like(K, -2), new) & ok
         apply = ok & ~bad
         P[K[apply]] = new[apply]
         moved[lo:hi] = np.where(apply, np.sqrt(_dot(d, d)), 0.0)
         rejected[lo:hi] = bad
 
 
-def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected):
+def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
     for lo, hi, K in _batches(order, offsets):
         k2 = nxt[K]
         p = prev[K]
@@ -82,19 +113,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, relax, guard, moved, rejected)
         q2 = q2 + c[:, None] * n
         bad = np.zeros(len(K), dtype=bool)
         if guard:
-            zero = np.zeros_like(x3)
-            bad |= _cross_segments(zero, q1, q2, x3)
-            pp = prev[p]
-            qq = nxt[q]
-            m = (pp >= 0) & (pp != q)
-            a = P[pp[m]] - X0[m]
-            bad[m] |= (_cross_segments(q1[m], q2[m], a, zero[m])
-                       | _cross_segments(q2[m], x3[m], a, zero[m]))
-            m = (qq >= 0) & (qq != p)
-            b = P[qq[m]] - X0[m]
-            bad[m] |= (_cross_segments(zero[m], q1[m], x3[m], b)
-                       | _cross_segments(q1[m], q2[m], x3[m], b))
-            bad &= ok
+            bad = _window_crosses(P, segs[K], K, X0 + q1, k2, X0 + q2) & ok
         apply = ok & ~bad
         n1 = X0 + q1
         n2 = X0 + q2

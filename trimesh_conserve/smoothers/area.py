@@ -51,6 +51,7 @@ class _AreaSmoother(Smoother):
         self._prev = np.ascontiguousarray(c.prev)
         self._next = np.ascontiguousarray(c.next)
         self.schedule = self._schedule()
+        self._segs = c.guard_segments(self._run)
         self._moved = np.zeros(len(self.schedule.order))
         self._rejected = np.zeros(len(self.schedule.order), dtype=np.int8)
         self._start()
@@ -58,7 +59,7 @@ class _AreaSmoother(Smoother):
     def _sweep(self):
         s = self.schedule
         self._kernel()(self.geometry.positions, s.order, s.offsets, self._prev, self._next,
-                       self.relax, self.guard, self._moved, self._rejected)
+                       self._segs, self.relax, self.guard, self._moved, self._rejected)
         return (self._moved.max() if len(self._moved) else 0.0), int(self._rejected.sum())
 
 
@@ -79,7 +80,8 @@ class AreaNodeSmoother(_AreaSmoother):
     relax : float in (0, 1]
       Fraction of the move toward the target; any fraction conserves.
     guard : bool
-      Skip a move that would make a moved segment cross a neighbouring segment.
+      Skip a move that would make a moved segment cross a segment up to
+      ``GUARD_REACH`` (3) steps away along the curve (or any of a shorter loop).
     backend : {"auto", "numba", "numpy"}
 
     Notes
@@ -89,6 +91,7 @@ class AreaNodeSmoother(_AreaSmoother):
     """
 
     method = "area-node"
+    _run = 1  # points moved by one operation
 
     def _schedule(self):
         c = self.geometry.curves
@@ -113,6 +116,7 @@ class AreaEdgeSmoother(_AreaSmoother):
     """
 
     method = "area-edge"
+    _run = 2
 
     def _schedule(self):
         c = self.geometry.curves
