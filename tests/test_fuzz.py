@@ -73,3 +73,43 @@ def test_curve_fuzz():
             assert abs(a1 / a0 - 1) < 1e-12 * sweeps
         if len(outs) == 2:
             np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-12 * scale)
+
+
+def _noisy(mesh, amount, seed):
+    mesh = mesh.copy()
+    el = mesh.edges_unique_length.mean()
+    rng = np.random.default_rng(seed)
+    mesh.vertices = mesh.vertices + mesh.vertex_normals * rng.normal(
+        0, amount * el, (len(mesh.vertices), 1))
+    return mesh
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("guard", [True, False])
+def test_edge_weights_never_give_a_non_finite_coordinate(backend, guard):
+    # an edge of length 1e-200: its inverse-length weight squared overflows in the
+    # joint 2x2 system of the edge relaxation
+    m = trimesh.creation.icosphere(2)
+    e = m.edges_unique[0]
+    m.vertices[e[1]] = m.vertices[e[0]] + 1e-200 * (m.vertices[e[1]] - m.vertices[e[0]])
+    for method in ["volume-edge", "volume-node"]:
+        out = tc.smooth(m, method=method, weights="edge", sweeps=3, backend=backend,
+                        guard=guard, weld=False)
+        assert np.isfinite(out.vertices).all(), method
+        assert abs(out.volume / m.volume - 1) < 1e-12
+    out = tc.smooth(m, method="laplacian", weights="edge", sweeps=3, backend=backend,
+                    weld=False)
+    assert np.isfinite(out.vertices).all()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_edge_weights_on_the_reported_low_poly_part(backend):
+    from _helpers import shared_mesh_path
+
+    path = shared_mesh_path("featuretype.STL")
+    m = trimesh.load(path, force="mesh")
+    m.merge_vertices()
+    m = _noisy(m, 0.5, 1)
+    out = tc.smooth(m, method="volume-edge", weights="edge", sweeps=40, backend=backend)
+    assert np.isfinite(out.vertices).all()
+    assert abs(out.volume / m.volume - 1) < 1e-12 * 40

@@ -97,6 +97,8 @@ def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
             ty = 0.5 * (y0 + y2) + a2 / ll * py
             dx = relax * (tx - P[k, 0])
             dy = relax * (ty - P[k, 1])
+            if not np.isfinite(dx + dy):
+                continue  # never write a non-finite coordinate
             newx = P[k, 0] + dx
             newy = P[k, 1] + dy
             if guard and _window_crosses(P, segs[k], k, newx, newy, -2, 0.0, 0.0):
@@ -161,6 +163,8 @@ def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
             q1y += c * ny
             q2x += c * nx
             q2y += c * ny
+            if not np.isfinite(q1x + q1y + q2x + q2y):
+                continue
             if guard and _window_crosses(P, segs[k], k, x0 + q1x, y0 + q1y,
                                          k2, x0 + q2x, y0 + q2y):
                 rejected[t] = 1

@@ -72,6 +72,7 @@ def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
         a2 = _dot(perp, X1 - X0)  # thesis Alg 2: (X2 - X0)^perp . (X1 - X0) = 2A
         target = 0.5 * (X0 + X2) + (a2 / np.where(ok, ll, 1.0))[:, None] * perp
         d = relax * (target - X1)
+        ok &= np.isfinite(d).all(axis=1)  # never write a non-finite coordinate
         new = X1 + d
         bad = np.zeros(len(K), dtype=bool)
         if guard:
@@ -111,6 +112,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
         c = (d0 - dq) / np.where(ok, slope, 1.0)
         q1 = q1 + c[:, None] * n
         q2 = q2 + c[:, None] * n
+        ok &= np.isfinite(q1).all(axis=1) & np.isfinite(q2).all(axis=1)
         bad = np.zeros(len(K), dtype=bool)
         if guard:
             bad = _window_crosses(P, segs[K], K, X0 + q1, k2, X0 + q2) & ok

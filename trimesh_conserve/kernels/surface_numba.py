@@ -130,6 +130,8 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             dx *= relax
             dy *= relax
             dz *= relax
+            if not np.isfinite(dx + dy + dz):
+                continue  # never write a non-finite coordinate
             newx = xi0 + dx
             newy = xi1 + dy
             newz = xi2 + dz
@@ -199,6 +201,10 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             # joint targets X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2 (thesis eq.
             # 4.3-4.4 for unit weights: X1 = (n2 S1 + S2) / (n1 n2 - 1))
             den = w1 * w2 - w * w
+            # a very short edge dominates both weight totals: the 2x2 system is then
+            # singular to round-off, and its solution is noise (or not finite)
+            if not den > _TINY * w1 * w2:
+                continue
             x1x = (w2 * s1x + w * s2x) / den
             x1y = (w2 * s1y + w * s2y) / den
             x1z = (w2 * s1z + w * s2z) / den
@@ -239,6 +245,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             d2x += h * ux
             d2y += h * uy
             d2z += h * uz
+            if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
+                continue  # never write a non-finite coordinate
             new1x = P[i, 0] + d1x
             new1y = P[i, 1] + d1y
             new1z = P[i, 2] + d1z
@@ -316,6 +324,8 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             h = (h1 * g1 + h2 * g2) / den
             s1 = relax * (h - h1)
             s2 = relax * (h - h2)
+            if not np.isfinite(s1 + s2):
+                continue  # never write a non-finite coordinate
             new1x = P[i, 0] + s1 * nx
             new1y = P[i, 1] + s1 * ny
             new1z = P[i, 2] + s1 * nz

@@ -55,6 +55,7 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             ok[c] &= tt != 0.0
             d[c] = (_dot(dc, t) / np.where(tt != 0.0, tt, 1.0))[:, None] * t
         d *= relax
+        ok &= np.isfinite(d).all(axis=1)  # never write a non-finite coordinate
         new = X + d
         bad = np.zeros(len(V), dtype=bool)
         if guard:
@@ -70,7 +71,10 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
     for lo, hi, Es in _batches(order, offsets):
         i = edges[Es, 0]
         j = edges[Es, 1]
-        ok, d1, d2 = propose(i, j, Es)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ok, d1, d2 = propose(i, j, Es)
+        # never write a non-finite coordinate
+        ok &= np.isfinite(d1).all(axis=1) & np.isfinite(d2).all(axis=1)
         n1 = P[i] + d1
         n2 = P[j] + d2
         bad = np.zeros(len(Es), dtype=bool)
@@ -100,7 +104,10 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             w1 = n1.astype(np.float64)[:, None]
             w2 = n2.astype(np.float64)[:, None]
             w = 1.0
-        x1 = (w2 * s1 + w * s2) / (w1 * w2 - w * w)  # thesis eq. 4.3
+        den = w1 * w2 - w * w
+        # a very short edge makes the 2x2 system singular to round-off: skip it
+        regular = (den > _TINY * w1 * w2)[:, 0] if weighted else np.ones(len(i), bool)
+        x1 = (w2 * s1 + w * s2) / np.where(den > _TINY * w1 * w2, den, 1.0)  # eq. 4.3
         x2 = (s2 + w * x1) / w2  # thesis eq. 4.4
         d1 = relax * (x1 - P[i])  # thesis eq. 4.5
         d2 = relax * (x2 - P[j])
@@ -108,7 +115,7 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
         A = A1 + A2 + np.cross(v, d1 - d2)
         norm_a = np.sqrt(_dot(A, A))
         scale = np.sqrt(_dot(A1, A1)) + np.sqrt(_dot(A2, A2))
-        ok = (norm_a > _TINY * scale) & (norm_a != 0.0)
+        ok = (norm_a > _TINY * scale) & (norm_a != 0.0) & regular
         safe = np.where(ok, norm_a, 1.0)
         h = -(_dot(d1, A1) + _dot(d2, A2) + _dot(d2, np.cross(v, d1))) / safe
         u = A / safe[:, None]
