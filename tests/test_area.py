@@ -65,7 +65,7 @@ def test_every_loop_keeps_its_signed_area(method, backend, relax):
     before = np.array([shoelace(p) for p in loops])
     for sweep in range(1, 11):
         s.sweep()
-        P = s.geometry.positions
+        P = s.positions
         after = np.array([shoelace(P[a:b])
                           for a, b in zip(curves.offsets[:-1], curves.offsets[1:])])
         drift = np.abs(after - before) / np.abs(before)
@@ -73,9 +73,9 @@ def test_every_loop_keeps_its_signed_area(method, backend, relax):
         np.testing.assert_allclose(curves.signed_areas(P), after, rtol=1e-13, atol=1e-12)
     # end points of open curves never moved
     ends = curves.endpoints
-    np.testing.assert_array_equal(s.geometry.positions[ends], curves.points[ends])
+    np.testing.assert_array_equal(s.positions[ends], curves.points[ends])
     assert s.history[-1]["drift"] <= 1e-11
-    assert np.abs(s.geometry.positions - curves.points).max() > 1e-3
+    assert np.abs(s.positions - curves.points).max() > 1e-3
 
 
 @pytest.mark.parametrize("method", ["area-node", "area-edge"])
@@ -102,7 +102,7 @@ def test_numba_and_numpy_agree(method):
     cls = tc.AreaNodeSmoother if method == "area-node" else tc.AreaEdgeSmoother
     a = cls(curves, backend="numba").run(10)
     b = cls(curves, backend="numpy").run(10)
-    np.testing.assert_allclose(a.geometry.positions, b.geometry.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
     assert [h["rejected"] for h in a.history] == [h["rejected"] for h in b.history]
 
 
@@ -115,7 +115,7 @@ def _assert_matches_loop(cls, pts, closed, sweeps, reference):
     for _ in range(sweeps):
         s.sweep()
         ref = reference(ref, order, closed=closed)
-    np.testing.assert_allclose(s.geometry.positions, ref, atol=1e-12)
+    np.testing.assert_allclose(s.positions, ref, atol=1e-12)
 
 
 def test_area_node_equals_the_thesis_algorithm_in_the_same_order():
@@ -139,11 +139,11 @@ def test_regular_star_is_left_unchanged_by_area_node_and_smoothed_by_area_edge()
     pts = star()
     path = _path_from_loops([pts], [True])
     node = tc.AreaNodeSmoother(path).run(10)
-    np.testing.assert_allclose(node.geometry.positions, node.geometry.curves.points, atol=1e-12)
+    np.testing.assert_allclose(node.positions, node.geometry.curves.points, atol=1e-12)
     edge = tc.AreaEdgeSmoother(path).run(10)
-    moved = np.abs(edge.geometry.positions - edge.geometry.curves.points).max()
+    moved = np.abs(edge.positions - edge.geometry.curves.points).max()
     assert moved > 0.1
-    r = np.linalg.norm(edge.geometry.positions, axis=1)
+    r = np.linalg.norm(edge.positions, axis=1)
     assert r.std() < 0.5 * np.linalg.norm(pts, axis=1).std()
     out = edge.to_path2d()
     assert out.area == pytest.approx(path.area, rel=1e-12)
@@ -188,7 +188,7 @@ def test_open_noisy_curve_with_fixed_ends():
     path = _path_from_loops([pts], [False])
     chord0 = shoelace(pts)
     s = tc.AreaEdgeSmoother(path).run(10)
-    P = s.geometry.positions
+    P = s.positions
     np.testing.assert_array_equal(P[[0, -1]], pts[[0, -1]])
     assert abs(shoelace(P) - chord0) <= 1e-12 * abs(chord0) * 10
     assert turning_angles(P, closed=False).mean() < 0.5 * turning_angles(pts, closed=False).mean()
@@ -200,7 +200,7 @@ def test_fixed_points_stay():
     s = tc.AreaEdgeSmoother(path, fixed=[0, 10, 20])
     s.run(5)
     idx = PathAdapter(path).map_vertex_indices([0, 10, 20])
-    np.testing.assert_array_equal(s.geometry.positions[idx], s.geometry.curves.points[idx])
+    np.testing.assert_array_equal(s.positions[idx], s.geometry.curves.points[idx])
 
 
 def test_guard_refuses_crossings():
@@ -214,7 +214,7 @@ def test_guard_refuses_crossings():
     assert guarded.history[0]["rejected"] >= 1
     assert free.history[0]["rejected"] == 0
     for s in (guarded, free):
-        assert abs(curves.signed_areas(s.geometry.positions)[0] - shoelace(pts)) < 1e-12
+        assert abs(curves.signed_areas(s.positions)[0] - shoelace(pts)) < 1e-12
 
 
 def test_relax_scales_the_node_move():
@@ -226,8 +226,8 @@ def test_relax_scales_the_node_move():
     half.sweep()
     # the first batch reads only unmoved points, so its moves scale exactly
     first = full.schedule.order[full.schedule.offsets[0]:full.schedule.offsets[1]]
-    np.testing.assert_allclose(half.geometry.positions[first] - pts[first],
-                               0.5 * (full.geometry.positions[first] - pts[first]), atol=1e-13)
+    np.testing.assert_allclose(half.positions[first] - pts[first],
+                               0.5 * (full.positions[first] - pts[first]), atol=1e-13)
 
 
 def test_polygon_in_space_example_3_1():
@@ -280,7 +280,7 @@ def test_shared_drawings(path, method):
     before = adapter.curves.signed_areas()
     s = tc.smooth.__globals__["make_smoother"](drawing, method)
     s.run(10)
-    after = s.geometry.curves.signed_areas(s.geometry.positions)
+    after = s.geometry.curves.signed_areas(s.positions)
     closed = adapter.curves.closed
     scale = np.maximum(np.abs(before), 1e-300)
     assert (np.abs(after - before) / scale)[closed].max() <= 1e-11

@@ -191,7 +191,7 @@ def test_bunny_scan_with_holes(method):
     out = s.to_trimesh()
     t = s.geometry.table
     held = t.boundary_vertices | t.nonmanifold_vertices
-    welded_out = s.geometry.positions
+    welded_out = s.positions
     np.testing.assert_array_equal(welded_out[held], s.geometry.adapter.vertices[held])
     for point in (mesh.vertices.mean(axis=0), np.zeros(3)):
         v0 = cone_volume(mesh.vertices, mesh.faces, point)

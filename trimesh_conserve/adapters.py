@@ -80,6 +80,36 @@ def morton_order(points, bits=10):
     return np.argsort(code, kind="stable")
 
 
+#: welding tolerance relative to the mesh's size (its largest bounding-box side)
+WELD_RTOL = 1e-8
+
+
+def weld_digits(points):
+    """
+    Decimals to which ``points`` are rounded when welding, relative to their size:
+    ``WELD_RTOL`` times the largest bounding-box side (trimesh's absolute
+    ``tol.merge`` = 1e-8 would merge everything on a mesh 1e-9 across).
+    """
+    extent = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+    if not extent > 0.0:
+        extent = 1.0
+    return int(trimesh.util.decimal_to_digits(WELD_RTOL * extent))
+
+
+def weld_groups(points, digits=None):
+    """
+    ``(first, inverse)`` of points that coincide to ``digits`` decimals
+    (:func:`weld_digits` by default), rounded relative to their centroid: far from
+    the origin (1e11 and more) absolute coordinates times 10**digits overflow int64,
+    and every point would fall into one group.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if digits is None:
+        digits = weld_digits(points)
+    centred = points - points.mean(axis=0) if len(points) else points
+    return grouping.unique_rows(centred, digits=digits)
+
+
 class MeshAdapter:
     """
     Weld a Trimesh for topology and write results back.
@@ -88,7 +118,8 @@ class MeshAdapter:
     ----------
     mesh : trimesh.Trimesh
     weld : bool
-      Merge vertices at the same position (to ``digits`` decimals) for topology.
+      Merge vertices at the same position for topology: to ``digits`` decimals,
+      by default :func:`weld_digits` (1e-8 of the mesh's size).
     reorder : bool or "auto"
       Number the working (welded) vertices in Morton order of their positions, for
       memory locality in the kernels; ``"auto"`` does it when the input's numbering
@@ -133,9 +164,7 @@ class MeshAdapter:
                 f"[{faces.min()}, {faces.max()}]: the faces reference missing vertices"
             )
         if weld:
-            if digits is None:
-                digits = trimesh.util.decimal_to_digits(trimesh.tol.merge)
-            unique, inverse = grouping.unique_rows(original, digits=digits)
+            unique, inverse = weld_groups(original, digits)
             if len(unique) == len(original):  # nothing to weld
                 inverse = np.arange(len(original), dtype=np.int64)
                 first = inverse
@@ -169,6 +198,14 @@ class MeshAdapter:
             self.table = SurfaceTable(inverse[faces], len(first), non_manifold=non_manifold)
         except ValueError as exc:
             if weld and len(first) != len(original) and "repeat a vertex" in str(exc):
+                collapsed = np.count_nonzero(
+                    (inverse[faces] == np.roll(inverse[faces], 1, axis=1)).any(axis=1))
+                if collapsed > len(faces) // 2:
+                    raise ValueError(
+                        f"welding at 1e-8 of the mesh's size merged the corners of "
+                        f"{collapsed} of {len(faces)} faces: the faces are far smaller "
+                        "than the mesh (or the coordinates are noise); pass weld=False "
+                        "(--no-weld) to keep every vertex apart") from exc
                 raise ValueError(
                     f"after welding coincident vertices (as trimesh's merge_vertices "
                     f"does), {exc}; or pass weld=False to keep the pieces apart") from exc
@@ -184,6 +221,12 @@ class MeshAdapter:
         """Original vertices moved by the welded displacement."""
         positions = np.asarray(positions, dtype=np.float64)
         return self.original + (positions - self.vertices)[self.welded_of_original]
+
+    def to_trimesh_displaced(self, displacement):
+        """A new Trimesh: the input with every welded vertex moved by ``displacement``."""
+        out = self.mesh.copy()
+        out.vertices = self.original + np.asarray(displacement)[self.welded_of_original]
+        return out
 
     def to_trimesh(self, positions):
         """

@@ -61,8 +61,11 @@ class SurfaceGeometry:
     ----------
     adapter : MeshAdapter
     table : SurfaceTable
+    origin : (3,) float64
+      The local origin: the centroid of the input's welded vertices.
     positions : (n, 3) float64
-      Working copy of the welded vertex positions, updated by the smoothers.
+      Working copy of the welded vertex positions relative to ``origin``, updated
+      by the smoothers (:meth:`absolute` gives world coordinates).
     movable : (n,) bool
       May move at all: not on a boundary, not pinned by ``fixed``, not a crease
       corner or end, not isolated, not on a pinned non-manifold edge.
@@ -83,7 +86,12 @@ class SurfaceGeometry:
         table = adapter.table
         self.adapter = adapter
         self.table = table
-        self.positions = adapter.vertices.copy()
+        # work relative to a local origin (the centroid): far from the world origin
+        # (UTM, 1e6 and more) absolute coordinates would round every move
+        self.origin = adapter.vertices.mean(axis=0)
+        self._source = adapter.vertices
+        self._initial = adapter.vertices - self.origin
+        self.positions = self._initial.copy()
         n = table.n_vertices
         movable = (~table.boundary_vertices & ~table.isolated_vertices
                    & ~table.nonmanifold_vertices)
@@ -104,7 +112,6 @@ class SurfaceGeometry:
             self.crease_edges = crease
         self.movable = movable
         self.unconstrained = movable & (self.crease_n0 < 0)
-        self.origin = self.positions.mean(axis=0)
         k = get_backend("auto")
         self.mean_edge_length = float(k.mean_edge_length(self.positions, table.edges))
         if table.is_closed:
@@ -124,18 +131,21 @@ class SurfaceGeometry:
         return float(np.nanmean(self.table.dihedral_angles(self.positions)))
 
     def quantity(self, kernels=None, positions=None):
-        """Signed (cone) volume about the initial centroid."""
+        """Signed (cone) volume about the initial centroid, the local origin."""
         P = self.positions if positions is None else positions
         if kernels is None:
-            return checks.signed_volume(P, self.table.faces, self.origin)
-        o = self.origin
-        return float(kernels.signed_volume(P, self.table.faces, o[0], o[1], o[2]))
+            return checks.signed_volume(P, self.table.faces, np.zeros(3))
+        return float(kernels.signed_volume(P, self.table.faces, 0.0, 0.0, 0.0))
+
+    def absolute(self):
+        """Current positions in world coordinates: the input plus the displacement."""
+        return self._source + (self.positions - self._initial)
 
     def neighbors_csr(self):
         return self.table.vv_offsets, self.table.vv_indices
 
     def output(self):
-        return self.adapter.to_trimesh(self.positions)
+        return self.adapter.to_trimesh_displaced(self.positions - self._initial)
 
 
 class CurveGeometry:
@@ -145,7 +155,10 @@ class CurveGeometry:
     Attributes
     ----------
     curves : CurveTable
+    origin : (d,) float64
+      The local origin: the centroid of the points.
     positions : (p, d) float64
+      Relative to ``origin`` (:meth:`absolute` gives world coordinates).
     movable : (p,) bool
       Not an end point of an open curve, not shared between curves, not ``fixed``.
     unconstrained : (p,) bool
@@ -169,7 +182,10 @@ class CurveGeometry:
             if fixed is not None:
                 movable[self.adapter.map_vertex_indices(fixed)] = False
         self.curves = curves
-        self.positions = curves.points.copy()
+        self.origin = curves.points.mean(axis=0)
+        self._source = curves.points
+        self._initial = curves.points - self.origin
+        self.positions = self._initial.copy()
         self.movable = movable
         self.unconstrained = movable
         seg = self.positions[curves.next[curves.next >= 0]] - self.positions[curves.next >= 0]
@@ -197,10 +213,14 @@ class CurveGeometry:
     def neighbors_csr(self):
         return self.curves.neighbors_csr()
 
+    def absolute(self):
+        """Current positions in world coordinates: the input plus the displacement."""
+        return self._source + (self.positions - self._initial)
+
     def output(self):
         if self.adapter is None:
-            return self.positions.copy()
-        return self.adapter.to_path2d(self.positions)
+            return self.absolute()
+        return self.adapter.to_path2d(self.absolute())
 
 
 def make_geometry(obj, smoother, fixed=None, feature_angle=None, weld=True,

@@ -112,6 +112,11 @@ def check_indices(indices, n, what="fixed"):
         return np.flatnonzero(idx)
     if idx.size and not np.issubdtype(idx.dtype, np.integer):
         raise ValueError(f"`{what}` must hold integer indices or be a boolean mask")
+    if idx.shape == (n,) and n > 2 and idx.size and np.isin(idx, (0, 1)).all():
+        raise ValueError(
+            f"`{what}` is an integer array of length {n} holding only 0 and 1: that reads "
+            f"as the indices {{0, 1}}, not as a mask; pass a mask as bool "
+            f"(`{what}.astype(bool)`) or the indices themselves (`np.flatnonzero({what})`)")
     idx = idx.astype(np.int64, copy=False).ravel()
     if len(idx) and (idx.min() < 0 or idx.max() >= n):
         raise ValueError(

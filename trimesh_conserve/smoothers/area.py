@@ -185,4 +185,4 @@ def smooth_polygon_3d(points, method="area-edge", sweeps=10, fixed=None, relax=1
     s = classes[method](curves, fixed=fixed, relax=relax, guard=guard, backend=backend)
     s.run(sweeps)
     # write back the in-plane displacement: unmoved points stay bit for bit
-    return x + from_plane(s.geometry.positions - uv, np.zeros(3), basis)
+    return x + from_plane(s.positions - uv, np.zeros(3), basis)

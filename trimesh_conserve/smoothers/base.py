@@ -76,8 +76,8 @@ class Smoother:
 
     @property
     def positions(self):
-        """Current positions (welded vertices or curve points), a copy."""
-        return self.geometry.positions.copy()
+        """Current positions (welded vertices or curve points) in world coordinates."""
+        return self.geometry.absolute()
 
     def sweep(self):
         """

@@ -1,0 +1,79 @@
+"""
+Inputs far from the origin, tiny or huge scales, integer masks: the library layer.
+"""
+
+import numpy as np
+import pytest
+import trimesh
+
+import trimesh_conserve as tc
+
+
+def noisy_sphere(sub=3, noise=0.02, seed=0):
+    m = trimesh.creation.icosphere(sub)
+    rng = np.random.default_rng(seed)
+    m.vertices = m.vertices + m.vertex_normals * rng.normal(0, noise, (len(m.vertices), 1))
+    return m
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "tsur", "volume-node"])
+@pytest.mark.parametrize("offset", [1e6, 1e9])
+def test_far_from_the_origin_is_the_centred_result_translated(method, offset):
+    m = noisy_sphere()
+    ref = tc.smooth(m, method=method, sweeps=10)
+    far = m.copy()
+    far.vertices = far.vertices + offset
+    out = tc.smooth(far, method=method, sweeps=10)
+    # one rounding of the world coordinates, not one per move
+    ulp = np.spacing(offset)
+    assert np.abs((out.vertices - offset) - ref.vertices).max() <= 2 * ulp
+    back = trimesh.Trimesh(out.vertices - offset, out.faces, process=False)
+    src = trimesh.Trimesh(far.vertices - offset, far.faces, process=False)
+    assert abs(back.volume / src.volume - 1) < 50 * ulp
+
+
+def test_far_curves_are_the_centred_result_translated():
+    t = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    rng = np.random.default_rng(3)
+    r = 1 + 0.05 * rng.normal(size=60)
+    pts = np.column_stack((r * np.cos(t), r * np.sin(t)))
+    ref = tc.smooth(tc.CurveTable(pts, [0, 60], [True]), method="area-edge", sweeps=10)
+    out = tc.smooth(tc.CurveTable(pts + 1e9, [0, 60], [True]), method="area-edge", sweeps=10)
+    assert np.abs((out - 1e9) - ref).max() <= 2 * np.spacing(1e9)
+
+
+@pytest.mark.parametrize("scale, offset", [(1e-9, 0.0), (1e-12, 0.0), (1.0, 1e11),
+                                           (1.0, 1e13), (1e6, 0.0)])
+def test_weld_tolerance_is_relative_to_the_mesh(scale, offset):
+    # an STL-like soup: every face has its own three vertices
+    m = noisy_sphere(2)
+    soup = trimesh.Trimesh(m.vertices[m.faces].reshape(-1, 3) * scale + offset,
+                           np.arange(3 * len(m.faces)).reshape(-1, 3), process=False)
+    s = tc.VolumeEdgeSmoother(soup)
+    assert s.geometry.table.n_vertices == len(m.vertices)
+    out = s.run(sweeps=3).to_trimesh()
+    assert np.isfinite(out.vertices).all()
+
+
+def test_weld_failure_names_the_way_out():
+    # faces far smaller than the mesh: the relative weld merges their corners
+    m = noisy_sphere(2)
+    tiny = trimesh.Trimesh(np.vstack((m.vertices, m.vertices[:3] * 1e-12 + [5, 0, 0])),
+                           np.vstack((m.faces, len(m.vertices) + np.arange(3)[None]
+                                      + np.zeros((len(m.faces), 1), int))), process=False)
+    with pytest.raises(ValueError, match="weld=False"):
+        tc.VolumeEdgeSmoother(tiny)
+
+
+@pytest.mark.parametrize("dtype", [int, np.int32, np.uint8])
+def test_integer_zero_one_mask_is_refused(dtype):
+    m = noisy_sphere(2)
+    mask = np.zeros(len(m.vertices), dtype)
+    mask[:5] = 1
+    with pytest.raises(ValueError, match="bool"):
+        tc.smooth(m, method="volume-edge", fixed=mask)
+    # the same as a bool mask, or as indices, works
+    a = tc.smooth(m, method="volume-edge", fixed=mask.astype(bool))
+    b = tc.smooth(m, method="volume-edge", fixed=np.arange(5))
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.vertices[:5], m.vertices[:5])
