@@ -77,3 +77,25 @@ def test_integer_zero_one_mask_is_refused(dtype):
     b = tc.smooth(m, method="volume-edge", fixed=np.arange(5))
     np.testing.assert_array_equal(a.vertices, b.vertices)
     np.testing.assert_array_equal(a.vertices[:5], m.vertices[:5])
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "tsur", "volume-node", "laplacian"])
+@pytest.mark.parametrize("noise", [0.0, 0.25])
+def test_tol_stops_the_edge_relaxation(method, noise):
+    # the README's example: s.run(sweeps=50, tol=1e-4) must stop before the limit
+    m = trimesh.creation.icosphere(3)
+    if noise:
+        m = noisy_sphere(3, noise * m.edges_unique_length.mean())
+    from trimesh_conserve.api import make_smoother
+
+    s = make_smoother(m, method)
+    s.run(sweeps=50, tol=1e-4)
+    assert len(s.history) < 50
+    assert all("roughness" in h for h in s.history)
+    # and a very long run stops too
+    s = make_smoother(m, method)
+    s.run(sweeps=10 ** 6, tol=1e-3)
+    assert len(s.history) < 200
+    if method != "laplacian":
+        out = s.to_trimesh()
+        assert abs(out.volume / m.volume - 1) < 1e-12 * len(s.history)

@@ -53,8 +53,9 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     sweeps : int
       Number of sweeps (every local operation once per sweep).
     tol : float, optional
-      Stop early when the largest move of a sweep is below ``tol`` times the mean
-      edge length.
+      Stop early when a sweep lowers the roughness by less than ``tol`` times
+      itself (or raises it), or moves no point by more than ``tol`` times the mean
+      edge length (see :meth:`Smoother.run`).
     progress : bool
       Show a progress bar (tqdm) over the sweeps.
     relax, weights, fixed, feature_angle, guard, backend, weld, non_manifold

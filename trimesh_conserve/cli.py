@@ -24,7 +24,8 @@ def _add_smoothing_options(p):
     p.add_argument("--relax", type=float, default=None,
                    help="under-relaxation factor in (0, 1] (conserving methods)")
     p.add_argument("--tol", type=float, default=None,
-                   help="stop when the largest move is below TOL x mean edge length")
+                   help="stop when a sweep lowers the roughness by less than TOL x itself "
+                        "(or raises it), or moves nothing by more than TOL x mean edge length")
     p.add_argument("--feature-angle", type=float, default=None, metavar="DEG",
                    help="keep creases sharper than DEG degrees (meshes)")
     p.add_argument("--no-guard", action="store_true",

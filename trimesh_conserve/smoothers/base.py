@@ -105,11 +105,24 @@ class Smoother:
 
     def run(self, sweeps=10, tol=None, progress=False, callback=None):
         """
-        Sweep ``sweeps`` times, or until the largest move of a sweep falls below
-        ``tol`` times the initial mean edge length, whichever comes first.
+        Sweep ``sweeps`` times, or until the smoothing has converged to ``tol``,
+        whichever comes first.
+
+        Converged means: a sweep lowered the roughness (mean dihedral angle of a
+        mesh, mean turning angle of curves) by less than ``tol`` times itself, or
+        raised it, or its largest move fell below ``tol`` times the initial mean
+        edge length. The edge relaxations never settle in the largest move on a
+        curved surface (each operation trades a Laplacian move for a volume-restoring
+        shift, so points keep drifting by about 1e-3 edge lengths), but the
+        roughness does settle; with ``tol`` every entry of ``history`` also holds
+        ``roughness``, which costs one pass over the edges per sweep.
 
         Parameters
         ----------
+        sweeps : int
+        tol : float, optional
+        progress : bool
+          Show a progress bar (tqdm).
         callback : callable, optional
           Called as ``callback(entry, smoother)`` after every sweep; it may add keys to
           the history entry.
@@ -126,14 +139,19 @@ class Smoother:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=sweeps, desc=self.method, unit="sweep", leave=False)
+        rough = self.geometry.roughness() if tol is not None else None
         try:
             for _ in range(sweeps):
                 entry = self.sweep()
+                if tol is not None:
+                    last, rough = rough, self.geometry.roughness()
+                    entry["roughness"] = rough
                 if callback is not None:
                     callback(entry, self)
                 if bar is not None:
                     bar.update(1)
-                if limit is not None and entry["max_move"] < limit:
+                if tol is not None and (entry["max_move"] < limit
+                                        or last - rough < tol * last):
                     break
         finally:
             if bar is not None:
