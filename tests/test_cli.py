@@ -208,7 +208,7 @@ def test_interrupted_write_leaves_no_file(tmp_path, monkeypatch):
     def broken(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(io, "export_bytes", broken)
+    monkeypatch.setattr(io, "export_files", broken)
     with pytest.raises(KeyboardInterrupt):
         io.write_atomic(mesh, target)
     assert list(tmp_path.iterdir()) == []

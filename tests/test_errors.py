@@ -201,8 +201,10 @@ def test_option_the_method_does_not_take(mesh):
 def test_not_a_geometry():
     with pytest.raises(ValueError, match="cannot smooth"):
         tc.smooth(np.zeros((4, 3)))
-    with pytest.raises(ValueError, match="scene.dump"):
+    with pytest.raises(ValueError, match="no meshes"):
         tc.smooth(trimesh.Scene())
+    with pytest.raises(ValueError, match=r"tc.smooth\(scene\)"):
+        tc.VolumeEdgeSmoother(trimesh.Scene())
 
 
 def test_polygon_points_must_be_3d():

@@ -330,8 +330,15 @@ def test_tol_stops_early():
     mesh = noisy_sphere(2, 0.2)
     s = tc.VolumeNodeSmoother(mesh).run(sweeps=500, tol=1e-2)
     assert len(s.history) < 500
-    assert s.history[-1]["max_move"] < 1e-2 * s.geometry.mean_edge_length
-    assert all(h["max_move"] >= 1e-2 * s.geometry.mean_edge_length for h in s.history[:-1])
+    limit = 1e-2 * s.geometry.mean_edge_length
+    def settled(prev, h):
+        return h["max_move"] < limit or prev - h["roughness"] < 1e-2 * prev
+
+    r = [h["roughness"] for h in s.history]
+    r0 = tc.VolumeNodeSmoother(mesh).geometry.roughness()
+    prev = [r0] + r[:-1]
+    assert settled(prev[-1], s.history[-1])
+    assert not any(settled(p, h) for p, h in zip(prev[:-1], s.history[:-1]))
 
 
 def test_fixed_vertices_do_not_move():

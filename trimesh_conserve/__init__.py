@@ -12,7 +12,7 @@ plus the Laplacian, Taubin and global least-squares baselines.
 
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
-from .api import register, smooth
+from .api import register, smooth, smooth_scene
 from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
 from .smoothers import (
@@ -23,7 +23,7 @@ from .smoothers import (
 from .tables import CurveTable, SurfaceTable
 
 __all__ = [
-    "__version__", "smooth", "smooth_polygon_3d", "METHODS", "SURFACE_METHODS",
+    "__version__", "smooth", "smooth_scene", "smooth_polygon_3d", "METHODS", "SURFACE_METHODS",
     "CURVE_METHODS", "CONSERVING_METHODS", "Smoother", "LaplacianSmoother",
     "TaubinSmoother", "GlobalLaplacianSmoother", "AreaNodeSmoother", "AreaEdgeSmoother",
     "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "SurfaceTable",

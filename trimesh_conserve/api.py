@@ -14,7 +14,7 @@ from .registry import (
     smoother_class,
 )
 
-__all__ = ["smooth", "make_smoother", "METHODS", "SURFACE_METHODS", "CURVE_METHODS",
+__all__ = ["smooth", "smooth_scene", "make_smoother", "METHODS", "SURFACE_METHODS", "CURVE_METHODS",
            "CONSERVING_METHODS", "register"]
 
 
@@ -24,6 +24,9 @@ def make_smoother(obj, method=None, **options):
     the command line and the batch runner hold them in). ``None`` values mean the
     method's default; an option the method's class does not take raises.
     """
+    if isinstance(obj, trimesh.Scene):
+        raise ValueError("a trimesh.Scene holds several meshes: use `tc.smooth(scene)` or "
+                         "`smooth_scene`, or smooth one mesh (`scene.geometry[name]`)")
     if method is None:
         method = default_method(input_kind(obj))
     cls = smoother_class(method, obj)
@@ -80,13 +83,50 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     >>> bool(abs(out.volume - m.volume) < 1e-12 * m.volume)
     True
     """
-    s = make_smoother(
-        obj, method, relax=relax, weights=weights, fixed=fixed, feature_angle=feature_angle,
+    options = dict(
+        relax=relax, weights=weights, fixed=fixed, feature_angle=feature_angle,
         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold, lamb=lamb, mu=mu,
         pass_band=pass_band, laplacian_weight=laplacian_weight,
         barycenter_weight=barycenter_weight, anchor_weight=anchor_weight)
+    if isinstance(obj, trimesh.Scene):
+        if fixed is not None:
+            raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "
+                             "meshes one by one to pin vertices")
+        return smooth_scene(obj, method, sweeps=sweeps, tol=tol, progress=progress,
+                            **options)[0]
+    s = make_smoother(obj, method, **options)
     s.run(sweeps=sweeps, tol=tol, progress=progress)
     return s.result()
+
+
+def smooth_scene(scene, method=None, *, sweeps=10, tol=None, progress=False, **options):
+    """
+    Smooth every mesh of a ``trimesh.Scene`` on its own, in its own coordinates.
+
+    Nodes, names, transforms and visuals are kept; a mesh instanced by several
+    nodes is smoothed once. Each mesh keeps its own volume, so the scene's total
+    does too.
+
+    Returns
+    -------
+    scene : trimesh.Scene
+      A new scene.
+    smoothers : dict
+      ``{geometry name: smoother}``, with their histories.
+    """
+    if not any(isinstance(g, trimesh.Trimesh) for g in scene.geometry.values()):
+        raise ValueError("the scene holds no meshes: there is nothing to smooth")
+    out = scene.copy()
+    smoothers = {}
+    for name, geom in scene.geometry.items():
+        if not isinstance(geom, trimesh.Trimesh):
+            raise ValueError(f"the scene's geometry {name!r} is a {type(geom).__name__}, "
+                             "not a mesh: only meshes can be smoothed in a scene")
+        s = make_smoother(geom, method, **options)
+        s.run(sweeps=sweeps, tol=tol, progress=progress)
+        smoothers[name] = s
+        out.geometry[name] = s.result()
+    return out, smoothers
 
 
 def _trimesh_smooth_conserving(self, method="volume-edge", **options):

@@ -2,27 +2,32 @@
 Smoothing many files: local processes by default, or an existing Dask cluster.
 
 Every file is one task. A task that fails is recorded (status ``"failed"`` and the
-error message) and the others go on. Outputs are written atomically, so with
-``resume`` an output that exists is complete and its input is skipped.
+error message) and the others go on; so is a worker process that dies (killed by
+the out-of-memory killer, say): the pool starts a new one. Outputs are written
+atomically, so with ``resume`` an output that exists is complete and its input is
+skipped, keeping its record from the previous report. Ctrl-C stops the workers at
+once and returns what was finished, marked ``interrupted``.
 """
 
 import glob
 import os
+import signal
+import threading
 import time
 
 from . import __version__
-from .io import PATH_EXTENSIONS, check_output, load_geometry, measure, write_atomic
+from .io import (FLOAT32, MESH_EXTENSIONS, PATH_EXTENSIONS, check_output, check_output_type,
+                 format_losses, load_geometry, measure, remove_stale_partials, write_atomic)
 
-__all__ = ["MESH_EXTENSIONS", "collect_inputs", "plan_outputs", "smooth_file", "run_batch"]
-
-#: file types picked up when a folder is given
-MESH_EXTENSIONS = (".stl", ".ply", ".obj", ".off", ".glb", ".gltf", ".3mf", ".dae")
+__all__ = ["MESH_EXTENSIONS", "collect_inputs", "plan_outputs", "smooth_file", "run_batch",
+           "check_report_path", "load_previous_report"]
 
 
 def collect_inputs(items):
     """
     Files from file names, folders (their loadable files, not recursive) and glob
-    patterns, in a stable order without repeats.
+    patterns, in a stable order, each file once (by its real path, so links to a
+    file or to a folder above do not repeat it).
     """
     found = []
     for item in items:
@@ -31,6 +36,7 @@ def collect_inputs(items):
             names = sorted(os.listdir(item))
             found += [os.path.join(item, n) for n in names
                       if os.path.splitext(n)[1].lower() in MESH_EXTENSIONS + PATH_EXTENSIONS
+                      and not n.startswith(".")
                       and os.path.isfile(os.path.join(item, n))]
         elif any(ch in item for ch in "*?["):
             found += sorted(p for p in glob.glob(item, recursive=True) if os.path.isfile(p))
@@ -38,7 +44,7 @@ def collect_inputs(items):
             found.append(item)  # a missing file is reported as a failed task
     seen, out = set(), []
     for f in found:
-        key = os.path.abspath(f)
+        key = os.path.realpath(f)
         if key not in seen:
             seen.add(key)
             out.append(f)
@@ -46,76 +52,180 @@ def collect_inputs(items):
 
 
 def plan_outputs(inputs, out_dir):
-    """Output path of every input: ``out_dir/<name>``; clashing names get a suffix."""
-    outs, used = [], {}
-    for f in inputs:
-        base = os.path.basename(f)
-        stem, ext = os.path.splitext(base)
-        n = used.get(base, 0)
-        used[base] = n + 1
-        name = base if n == 0 else f"{stem}-{n}{ext}"
-        outs.append(os.path.join(out_dir, name))
-    return outs
+    """
+    Output path of every input. Inputs from one folder go to ``out_dir/<name>``;
+    inputs from several folders keep their folders below the deepest folder they
+    share (``a/x.ply``, ``b/x.ply`` -> ``out_dir/a/x.ply``, ``out_dir/b/x.ply``),
+    so two inputs never get one output.
+    """
+    if not inputs:
+        return []
+    absolute = [os.path.abspath(f) for f in inputs]
+    common = os.path.commonpath([os.path.dirname(a) for a in absolute])
+    return [os.path.join(out_dir, os.path.relpath(a, common)) for a in absolute]
+
+
+def check_report_path(path, overwrite=False, resume=False):
+    """
+    Check a ``--report`` path before any work: its folder must exist and be
+    writable, and an existing report is replaced only with ``overwrite`` or merged
+    with ``resume``.
+
+    Raises
+    ------
+    ValueError
+    """
+    if path is None:
+        return
+    if os.path.exists(path) and (overwrite or resume):
+        if os.path.isdir(path):
+            raise ValueError(f"the report {path} is a folder: give a file name")
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.access(folder, os.W_OK):
+            raise ValueError(f"the report folder {folder} is not writable")
+        return
+    if os.path.exists(path):
+        raise ValueError(
+            f"the report {path} exists: pass --resume to merge this run into it, "
+            "--overwrite to replace it, or another --report")
+    check_output(path)
+
+
+def load_previous_report(path):
+    """Records of an earlier report, by input path; {} when there is none."""
+    import json
+
+    if not path or not os.path.exists(path):
+        return {}
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+        return {os.path.abspath(r["input"]): r for r in data.get("files", [])
+                if isinstance(r, dict) and "input" in r}
+    except (OSError, ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"cannot read the report {path} to resume from it: {exc}; "
+                         "pass another --report") from exc
+
+
+def _relative_drift(before, after):
+    return abs(after - before) / abs(before) if before else abs(after - before)
+
+
+def _run_one(geom, task):
+    """Smooth a mesh, a scene or a drawing; returns (result, method, backend, kind, parts)."""
+    from .api import make_smoother, smooth_scene
+
+    import trimesh
+
+    opts = dict(task.get("options") or {})
+    if not isinstance(geom, (trimesh.Trimesh, trimesh.Scene)):
+        opts.pop("weld", None)  # curves are never welded
+    track = None
+    if task.get("roughness_history"):
+        def track(entry, smoother):  # costs one pass over the faces per sweep
+            entry["roughness"] = smoother.geometry.roughness()
+    if isinstance(geom, trimesh.Scene):
+        out, smoothers = smooth_scene(geom, task.get("method"), sweeps=task.get("sweeps", 10),
+                                      tol=task.get("tol"), **opts)
+        parts = {name: {"vertices": int(len(s.geometry.positions)),
+                        "sweeps_done": len(s.history),
+                        "rejected": int(sum(h["rejected"] for h in s.history)),
+                        "drift_in_memory": s.history[-1]["drift"] if s.history else 0.0}
+                 for name, s in smoothers.items()}
+        first = next(iter(smoothers.values()))
+        history = first.history if len(smoothers) == 1 else []
+        return out, first, "scene", parts, history
+    s = make_smoother(geom, task.get("method"), **opts)
+    s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
+          progress=task.get("progress", False), callback=track)
+    return s.result(), s, s.geometry.kind, None, s.history
 
 
 def smooth_file(task):
     """
-    Smooth one file; never raises. ``task`` holds ``input``, ``output``, ``method``,
-    ``sweeps``, ``tol``, ``options`` and ``overwrite``.
+    Smooth one file; never raises an Exception (Ctrl-C still stops it). ``task``
+    holds ``input``, ``output``, ``method``, ``sweeps``, ``tol``, ``options``,
+    ``overwrite`` and optionally ``weld``.
 
     Returns
     -------
     record : dict
       The report entry of this file.
     """
-    from .api import make_smoother
-
     if task.get("threads"):
         _set_threads(task["threads"])
     t0 = time.perf_counter()
     rec = {
         "input": task["input"], "output": task["output"], "status": "failed",
         "error": None, "method": task.get("method"), "sweeps": task.get("sweeps"),
-        "options": dict(task.get("options") or {}),
+        "options": dict(task.get("options") or {}), "warnings": [],
     }
     try:
-        check_output(task["output"], overwrite=task.get("overwrite", False),
-                     inputs=[task["input"]])
-        geom = load_geometry(task["input"])
-        name, before, rough_before = measure(geom)
-        s = make_smoother(geom, task.get("method"), **(task.get("options") or {}))
-        track = None
-        if task.get("roughness_history"):
-            def track(entry, smoother):  # costs one pass over the faces per sweep
-                entry["roughness"] = smoother.geometry.roughness()
-        s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
-              progress=task.get("progress", False), callback=track)
-        out = s.result()
-        _, in_memory, _ = measure(out)
-        write_atomic(out, task["output"])
+        output = task["output"]
+        check_output_type(output)
+        folder = os.path.dirname(os.path.abspath(output))
+        if task.get("make_dirs") and not os.path.isdir(folder):
+            os.makedirs(folder, exist_ok=True)
+        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        weld = (task.get("options") or {}).get("weld", True)
+        geom = load_geometry(task["input"], weld=weld)
+        from .io import _kind
+
+        check_output_type(output, _kind(geom))
+        before = measure(geom)
+        out, s, kind, parts, history = _run_one(geom, task)
+        in_memory = measure(out, like=before)
+        lost = format_losses(out, output)
+        written = write_atomic(out, output, overwrite=task.get("overwrite", False))
         # measure what was written: the file is what the user keeps
-        name, after, rough_after = measure(load_geometry(task["output"]))
+        after = measure(load_geometry(output, weld=weld), like=before)
+        drift = _relative_drift(before["value"], after["value"])
+        drift_mem = _relative_drift(before["value"], in_memory["value"])
+        ext = os.path.splitext(output)[1].lower()
+        warnings = [f"{ext} cannot keep {what}" for what in lost]
+        if ext in FLOAT32 and drift > 1e-12 and drift > 100 * max(drift_mem, 1e-16):
+            warnings.append(
+                f"{ext} stores coordinates as float32: the drift {drift:.1e} is their "
+                f"rounding when the file was written (in memory it is {drift_mem:.1e}); "
+                "write .ply (float64) to keep the volume")
+        if before.get("note"):
+            warnings.append(before["note"])
+        n_vertices = (sum(p["vertices"] for p in parts.values()) if parts
+                      else int(len(s.geometry.positions)))
         rec.update({
             "status": "ok",
             "method": s.method,
             "backend": s.backend,
-            "kind": s.geometry.kind,
-            "vertices": int(len(geom.vertices)),
+            "kind": kind,
+            "vertices": n_vertices,
             "faces": int(len(geom.faces)) if hasattr(geom, "faces") else None,
-            "quantity": name,
-            "before": before,
-            "after": after,
-            "drift": abs(after - before) / abs(before) if before else abs(after - before),
-            "drift_in_memory": (abs(in_memory - before) / abs(before) if before
-                                else abs(in_memory - before)),
-            "roughness_before": rough_before,
-            "roughness_after": rough_after,
-            "rejected": int(sum(h["rejected"] for h in s.history)),
-            "sweeps_done": len(s.history),
-            "history": s.history,
+            "quantity": before["quantity"],
+            "before": before["value"],
+            "after": after["value"],
+            "drift": drift,
+            "drift_in_memory": drift_mem,
+            "roughness_before": before["roughness"],
+            "roughness_after": after["roughness"],
+            "rejected": (sum(p["rejected"] for p in parts.values()) if parts
+                         else int(sum(h["rejected"] for h in history))),
+            "sweeps_done": (max(p["sweeps_done"] for p in parts.values()) if parts
+                            else len(history)),
+            "history": history,
+            "written": written,
+            "lost": lost,
+            "warnings": warnings,
         })
+        for key in ("apex", "trimesh_volume"):
+            if key in before:
+                rec[key + "_before" if key == "trimesh_volume" else key] = before[key]
+        if "trimesh_volume" in after:
+            rec["trimesh_volume_after"] = after["trimesh_volume"]
+            rec["trimesh_volume_note"] = "not conserved for open surfaces"
+        if parts:
+            rec["parts"] = parts
     except Exception as exc:  # recorded, the batch goes on
-        rec["error"] = f"{type(exc).__name__}: {exc}"
+        rec["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, ValueError) \
+            else str(exc)
     rec["seconds"] = time.perf_counter() - t0
     return rec
 
@@ -131,9 +241,140 @@ def _set_threads(n):
         pass
 
 
-def _init_worker():
-    # one numba thread per process: the processes already fill the cores
-    _set_threads(1)
+# ------------------------------------------------------------------ local pool
+
+def _die_with_parent(parent):
+    """Exit this worker as soon as its parent process is gone (killed, say)."""
+    try:  # Linux: the kernel sends SIGKILL when the parent dies
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:
+        pass
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(3)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent:  # died before the watch started
+        os._exit(3)
+
+
+def _worker(conn, parent):
+    """A worker process: smooth the tasks it is sent until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    _die_with_parent(parent)
+    _set_threads(1)  # one numba thread per process: the processes fill the cores
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        conn.send(smooth_file(task))
+
+
+class _Pool:
+    """
+    Worker processes that each run one task at a time, so that a worker that dies
+    is known to have died on its task; a new worker takes its place.
+    """
+
+    def __init__(self, jobs):
+        import multiprocessing as mp
+
+        self._ctx = mp.get_context("spawn")
+        self.jobs = jobs
+        self.workers = []  # [process, connection, task or None]
+
+    def _start(self):
+        parent_end, child_end = self._ctx.Pipe()
+        p = self._ctx.Process(target=_worker, args=(child_end, os.getpid()), daemon=True)
+        p.start()
+        child_end.close()
+        w = [p, parent_end, None]
+        self.workers.append(w)
+        return w
+
+    def run(self, tasks, on_done):
+        from multiprocessing.connection import wait
+
+        pending = list(reversed(tasks))
+        for _ in range(min(self.jobs, len(pending))):
+            self._start()
+        for w in self.workers:
+            self._give(w, pending)
+        while any(w[2] is not None for w in self.workers):
+            busy = [w for w in self.workers if w[2] is not None]
+            ready = wait([w[1] for w in busy] + [w[0].sentinel for w in busy])
+            for w in busy:
+                if w[2] is None:
+                    continue
+                rec = None
+                if w[1] in ready or w[0].sentinel in ready:
+                    try:
+                        if w[1].poll():
+                            rec = w[1].recv()
+                    except (EOFError, OSError):
+                        rec = None
+                    if rec is None and not w[0].is_alive():
+                        rec = self._died(w)
+                if rec is None:
+                    continue
+                on_done(rec)
+                w[2] = None
+                if not w[0].is_alive():
+                    self.workers.remove(w)
+                    if pending:
+                        w = self._start()
+                self._give(w, pending)
+
+    def _give(self, w, pending):
+        while pending:
+            w[2] = pending.pop()
+            try:
+                w[1].send(w[2])
+                return
+            except (OSError, ValueError):  # it died while idle: try the task again
+                pending.append(w[2])
+                w[2] = None
+                self.workers.remove(w)
+                w[0].join(1)
+                w = self._start()
+
+    def _died(self, w):
+        p, task = w[0], w[2]
+        p.join(1)
+        code = p.exitcode
+        how = (f"killed by signal {-code}" if code is not None and code < 0
+               else f"exit status {code}")
+        hint = " (the out-of-memory killer sends SIGKILL)" if code == -signal.SIGKILL else ""
+        return {"input": task["input"], "output": task["output"], "status": "failed",
+                "error": f"worker died ({how}){hint}", "method": task.get("method"),
+                "sweeps": task.get("sweeps"), "options": dict(task.get("options") or {}),
+                "warnings": [], "seconds": None}
+
+    def close(self, kill=False):
+        for p, conn, _ in self.workers:
+            if kill:
+                p.kill()
+            else:
+                try:
+                    conn.send(None)
+                except (OSError, ValueError):
+                    pass
+        for p, conn, _ in self.workers:
+            p.join(5)
+            if p.is_alive():
+                p.kill()
+                p.join(1)
+            conn.close()
+        self.workers = []
 
 
 def _local(tasks, jobs, on_done):
@@ -141,15 +382,13 @@ def _local(tasks, jobs, on_done):
         for t in tasks:
             on_done(smooth_file(t))
         return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
-                             initializer=_init_worker) as pool:
-        futures = [pool.submit(smooth_file, t) for t in tasks]
-        for f in as_completed(futures):
-            on_done(f.result())
+    pool = _Pool(jobs)
+    try:
+        pool.run(tasks, on_done)
+    except BaseException:
+        pool.close(kill=True)
+        raise
+    pool.close()
 
 
 def _dask(tasks, address, on_done):
@@ -163,63 +402,131 @@ def _dask(tasks, address, on_done):
         client = Client(address, timeout="10s")
     except Exception as exc:
         raise ValueError(f"cannot connect to the Dask scheduler at {address}: {exc}") from exc
+    futures = []
     try:
         # every task runs single-threaded: the cluster's workers fill the cores
         tasks = [dict(t, threads=1) for t in tasks]
         futures = client.map(smooth_file, tasks, pure=False)
+        task_of = {f.key: t for f, t in zip(futures, tasks)}
         for f in as_completed(futures):
-            on_done(f.result())
+            try:
+                rec = f.result()
+            except Exception as exc:  # a worker lost on this task (KilledWorker)
+                t = task_of[f.key]
+                rec = {"input": t["input"], "output": t["output"], "status": "failed",
+                       "error": f"worker died: {type(exc).__name__}: {exc}",
+                       "method": t.get("method"), "sweeps": t.get("sweeps"),
+                       "options": dict(t.get("options") or {}), "warnings": [],
+                       "seconds": None}
+            on_done(rec)
+    except BaseException:
+        client.cancel(futures)
+        raise
     finally:
         client.close()
 
 
+def _same_file(a, b):
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.abspath(a) == os.path.abspath(b)
+
+
 def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
-              jobs=None, scheduler=None, resume=False, overwrite=False, progress=False):
+              jobs=None, scheduler=None, resume=False, overwrite=False, progress=False,
+              previous=None):
     """
     Smooth every input into ``out_dir``.
+
+    Parameters
+    ----------
+    previous : dict, optional
+      Records of an earlier report by absolute input path
+      (:func:`load_previous_report`): with ``resume``, an input whose output exists
+      keeps its earlier record (``"resumed": true``).
 
     Returns
     -------
     report : dict
-      ``files`` (one record per input, in input order), counts and timing.
+      ``files`` (one record per input, in input order), counts and timing; with
+      ``interrupted`` true after Ctrl-C (unfinished files have status
+      ``"interrupted"``).
     """
     files = collect_inputs(inputs)
     if not files:
         raise ValueError("no input files found: give files, folders or glob patterns")
-    os.makedirs(out_dir, exist_ok=True)
+    out_dir = os.fspath(out_dir)
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise ValueError(f"--out-dir {out_dir} is a file, not a folder")
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot create the output folder {out_dir}: "
+                         f"{exc.strerror or exc}") from exc
+    if not os.access(out_dir, os.W_OK):
+        raise ValueError(f"the output folder {out_dir} is not writable")
     outs = plan_outputs(files, out_dir)
+    in_place = [f for f, o in zip(files, outs) if os.path.exists(o) and _same_file(f, o)]
+    if in_place and resume:
+        raise ValueError(
+            f"--out-dir {out_dir} is where the inputs are: every output would be its own "
+            "input, so --resume would skip them all; choose another --out-dir")
+    if in_place and not overwrite:
+        raise ValueError(
+            f"--out-dir {out_dir} is where the inputs are: the outputs would replace "
+            f"{len(in_place)} inputs (e.g. {in_place[0]}); choose another --out-dir, or "
+            "pass --overwrite to smooth them in place")
+    for folder in sorted({os.path.dirname(o) for o in outs}):
+        remove_stale_partials(folder)
+    previous = previous or {}
     records = {}
     tasks = []
     for i, (f, o) in enumerate(zip(files, outs)):
         if resume and os.path.exists(o):
-            records[i] = {"input": f, "output": o, "status": "skipped",
-                          "error": None, "seconds": 0.0}
+            old = previous.get(os.path.abspath(f))
+            if old is not None and old.get("status") == "ok" and _same_file(
+                    old.get("output", ""), o):
+                records[i] = dict(old, resumed=True)
+            else:
+                records[i] = {"input": f, "output": o, "status": "skipped", "error": None,
+                              "seconds": 0.0,
+                              "note": "the output exists (no earlier record of it)"}
             continue
         tasks.append({"index": i, "input": f, "output": o, "method": method,
                       "sweeps": sweeps, "tol": tol, "options": options or {},
-                      "overwrite": overwrite})
+                      "overwrite": overwrite, "make_dirs": True})
     bar = None
     if progress and tasks:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(tasks), desc="batch", unit="file")
-    index_of = {t["output"]: t["index"] for t in tasks}
+    index_of = {os.path.abspath(t["input"]): t["index"] for t in tasks}
 
     def on_done(rec):
-        records[index_of[rec["output"]]] = rec
+        records[index_of[os.path.abspath(rec["input"])]] = rec
         if bar is not None:
             bar.update(1)
 
     t0 = time.perf_counter()
+    interrupted = False
     try:
         if scheduler:
             _dask(tasks, scheduler, on_done)
         else:
             jobs = jobs or os.cpu_count() or 1
             _local(tasks, max(1, min(jobs, len(tasks) or 1)), on_done)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         if bar is not None:
             bar.close()
+        for folder in sorted({os.path.dirname(o) for o in outs}):
+            remove_stale_partials(folder)
+    for t in tasks:
+        if t["index"] not in records:
+            records[t["index"]] = {"input": t["input"], "output": t["output"],
+                                   "status": "interrupted", "error": None, "seconds": None}
     ordered = [records[i] for i in range(len(files))]
     return {
         "tool": "trimesh-conserve",
@@ -231,8 +538,11 @@ def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
         "jobs": None if scheduler else jobs,
         "scheduler": scheduler,
         "seconds": time.perf_counter() - t0,
+        "interrupted": interrupted,
         "succeeded": sum(r["status"] == "ok" for r in ordered),
         "failed": sum(r["status"] == "failed" for r in ordered),
         "skipped": sum(r["status"] == "skipped" for r in ordered),
+        "resumed": sum(bool(r.get("resumed")) for r in ordered),
+        "not_run": sum(r["status"] == "interrupted" for r in ordered),
         "files": ordered,
     }

@@ -37,6 +37,9 @@ def _add_smoothing_options(p):
     p.add_argument("--non-manifold", choices=NON_MANIFOLD, default=None,
                    help="edges shared by more than two faces (e.g. voxels touching along "
                         "an edge): fail (default) or hold their vertices fixed (meshes)")
+    p.add_argument("--no-weld", action="store_true",
+                   help="keep every vertex of the file apart: merge nothing on loading and "
+                        "do not weld coincident vertices for topology (meshes)")
     p.add_argument("--report", metavar="FILE.json", default=None,
                    help="write a JSON report")
     p.add_argument("--plot", metavar="FILE.png", default=None,
@@ -52,6 +55,8 @@ def _options(args):
             "weights": args.weights}
     if args.no_guard:
         opts["guard"] = False
+    if getattr(args, "no_weld", False):
+        opts["weld"] = False
     return {k: v for k, v in opts.items() if v is not None}
 
 
@@ -59,14 +64,39 @@ def _progress(args):
     return (not args.quiet) and sys.stderr.isatty()
 
 
-def _write_json(data, path, overwrite):
-    from .io import check_output
+def _write_json(data, path):
+    """Write a report atomically; its path was checked before the work began."""
+    from .io import write_bytes_atomic
 
-    check_output(path, overwrite=overwrite)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=2, default=float)
-    os.replace(tmp, path)
+    write_bytes_atomic(json.dumps(data, indent=2, default=float) + "\n", path)
+
+
+def _check_paths(args, resume=False):
+    """Check --report and --plot before any work: folders, existing files, matplotlib."""
+    from .batch import check_report_path
+    from .io import check_output, check_output_type
+
+    check_report_path(args.report, overwrite=args.overwrite, resume=resume)
+    if args.plot:
+        if os.path.splitext(args.plot)[1].lower() != ".png":
+            raise ValueError(f"--plot {args.plot}: the picture is written as PNG; name it .png")
+        check_output(args.plot, overwrite=args.overwrite)
+        _need_plot(args)
+    if getattr(args, "output", None):
+        check_output_type(args.output)
+
+
+def _describe_quantity(rec):
+    q = rec["quantity"]
+    if rec.get("apex") is not None:
+        a = ", ".join(f"{x:.6g}" for x in rec["apex"])
+        q = f"{q} from ({a})"
+    return q
+
+
+def _print_warnings(rec):
+    for w in rec.get("warnings") or []:
+        print(f"  warning: {w}")
 
 
 def _need_plot(args):
@@ -80,8 +110,7 @@ def _need_plot(args):
 def _cmd_smooth(args):
     from .batch import smooth_file
 
-    _need_plot(args)
-
+    _check_paths(args)
     task = {"input": args.input, "output": args.output, "method": args.method,
             "sweeps": args.sweeps, "tol": args.tol, "options": _options(args),
             "overwrite": args.overwrite, "progress": _progress(args),
@@ -90,18 +119,21 @@ def _cmd_smooth(args):
     if rec["status"] != "ok":
         print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
         if args.report:
-            _write_json({"version": __version__, "files": [rec]}, args.report, args.overwrite)
+            _write_json({"version": __version__, "files": [rec]}, args.report)
         return 1
     if not args.quiet:
-        q = rec["quantity"]
         print(f"{rec['input']} -> {rec['output']}  [{rec['method']}, "
               f"{rec['sweeps_done']} sweeps, {rec['seconds']:.2f} s]")
-        print(f"  {q:<9} {rec['before']:.12g} -> {rec['after']:.12g}  "
+        print(f"  {_describe_quantity(rec)}: {rec['before']:.12g} -> {rec['after']:.12g}  "
               f"(relative drift {rec['drift']:.2e})")
+        if rec.get("trimesh_volume_before") is not None:
+            print(f"  trimesh volume (not conserved, open surface): "
+                  f"{rec['trimesh_volume_before']:.12g} -> {rec['trimesh_volume_after']:.12g}")
         print(f"  roughness {rec['roughness_before']:.3f} -> {rec['roughness_after']:.3f} deg"
               f"   rejected moves {rec['rejected']}")
+        _print_warnings(rec)
     if args.report:
-        _write_json({"version": __version__, "files": [rec]}, args.report, args.overwrite)
+        _write_json({"version": __version__, "files": [rec]}, args.report)
     if args.plot:
         from .plots import plot_file
 
@@ -110,30 +142,37 @@ def _cmd_smooth(args):
 
 
 def _cmd_batch(args):
-    from .batch import run_batch
+    from .batch import load_previous_report, run_batch
 
-    _need_plot(args)
-    try:
-        report = run_batch(args.inputs, args.out_dir, method=args.method,
-                           sweeps=args.sweeps, tol=args.tol, options=_options(args),
-                           jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
-                           overwrite=args.overwrite, progress=_progress(args))
-    except ValueError as exc:
-        print(f"trimesh-conserve: {exc}", file=sys.stderr)
-        return 2
+    _check_paths(args, resume=args.resume)
+    previous = load_previous_report(args.report) if args.resume else {}
+    report = run_batch(args.inputs, args.out_dir, method=args.method,
+                       sweeps=args.sweeps, tol=args.tol, options=_options(args),
+                       jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
+                       overwrite=args.overwrite, progress=_progress(args), previous=previous)
     if not args.quiet:
         for r in report["files"]:
             if r["status"] == "ok":
-                print(f"ok       {r['input']} -> {r['output']}  drift {r['drift']:.2e}  "
-                      f"{r['seconds']:.2f} s")
+                again = "  (from the earlier report)" if r.get("resumed") else ""
+                seconds = f"  {r['seconds']:.2f} s" if r.get("seconds") is not None else ""
+                print(f"ok       {r['input']} -> {r['output']}  {r['quantity']} drift "
+                      f"{r['drift']:.2e}{seconds}{again}")
+                _print_warnings(r)
             elif r["status"] == "skipped":
                 print(f"skipped  {r['input']} (output exists)")
+            elif r["status"] == "interrupted":
+                continue
             else:
                 print(f"FAILED   {r['input']}: {r['error']}")
         print(f"{report['succeeded']} ok, {report['failed']} failed, "
               f"{report['skipped']} skipped in {report['seconds']:.2f} s")
     if args.report:
-        _write_json(report, args.report, args.overwrite)
+        _write_json(report, args.report)
+    if report["interrupted"]:
+        where = f"; partial report in {args.report}" if args.report else ""
+        print(f"trimesh-conserve: interrupted: {report['succeeded'] + report['failed']} of "
+              f"{len(report['files'])} files finished{where}", file=sys.stderr)
+        return 130
     if args.plot:
         from .plots import plot_batch
 
@@ -176,9 +215,11 @@ def demo_table(sweeps=10):
     for name in SAMPLES:
         geom = load_sample(name)
         method = default_method(input_kind(geom))
-        q, before, rough0 = measure(geom)
+        m0 = measure(geom)
         out = smooth(geom, method=method, sweeps=sweeps)
-        _, after, rough1 = measure(out)
+        m1 = measure(out, like=m0)
+        q, before, rough0, after, rough1 = (m0["quantity"], m0["value"], m0["roughness"],
+                                            m1["value"], m1["roughness"])
         row = {"sample": name, "method": method, "quantity": q, "before": before,
                "after": after, "drift": abs(after / before - 1) if before else abs(after),
                "rough0": rough0, "rough1": rough1, "laplacian_drift": None}
@@ -238,7 +279,8 @@ def build_parser():
                    help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--resume", action="store_true",
                    help="skip inputs whose output already exists (outputs are written "
-                        "atomically, so an existing one is complete)")
+                        "atomically, so an existing one is complete); an existing --report "
+                        "is merged: skipped files keep their earlier records")
     _add_smoothing_options(p)
     p.set_defaults(func=_cmd_batch)
 
@@ -274,6 +316,13 @@ def main(argv=None):
     except ValueError as exc:  # what the user can fix: one line, no traceback
         print(f"trimesh-conserve: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a folder gone read-only or full while working
+        name = f" {exc.filename}" if exc.filename else ""
+        print(f"trimesh-conserve: cannot write{name}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("trimesh-conserve: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

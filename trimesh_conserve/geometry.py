@@ -40,8 +40,9 @@ def not_a_geometry(obj):
     """The ValueError for an object that is neither a Trimesh nor a Path2D."""
     return ValueError(
         f"cannot smooth a {type(obj).__name__}: pass a trimesh.Trimesh or a "
-        "trimesh.path.Path2D (a trimesh.Scene: `scene.dump(concatenate=True)`; a planar "
-        "Path3D: `path.to_planar()[0]`; a polygon in space: `smooth_polygon_3d`)")
+        "trimesh.path.Path2D (a trimesh.Scene: `tc.smooth(scene)` smooths each of its "
+        "meshes, or `scene.to_mesh()` merges them; a planar Path3D: `path.to_2D()[0]`; "
+        "a polygon in space: `smooth_polygon_3d`)")
 
 
 def input_kind(obj):
@@ -117,10 +118,38 @@ class SurfaceGeometry:
         if table.is_closed:
             vol = self.quantity(k)
             if vol < 0:
-                raise ValueError(
-                    f"the closed mesh encloses a negative volume ({vol:.6g}): its faces "
-                    "point inwards; call `mesh.invert()` (or `mesh.fix_normals()`) first"
-                )
+                raise self._inside_out(vol)
+
+    def _inside_out(self, vol):
+        """The ValueError for a closed mesh with a negative volume, naming the bodies."""
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import connected_components
+
+        t = self.table
+        n = t.n_vertices
+        graph = sp.csr_matrix((np.ones(len(t.vv_indices)), t.vv_indices, t.vv_offsets),
+                              shape=(n, n))
+        count, label = connected_components(graph, directed=False)
+        P, f = self.positions, t.faces
+        cone = np.einsum("ij,ij->i", P[f[:, 0]], np.cross(P[f[:, 1]], P[f[:, 2]])) / 6.0
+        body = label[f[:, 0]]
+        volumes = np.bincount(body, weights=cone, minlength=count)
+        faces = np.bincount(body, minlength=count)
+        bad = np.flatnonzero(volumes < 0)
+        if count == 1 or len(bad) == count:
+            return ValueError(
+                f"the closed mesh encloses a negative volume ({vol:.6g}): its faces "
+                "point inwards; call `mesh.invert()` first")
+        k = int(bad[np.argmax(np.abs(volumes[bad]))])
+        first = int(np.flatnonzero(body == k)[0])
+        return ValueError(
+            f"the closed mesh encloses a negative volume ({vol:.6g}): {len(bad)} of its "
+            f"{count} bodies point inwards, the largest the body holding face {first} "
+            f"({faces[k]} faces, volume {volumes[k]:.6g}); `mesh.invert()` would flip the "
+            "good bodies too. Flip only that body: `bodies = mesh.split(only_watertight="
+            f"False)`, invert the one with volume {volumes[k]:.6g} (`b.invert()`), then "
+            "`trimesh.util.concatenate(bodies)` (or `trimesh.repair.fix_normals(mesh, "
+            "multibody=True)`, which turns every body outwards, cavities too)")
 
     @property
     def n_points(self):

@@ -3,10 +3,13 @@ Loading, measuring and safely writing geometry for the command line and batches.
 
 Outputs are written to a temporary file in the destination folder and renamed into
 place, so an interrupted run never leaves a partial file; nothing is overwritten
-unless asked for.
+unless asked for. Temporary files are named ``.<name>.<random>.<pid>.tc-partial``:
+no loader picks them up, and :func:`remove_stale_partials` deletes those whose
+process has died.
 """
 
 import os
+import re
 import tempfile
 
 import numpy as np
@@ -14,24 +17,94 @@ import trimesh
 
 from . import checks
 
-__all__ = ["PATH_EXTENSIONS", "load_geometry", "describe", "measure", "write_atomic",
-           "check_output", "ply_double", "export_bytes"]
+__all__ = ["PATH_EXTENSIONS", "MESH_EXTENSIONS", "SCENE_EXTENSIONS", "load_geometry",
+           "describe", "measure", "write_atomic", "write_bytes_atomic", "check_output",
+           "check_output_type", "format_losses", "ply_double", "remove_stale_partials"]
 
 #: file types loaded as 2-D drawings (Path2D)
 PATH_EXTENSIONS = (".dxf", ".svg")
+#: file types that hold a scene (named nodes with transforms), kept as one
+SCENE_EXTENSIONS = (".glb", ".gltf", ".3mf", ".dae")
+#: file types read as meshes (and picked up when a folder is given)
+MESH_EXTENSIONS = (".stl", ".ply", ".obj", ".off") + SCENE_EXTENSIONS
+#: what each kind can be written as
+OUTPUTS = {
+    "surface": (".ply", ".obj", ".off", ".stl", ".glb", ".3mf"),
+    "scene": (".glb", ".3mf"),
+    "curve": (".dxf", ".svg"),
+}
+#: formats that store coordinates as float32
+FLOAT32 = (".stl", ".glb", ".gltf", ".3mf")
+_PARTIAL = ".tc-partial"
 
 
 def _extension(path):
     return os.path.splitext(str(path))[1].lower()
 
 
-def load_geometry(path):
+def _kind(geom):
+    if isinstance(geom, trimesh.Scene):
+        return "scene"
+    return "surface" if isinstance(geom, trimesh.Trimesh) else "curve"
+
+
+def check_output_type(path, kind=None):
     """
-    Load a mesh (any format trimesh reads) or a 2-D drawing (DXF, SVG).
+    Refuse an output file type that cannot hold ``kind`` ("surface", "scene",
+    "curve"; any of them when None), before any work is done.
+
+    Raises
+    ------
+    ValueError
+    """
+    ext = _extension(path)
+    kinds = [kind] if kind else list(OUTPUTS)
+    if not ext:
+        raise ValueError(
+            f"the output {path} has no extension: name the format, e.g. .ply (float64, "
+            "keeps the volume exactly) for a mesh or .dxf for a drawing")
+    if not any(ext in OUTPUTS[k] for k in kinds):
+        allowed = sorted(set(e for k in kinds for e in OUTPUTS[k]))
+        what = {"surface": "a mesh", "scene": "a scene of several meshes",
+                "curve": "a 2-D drawing"}
+        raise ValueError(
+            f"cannot write {what.get(kind, 'the result')} as {ext} ({path}): use one of "
+            + ", ".join(allowed))
+
+
+def _merge(mesh):
+    """trimesh's ``merge_vertices`` at a tolerance relative to the mesh's size."""
+    from .adapters import weld_digits
+
+    v = mesh.vertices
+    if len(v) == 0:
+        return mesh
+    digits = weld_digits(v)
+    if np.abs(v).max() * 10.0 ** digits < 2.0 ** 62:
+        mesh.merge_vertices(digits_vertex=digits)
+        return mesh
+    # far from the origin: round about the centroid, or int64 overflows and every
+    # vertex merges into one
+    c = v.mean(axis=0)
+    mesh.apply_translation(-c)
+    mesh.merge_vertices(digits_vertex=digits)
+    mesh.apply_translation(c)
+    return mesh
+
+
+def load_geometry(path, weld=True):
+    """
+    Load a mesh (any format trimesh reads), a scene (GLB, glTF, 3MF, DAE) or a 2-D
+    drawing (DXF, SVG).
+
+    Meshes are loaded as trimesh does, except that coincident vertices are merged
+    at 1e-8 of the mesh's size (not at an absolute 1e-8) and PLY files keep their
+    vertices as they are, so that their extra vertex properties stay aligned.
+    ``weld=False`` merges nothing.
 
     Returns
     -------
-    geometry : trimesh.Trimesh or trimesh.path.Path2D
+    geometry : trimesh.Trimesh, trimesh.Scene or trimesh.path.Path2D
 
     Raises
     ------
@@ -45,20 +118,37 @@ def load_geometry(path):
     try:
         if ext in PATH_EXTENSIONS:
             geom = trimesh.load(path)
+        elif ext in SCENE_EXTENSIONS:
+            geom = trimesh.load(path, process=False)
         else:
-            geom = trimesh.load(path, force="mesh")
+            geom = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:
-        raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(
+            f"cannot read {path}: the file is corrupt, truncated or not a {ext or 'known'} "
+            f"file ({type(exc).__name__}: {exc})") from exc
     from trimesh.path import Path2D, Path3D
 
     if isinstance(geom, Path3D):
         try:
-            geom, _ = geom.to_planar()
+            geom, _ = geom.to_2D()
         except Exception as exc:
             raise ValueError(f"{path} holds 3-D curves that are not planar: {exc}") from exc
+    if isinstance(geom, trimesh.Scene):
+        meshes = {k: g for k, g in geom.geometry.items() if isinstance(g, trimesh.Trimesh)}
+        if not meshes or not any(len(g.faces) for g in meshes.values()):
+            raise ValueError(f"{path} holds no triangles")
+        if len(meshes) != len(geom.geometry):
+            raise ValueError(f"{path} mixes meshes with other geometry (curves, points): "
+                             "export the meshes alone")
+        if weld:
+            for g in meshes.values():
+                _merge(g)
+        return geom
     if isinstance(geom, trimesh.Trimesh):
         if len(geom.faces) == 0:
             raise ValueError(f"{path} holds no triangles")
+        if weld and ext != ".ply":
+            _merge(geom)
         return geom
     if isinstance(geom, Path2D):
         if len(geom.entities) == 0:
@@ -71,6 +161,20 @@ def describe(geom):
     """What a user needs to know before smoothing: a dict of plain values."""
     from .registry import CONSERVING_METHODS, CURVE_METHODS, SURFACE_METHODS
 
+    if isinstance(geom, trimesh.Scene):
+        parts = {name: describe(g) for name, g in geom.geometry.items()}
+        return {
+            "kind": "scene",
+            "meshes": len(parts),
+            "names": list(parts),
+            "vertices": sum(p["vertices"] for p in parts.values()),
+            "faces": sum(p["faces"] for p in parts.values()),
+            "nodes": len(geom.graph.nodes_geometry),
+            "methods": list(SURFACE_METHODS),
+            "conserving_methods": [m for m in SURFACE_METHODS if m in CONSERVING_METHODS],
+            "note": "every mesh of the scene is smoothed on its own and written back "
+                    "into the scene (nodes, names and transforms kept)",
+        }
     if isinstance(geom, trimesh.Trimesh):
         info = {
             "kind": "surface",
@@ -127,20 +231,75 @@ def describe(geom):
     }
 
 
-def measure(geom):
+def _parts(geom):
+    """World-space meshes of a scene (or the mesh itself)."""
+    if isinstance(geom, trimesh.Scene):
+        return list(geom.dump())
+    return [geom]
+
+
+def crossing_loops(curves, points=None):
+    """Indices of closed loops that cross or touch themselves (shapely's is_simple)."""
+    import shapely
+
+    P = curves.points if points is None else points
+    closed = np.flatnonzero(curves.closed)
+    if len(closed) == 0:
+        return np.zeros(0, dtype=np.int64)
+    sizes = curves.sizes[closed]
+    idx = np.concatenate([np.arange(curves.offsets[c], curves.offsets[c + 1]) for c in closed])
+    rings = shapely.linearrings(P[idx], indices=np.repeat(np.arange(len(closed)), sizes))
+    return closed[~shapely.is_simple(rings)]
+
+
+def measure(geom, like=None):
     """
-    Conserved quantity and roughness of a geometry.
+    The conserved quantity and the roughness of a geometry.
+
+    * a closed mesh: ``"volume"``, trimesh's ``Trimesh.volume``;
+    * an open mesh (boundary fixed by the smoothers): ``"cone volume"``, the signed
+      volume of the cones from a fixed ``apex`` (the centroid of the input's
+      vertices) over the triangles, which the conserving methods keep; measured with
+      trimesh's ``volume`` of the mesh moved so that the apex is the origin.
+      trimesh's own volume is given as ``trimesh_volume``: it is not conserved;
+    * a scene: the same over its meshes in world coordinates;
+    * a drawing: ``"area"`` (``Path2D.area``); ``"chord area"`` for open curves
+      only; ``"signed area"`` (the sum of the loops' shoelace areas, which the
+      smoothers keep) when a loop crosses itself, since its enclosed area is then
+      not defined.
+
+    Parameters
+    ----------
+    like : dict, optional
+      The measure of the input: the same quantity and apex are used.
 
     Returns
     -------
-    quantity_name : str
-      ``"volume"`` (trimesh's ``volume``) or ``"area"`` (``Path2D.area``).
-    quantity : float
-    roughness : float
-      Mean dihedral angle (meshes) or mean turning angle (paths), degrees.
+    measure : dict
+      ``quantity``, ``value``, ``roughness`` and, where they apply, ``apex``,
+      ``trimesh_volume``, ``note``.
     """
-    if isinstance(geom, trimesh.Trimesh):
-        return "volume", float(geom.volume), checks.roughness(geom)
+    if isinstance(geom, (trimesh.Trimesh, trimesh.Scene)):
+        parts = _parts(geom)
+        rough = float(np.mean([checks.roughness(m) for m in parts]))
+        closed = all(m.is_watertight for m in parts)
+        quantity = like["quantity"] if like else ("volume" if closed else "cone volume")
+        out = {"quantity": quantity, "roughness": rough}
+        total = float(sum(m.volume for m in parts))
+        if quantity == "volume":
+            out["value"] = total
+            return out
+        apex = (np.asarray(like["apex"]) if like else
+                np.concatenate([m.vertices for m in parts]).mean(axis=0))
+        value = 0.0
+        for m in parts:
+            moved = trimesh.Trimesh(m.vertices - apex, m.faces, process=False)
+            value += float(moved.volume)
+        out.update({"value": value, "apex": [float(a) for a in apex],
+                    "trimesh_volume": total,
+                    "note": "open surface: the signed cone volume from `apex` is "
+                            "conserved; trimesh_volume is not"})
+        return out
     from .adapters import PathAdapter
 
     curves = PathAdapter(geom).curves
@@ -148,15 +307,34 @@ def measure(geom):
               for a, b, c in zip(curves.offsets[:-1], curves.offsets[1:], curves.closed)]
     a = np.concatenate(angles) if angles else np.zeros(1)
     rough = float(np.degrees(a.mean())) if len(a) else 0.0
-    if curves.closed.any():
-        return "area", float(geom.area), rough
-    # open curves only: the area between every curve and its chord
-    return "chord area", float(np.abs(curves.signed_areas()).sum()), rough
+    out = {"roughness": rough}
+    crossing = crossing_loops(curves)
+    if like is not None:
+        quantity = like["quantity"]
+    elif len(crossing):
+        quantity = "signed area"
+    elif curves.closed.any():
+        quantity = "area"
+    else:
+        quantity = "chord area"
+    out["quantity"] = quantity
+    if quantity == "signed area":
+        out["value"] = float(curves.signed_areas()[curves.closed].sum())
+    elif quantity == "area":
+        out["value"] = float(geom.area)
+    else:  # open curves only: the area between every curve and its chord
+        out["value"] = float(np.abs(curves.signed_areas()).sum())
+    if len(crossing):
+        out["note"] = (f"loop {int(crossing[0])} crosses itself ({len(crossing)} such "
+                       "loops): its enclosed area is not defined; the signed (shoelace) "
+                       "area is what the smoothers keep")
+    return out
 
 
 def check_output(path, overwrite=False, inputs=()):
     """
-    Refuse to write ``path`` if it exists (unless ``overwrite``) or is an input.
+    Refuse to write ``path`` if it exists (unless ``overwrite``) or is an input, or
+    if its folder is missing or not writable.
 
     Raises
     ------
@@ -169,73 +347,253 @@ def check_output(path, overwrite=False, inputs=()):
                 raise ValueError(
                     f"refusing to overwrite the input {path}: choose another output or "
                     "pass --overwrite")
+        if os.path.isdir(path):
+            raise ValueError(f"the output {path} is a folder: give a file name")
         if not overwrite:
             raise ValueError(f"refusing to overwrite {path}: it exists; pass --overwrite")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise ValueError(f"the output folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"the output folder {folder} is not writable")
+
+
+# ---------------------------------------------------------------- what a file keeps
+
+def _ply_raw(mesh):
+    """The input PLY's extra vertex and face properties that still line up, or {}."""
+    raw = (mesh.metadata or {}).get("_ply_raw") if isinstance(mesh, trimesh.Trimesh) else None
+    out = {"vertex": {}, "face": {}}
+    if not raw:
+        return out
+    for element, n, skip in (("vertex", len(mesh.vertices), ("x", "y", "z")),
+                             ("face", len(mesh.faces), ("vertex_indices", "vertex_index"))):
+        el = raw.get(element)
+        if not el or el.get("length") != n:
+            continue
+        data = el["data"]
+        names = data.dtype.names if isinstance(data, np.ndarray) else list(data)
+        for name in names:
+            if name in skip:
+                continue
+            arr = np.asarray(data[name])
+            if arr.ndim == 1 and arr.dtype.kind in "iuf" and len(arr) == n:
+                out[element][name] = arr
+    return out
+
+
+def _has_uv(mesh):
+    return (getattr(mesh.visual, "kind", None) == "texture"
+            and getattr(mesh.visual, "uv", None) is not None and len(mesh.visual.uv))
+
+
+def format_losses(geom, path):
+    """
+    What writing ``geom`` as ``path``'s type cannot keep: a list of sentences
+    (empty when it keeps everything).
+    """
+    ext = _extension(path)
+    lost = []
+    if isinstance(geom, trimesh.Scene):
+        return lost  # written as a scene (glb, 3mf): nodes, names and visuals kept
+    if not isinstance(geom, trimesh.Trimesh):
+        return lost
+    kind = getattr(geom.visual, "kind", None)
+    raw = _ply_raw(geom)
+    extra = sorted(set(raw["vertex"]) | set(raw["face"]))
+    if ext == ".stl":
+        if kind == "vertex":
+            lost.append("vertex colours (STL has none)")
+        elif kind == "face":
+            lost.append("face colours (STL has none)")
+        elif kind == "texture":
+            lost.append("UVs and texture (STL has none)")
+    if ext == ".off" and kind in ("face", "texture"):
+        lost.append("face colours, UVs and textures (written OFF has vertex colours at most)")
+    if ext in (".obj", ".glb", ".off", ".stl", ".3mf") and extra:
+        lost.append(f"PLY properties {', '.join(extra)} (only PLY keeps them)")
+    if ext == ".obj" and kind == "face":
+        lost.append("face colours (OBJ has vertex colours and materials only)")
+    return lost
+
+
+_PLY_TYPES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int",
+              "u4": "uint", "f4": "float", "f8": "double", "i8": "int64", "u8": "uint64"}
 
 
 def ply_double(mesh):
     """
     Binary PLY bytes with float64 coordinates (trimesh writes float32, which moves a
-    volume by about 1e-7 relative). Vertex colours, if any, are kept.
+    volume by about 1e-7 relative).
+
+    Kept: vertex and face colours, UVs (``s``, ``t``), and every other numeric
+    vertex or face property of an input PLY (as read by trimesh); vertex normals,
+    if the input had them, are those of the new positions.
     """
     v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
     f = np.asarray(mesh.faces, dtype="<i4")
-    fields = [("xyz", "<f8", (3,))]
-    props = ["property double x", "property double y", "property double z"]
-    colors = None
-    if getattr(mesh.visual, "kind", None) == "vertex":
-        colors = np.asarray(mesh.visual.vertex_colors, dtype=np.uint8)
-        fields.append(("rgba", "u1", (4,)))
-        props += [f"property uchar {c}" for c in ("red", "green", "blue", "alpha")]
-    vert = np.zeros(len(v), dtype=fields)
-    vert["xyz"] = v
-    if colors is not None:
-        vert["rgba"] = colors
-    face = np.zeros(len(f), dtype=[("n", "u1"), ("idx", "<i4", (3,))])
+    raw = _ply_raw(mesh)
+    vcols = [("x", v[:, 0]), ("y", v[:, 1]), ("z", v[:, 2])]
+    fcols = []
+    kind = getattr(mesh.visual, "kind", None)
+    if kind == "vertex":
+        c = np.asarray(mesh.visual.vertex_colors, dtype=np.uint8)
+        vcols += [(n, c[:, i]) for i, n in enumerate(("red", "green", "blue", "alpha"))]
+    elif kind == "face":
+        c = np.asarray(mesh.visual.face_colors, dtype=np.uint8)
+        fcols += [(n, c[:, i]) for i, n in enumerate(("red", "green", "blue", "alpha"))]
+    if _has_uv(mesh):
+        uv = np.asarray(mesh.visual.uv, dtype=np.float64)
+        vcols += [("s", uv[:, 0]), ("t", uv[:, 1])]
+    have = {n for n, _ in vcols}
+    if {"nx", "ny", "nz"} <= set(raw["vertex"]):
+        n = np.asarray(mesh.vertex_normals)
+        raw["vertex"].update(nx=n[:, 0].astype(raw["vertex"]["nx"].dtype),
+                             ny=n[:, 1].astype(raw["vertex"]["ny"].dtype),
+                             nz=n[:, 2].astype(raw["vertex"]["nz"].dtype))
+    if _has_uv(mesh):  # written as s, t above, whatever the input called them
+        have |= {"u", "v", "s", "t", "texture_u", "texture_v"}
+    vcols += [(n, a) for n, a in raw["vertex"].items() if n not in have]
+    have_f = {n for n, _ in fcols}
+    fcols += [(n, a) for n, a in raw["face"].items() if n not in have_f]
+
+    def table(cols, count, lead=()):
+        dtype = list(lead) + [(n, np.asarray(a).dtype.newbyteorder("<")) for n, a in cols]
+        out = np.zeros(count, dtype=dtype)
+        for n, a in cols:
+            out[n] = a
+        props = [f"property {_PLY_TYPES[np.dtype(d[1]).str[1:]]} {d[0]}" for d in dtype
+                 if d[0] not in ("n", "idx")]
+        return out, props
+
+    vert, vprops = table(vcols, len(v))
+    face, fprops = table(fcols, len(f), lead=[("n", "u1"), ("idx", "<i4", (3,))])
     face["n"] = 3
     face["idx"] = f
     header = "\n".join(["ply", "format binary_little_endian 1.0",
-                        f"element vertex {len(v)}", *props,
+                        f"element vertex {len(v)}", *vprops,
                         f"element face {len(f)}", "property list uchar int vertex_indices",
-                        "end_header"]) + "\n"
+                        *fprops, "end_header"]) + "\n"
     return header.encode("ascii") + vert.tobytes() + face.tobytes()
 
 
-def export_bytes(geom, file_type):
-    """Bytes of ``geom`` in ``file_type``, keeping float64 precision where it can."""
-    if isinstance(geom, trimesh.Trimesh) and file_type == "ply":
-        return ply_double(geom)
-    if isinstance(geom, trimesh.Trimesh) and file_type in ("obj", "off"):
-        return geom.export(file_type=file_type, digits=17)
-    return geom.export(file_type=file_type)
-
-
-def write_atomic(geom, path, file_type=None):
+def export_files(geom, path):
     """
-    Export ``geom`` to ``path`` through a temporary file and a rename.
-
-    An interrupted write leaves no partial file at ``path``. PLY is written with
-    float64 coordinates and OBJ/OFF with 17 digits, so a conserved volume survives
-    the round trip through the file; STL and GLB store float32 by definition.
+    The bytes to write for ``geom`` at ``path``: ``{path: bytes}``, the main file
+    last. An OBJ comes with its material file and textures, named after it.
     """
     path = os.fspath(path)
-    file_type = file_type or _extension(path).lstrip(".")
-    data = export_bytes(geom, file_type)
+    ext = _extension(path)
+    file_type = ext.lstrip(".")
+    if isinstance(geom, trimesh.Scene):
+        return {path: geom.export(file_type=file_type)}
+    if isinstance(geom, trimesh.Trimesh):
+        if file_type == "ply":
+            return {path: ply_double(geom)}
+        if file_type == "obj":
+            folder, base = os.path.split(path)
+            stem = os.path.splitext(base)[0]
+            text, files = trimesh.exchange.obj.export_obj(
+                geom, return_texture=True, mtl_name=f"{stem}.mtl", digits=17)
+            out = {}
+            renames = {n: f"{stem}_{n}" for n in files if n != f"{stem}.mtl"}
+            for name, data in files.items():
+                if name == f"{stem}.mtl":
+                    for old, new in renames.items():
+                        data = re.sub(rb"(\s)" + re.escape(old.encode()) + rb"(\s|$)",
+                                      rb"\g<1>" + new.encode() + rb"\g<2>", data)
+                    out[os.path.join(folder, name)] = data
+                else:
+                    out[os.path.join(folder, renames[name])] = data
+            out[path] = text
+            return out
+        if file_type == "off":
+            return {path: geom.export(file_type="off", digits=17)}
+    return {path: geom.export(file_type=file_type)}
+
+
+def _file_mode(path):
+    """The mode a plain ``open(path, "w")`` would leave: the file's own, or 666 - umask."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+def write_bytes_atomic(data, path):
+    """Write ``data`` to ``path`` through a temporary file in its folder and a rename."""
+    path = os.fspath(path)
     if isinstance(data, str):
         data = data.encode("utf-8")
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    folder, base = os.path.split(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".{os.getpid()}{_PARTIAL}",
+                               dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def write_atomic(geom, path, overwrite=True):
+    """
+    Export ``geom`` to ``path`` (and an OBJ's material and textures beside it)
+    through temporary files and renames.
+
+    An interrupted write leaves no partial file at ``path``; companion files are
+    written first, so an existing ``path`` is complete. PLY is written with float64
+    coordinates and OBJ/OFF with 17 digits, so a conserved volume survives the round
+    trip through the file; STL, GLB and 3MF store float32 by definition.
+
+    Returns
+    -------
+    written : list of str
+      Every file written, ``path`` last.
+    """
+    files = export_files(geom, path)
+    for extra in files:
+        if extra != os.fspath(path):
+            check_output(extra, overwrite=overwrite)
+    for name, data in files.items():
+        write_bytes_atomic(data, name)
+    return list(files)
+
+
+def remove_stale_partials(folder):
+    """
+    Delete this package's temporary files in ``folder`` whose writing process is
+    gone (killed mid-write). Returns the paths removed.
+    """
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        if not (name.startswith(".") and name.endswith(_PARTIAL)):
+            continue
+        pid = name[: -len(_PARTIAL)].rsplit(".", 1)[-1]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # still running
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue  # another user's live process
+        try:
+            os.unlink(os.path.join(folder, name))
+            removed.append(os.path.join(folder, name))
+        except OSError:
+            pass
+    return removed

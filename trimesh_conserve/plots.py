@@ -8,7 +8,6 @@ Pictures for the command line (``--plot FILE.png``; needs matplotlib).
 """
 
 import os
-import tempfile
 
 import numpy as np
 
@@ -27,18 +26,14 @@ def _pyplot():
 
 
 def _save(fig, path, overwrite):
-    from .io import check_output
+    import io as _io
+
+    from .io import check_output, write_bytes_atomic
 
     check_output(path, overwrite=overwrite)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=folder)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    write_bytes_atomic(buf.getvalue(), path)
 
 
 def _render(ax, mesh, title, max_faces=20000):
