@@ -16,8 +16,10 @@ import threading
 import time
 
 from . import __version__
-from .io import (FLOAT32, MESH_EXTENSIONS, PATH_EXTENSIONS, check_output, check_output_type,
-                 format_losses, load_geometry, measure, remove_stale_partials, write_atomic)
+from .io import (
+    FLOAT32, MESH_EXTENSIONS, PATH_EXTENSIONS, check_output, check_output_type, check_writable,
+    format_losses, load_geometry, measure, remove_stale_partials, write_atomic,
+)
 
 __all__ = ["MESH_EXTENSIONS", "collect_inputs", "plan_outputs", "smooth_file", "run_batch",
            "check_report_path", "load_previous_report"]
@@ -80,15 +82,16 @@ def check_report_path(path, overwrite=False, resume=False):
     if os.path.exists(path) and (overwrite or resume):
         if os.path.isdir(path):
             raise ValueError(f"the report {path} is a folder: give a file name")
-        folder = os.path.dirname(os.path.abspath(path))
-        if not os.access(folder, os.W_OK):
-            raise ValueError(f"the report folder {folder} is not writable")
+        check_writable(os.path.dirname(os.path.abspath(path)), "the report folder")
         return
     if os.path.exists(path):
         raise ValueError(
             f"the report {path} exists: pass --resume to merge this run into it, "
             "--overwrite to replace it, or another --report")
-    check_output(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"the report folder {folder} does not exist")
+    check_writable(folder, "the report folder")
 
 
 def load_previous_report(path):
@@ -359,6 +362,16 @@ class _Pool:
                 "sweeps": task.get("sweeps"), "options": dict(task.get("options") or {}),
                 "warnings": [], "seconds": None}
 
+    def drain(self, on_done):
+        """Hand on the results that workers have sent but nobody has read yet."""
+        for w in self.workers:
+            try:
+                while w[2] is not None and w[1].poll():
+                    on_done(w[1].recv())
+                    w[2] = None
+            except (EOFError, OSError):
+                pass
+
     def close(self, kill=False):
         for p, conn, _ in self.workers:
             if kill:
@@ -386,6 +399,7 @@ def _local(tasks, jobs, on_done):
     try:
         pool.run(tasks, on_done)
     except BaseException:
+        pool.drain(on_done)
         pool.close(kill=True)
         raise
     pool.close()
@@ -464,8 +478,7 @@ def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
     except OSError as exc:
         raise ValueError(f"cannot create the output folder {out_dir}: "
                          f"{exc.strerror or exc}") from exc
-    if not os.access(out_dir, os.W_OK):
-        raise ValueError(f"the output folder {out_dir} is not writable")
+    check_writable(out_dir)
     outs = plan_outputs(files, out_dir)
     in_place = [f for f, o in zip(files, outs) if os.path.exists(o) and _same_file(f, o)]
     if in_place and resume:
@@ -525,8 +538,13 @@ def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
             remove_stale_partials(folder)
     for t in tasks:
         if t["index"] not in records:
-            records[t["index"]] = {"input": t["input"], "output": t["output"],
-                                   "status": "interrupted", "error": None, "seconds": None}
+            rec = {"input": t["input"], "output": t["output"], "status": "interrupted",
+                   "error": None, "seconds": None}
+            if os.path.exists(t["output"]):
+                # written in the instant before the stop, its record not yet sent
+                rec["note"] = ("the output was written but not measured: rerun with "
+                               "--resume to keep it, or delete it")
+            records[t["index"]] = rec
     ordered = [records[i] for i in range(len(files))]
     return {
         "tool": "trimesh-conserve",

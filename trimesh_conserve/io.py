@@ -19,7 +19,8 @@ from . import checks
 
 __all__ = ["PATH_EXTENSIONS", "MESH_EXTENSIONS", "SCENE_EXTENSIONS", "load_geometry",
            "describe", "measure", "write_atomic", "write_bytes_atomic", "check_output",
-           "check_output_type", "format_losses", "ply_double", "remove_stale_partials"]
+           "check_output_type", "check_writable", "format_losses", "ply_double",
+           "remove_stale_partials"]
 
 #: file types loaded as 2-D drawings (Path2D)
 PATH_EXTENSIONS = (".dxf", ".svg")
@@ -92,6 +93,26 @@ def _merge(mesh):
     return mesh
 
 
+def _check_stl(path):
+    """A binary STL's size must match the triangle count in its header."""
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if len(head) < 84:
+        if not head.lstrip().startswith(b"solid"):
+            raise ValueError(f"cannot read {path}: the file is corrupt or truncated "
+                             f"({size} bytes, shorter than an STL header)")
+        return
+    count = int(np.frombuffer(head[80:84], dtype="<u4")[0])
+    if size == 84 + 50 * count:
+        return  # binary, complete
+    if head.lstrip().startswith(b"solid"):
+        return  # ASCII STL (trimesh reads it, or says what is wrong)
+    raise ValueError(
+        f"cannot read {path}: the file is corrupt or truncated (its header promises "
+        f"{count} triangles, {84 + 50 * count} bytes; it has {size})")
+
+
 def load_geometry(path, weld=True):
     """
     Load a mesh (any format trimesh reads), a scene (GLB, glTF, 3MF, DAE) or a 2-D
@@ -115,6 +136,8 @@ def load_geometry(path, weld=True):
     if not os.path.isfile(path):
         raise ValueError(f"no such file: {path}")
     ext = _extension(path)
+    if ext == ".stl":
+        _check_stl(path)
     try:
         if ext in PATH_EXTENSIONS:
             geom = trimesh.load(path)
@@ -146,7 +169,9 @@ def load_geometry(path, weld=True):
         return geom
     if isinstance(geom, trimesh.Trimesh):
         if len(geom.faces) == 0:
-            raise ValueError(f"{path} holds no triangles")
+            hint = (" (is it truncated or corrupt?)" if os.path.getsize(path) > 0
+                    else ": the file is empty")
+            raise ValueError(f"{path} holds no triangles{hint}")
         if weld and ext != ".ply":
             _merge(geom)
         return geom
@@ -259,9 +284,10 @@ def measure(geom, like=None):
     * a closed mesh: ``"volume"``, trimesh's ``Trimesh.volume``;
     * an open mesh (boundary fixed by the smoothers): ``"cone volume"``, the signed
       volume of the cones from a fixed ``apex`` (the centroid of the input's
-      vertices) over the triangles, which the conserving methods keep; measured with
-      trimesh's ``volume`` of the mesh moved so that the apex is the origin.
-      trimesh's own volume is given as ``trimesh_volume``: it is not conserved;
+      vertices) over the triangles, which the conserving methods keep.
+      trimesh's own volume is given as ``trimesh_volume``: for an open surface it
+      is taken about the centroid of the current triangles, which moves, so it is
+      not conserved;
     * a scene: the same over its meshes in world coordinates;
     * a drawing: ``"area"`` (``Path2D.area``); ``"chord area"`` for open curves
       only; ``"signed area"`` (the sum of the loops' shoelace areas, which the
@@ -291,10 +317,9 @@ def measure(geom, like=None):
             return out
         apex = (np.asarray(like["apex"]) if like else
                 np.concatenate([m.vertices for m in parts]).mean(axis=0))
-        value = 0.0
-        for m in parts:
-            moved = trimesh.Trimesh(m.vertices - apex, m.faces, process=False)
-            value += float(moved.volume)
+        # not trimesh's volume: for an open surface it is taken about the centroid of
+        # the current triangles, an apex that moves with the vertices
+        value = float(sum(checks.signed_volume(m.vertices, m.faces, apex) for m in parts))
         out.update({"value": value, "apex": [float(a) for a in apex],
                     "trimesh_volume": total,
                     "note": "open surface: the signed cone volume from `apex` is "
@@ -354,8 +379,25 @@ def check_output(path, overwrite=False, inputs=()):
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise ValueError(f"the output folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise ValueError(f"the output folder {folder} is not writable")
+    check_writable(folder)
+
+
+def check_writable(folder, what="the output folder"):
+    """
+    Refuse a folder where no file can be created: try it (permissions alone do not
+    tell, e.g. for root on a read-only filesystem).
+
+    Raises
+    ------
+    ValueError
+    """
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".", suffix=f".{os.getpid()}{_PARTIAL}",
+                                     dir=folder)
+    except OSError as exc:
+        raise ValueError(f"{what} {folder} is not writable: {exc.strerror or exc}") from exc
+    os.close(fd)
+    os.unlink(probe)
 
 
 # ---------------------------------------------------------------- what a file keeps
