@@ -99,3 +99,30 @@ def test_tol_stops_the_edge_relaxation(method, noise):
     if method != "laplacian":
         out = s.to_trimesh()
         assert abs(out.volume / m.volume - 1) < 1e-12 * len(s.history)
+
+
+def test_small_meshes_sweep_on_one_thread():
+    from trimesh_conserve.kernels import SERIAL_BELOW, have_numba
+
+    if not have_numba():
+        pytest.skip("numba not installed")
+    import numba
+
+    from trimesh_conserve.api import make_smoother
+
+    seen = []
+    for sub in (2, 6):  # 162 and 40962 vertices
+        s = make_smoother(noisy_sphere(sub), "volume-edge")
+        inner = s._sweep
+
+        def spy(inner=inner):
+            seen.append(numba.get_num_threads())
+            return inner()
+
+        s._sweep = spy
+        before = numba.get_num_threads()
+        s.sweep()
+        assert numba.get_num_threads() == before  # restored
+    assert seen[0] == 1
+    assert seen[1] == numba.get_num_threads()
+    assert len(s.geometry.positions) >= SERIAL_BELOW

@@ -21,11 +21,18 @@ per batch) or ``"auto"`` (numba when it imports, else numpy). Both have the same
 functions with the same signatures and give the same results up to round-off.
 """
 
+import contextlib
 import importlib
 
 from ..options import check_backend
 
-__all__ = ["get_backend", "have_numba", "layer", "Backend"]
+__all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
+
+#: below this many points a compiled sweep runs on the calling thread only: waking
+#: a team of (OpenMP) threads for a few microseconds of work per batch costs more
+#: than the work, and on a busy machine their spinning costs 100x (a 642-vertex
+#: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
+SERIAL_BELOW = 16384
 
 _LAYERS = ("tables", "colour", "guard", "surface", "curve")
 #: the layers whose functions a Backend carries
@@ -91,6 +98,21 @@ class Backend:
 
     def __repr__(self):
         return f"Backend({self.name!r})"
+
+    @contextlib.contextmanager
+    def threads_for(self, n_points):
+        """Run the compiled sweeps on one thread for a small problem (``SERIAL_BELOW``)."""
+        if self.name != "numba" or n_points >= SERIAL_BELOW:
+            yield
+            return
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            yield
+        finally:
+            numba.set_num_threads(before)
 
 
 _backends = {}

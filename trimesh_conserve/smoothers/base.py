@@ -60,7 +60,8 @@ class Smoother:
 
     def _start(self):
         """Record the conserved quantity at the start; called last by every constructor."""
-        self._q0 = self._quantity()
+        with self.kernels.threads_for(self.geometry.n_points):
+            self._q0 = self._quantity()
 
     # -- the conserved quantity
     def _quantity(self):
@@ -88,10 +89,11 @@ class Smoother:
         entry : dict
           The history entry of this sweep.
         """
-        t0 = time.perf_counter()
-        max_move, rejected = self._sweep()
-        seconds = time.perf_counter() - t0
-        q = self._quantity()
+        with self.kernels.threads_for(self.geometry.n_points):
+            t0 = time.perf_counter()
+            max_move, rejected = self._sweep()
+            seconds = time.perf_counter() - t0
+            q = self._quantity()
         entry = {
             "sweep": len(self.history) + 1,
             self.geometry.quantity_name: float(np.sum(q)),
