@@ -113,3 +113,47 @@ def test_edge_weights_on_the_reported_low_poly_part(backend):
     out = tc.smooth(m, method="volume-edge", weights="edge", sweeps=40, backend=backend)
     assert np.isfinite(out.vertices).all()
     assert abs(out.volume / m.volume - 1) < 1e-12 * 40
+
+
+def _random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q
+
+
+def _shapes():
+    return [trimesh.creation.icosphere(2), trimesh.creation.box().subdivide().subdivide(),
+            trimesh.creation.capsule(1.0, 0.4, count=[10, 10]),
+            trimesh.creation.torus(1.0, 0.3, major_sections=24, minor_sections=10),
+            trimesh.creation.cylinder(0.5, 2.0, sections=16).subdivide()]
+
+
+def test_mesh_fuzz():
+    rng = np.random.default_rng(7)
+    shapes = _shapes()
+    for case in range(40):
+        base = shapes[case % len(shapes)]
+        m = base.copy()
+        m.merge_vertices()
+        m = _noisy(m, float(rng.choice([0.05, 0.25, 0.5])), case)
+        scale = 10.0 ** rng.uniform(-3, 3)
+        m.vertices = scale * (m.vertices @ _random_rotation(rng).T + rng.uniform(-1e2, 1e2, 3))
+        method = str(rng.choice(["volume-node", "volume-edge", "tsur"]))
+        opts = {"relax": float(rng.choice([1.0, 0.5, 0.25]))}
+        if method != "tsur" and rng.random() < 0.4:
+            opts["weights"] = "edge"
+        if rng.random() < 0.3:
+            opts["feature_angle"] = float(rng.uniform(20, 60))
+        sweeps = int(rng.integers(1, 15))
+        outs = []
+        for backend in BACKENDS:
+            out = tc.smooth(m, method=method, sweeps=sweeps, backend=backend, **opts)
+            assert np.isfinite(out.vertices).all(), (case, method, opts)
+            drift = abs(out.volume / m.volume - 1)
+            assert drift < 1e-12 * sweeps + 1e-13, (case, method, opts, drift)
+            outs.append(out.vertices)
+        if len(outs) == 2:
+            # the backends share the schedule: the same result to round-off
+            np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-9 * scale)

@@ -73,7 +73,7 @@ def test_curve_batches_are_independent_of_what_the_guard_reads(n, run):
         s = schedule.curve_edge_schedule(c, active)
     else:
         s = schedule.curve_node_schedule(c, active)
-    segs = c.guard_segments(run)
+    cols, _ = c.guard_window(run)
     seen = []
     for batch in s.batches():
         for a in batch:
@@ -81,7 +81,7 @@ def test_curve_batches_are_independent_of_what_the_guard_reads(n, run):
             for b in batch:
                 if a == b:
                     continue
-                reads = set(segs[b][segs[b] >= 0].ravel().tolist())
+                reads = set(cols[b][cols[b] >= 0].tolist())
                 reads |= {int(c.prev[b]), int(b), int(c.next[b])}
                 assert not (writes & reads), (a, b)
         seen += batch.tolist()
@@ -91,11 +91,14 @@ def test_curve_batches_are_independent_of_what_the_guard_reads(n, run):
 def test_guard_neighbourhood_covers_a_short_loop_whole():
     c = tc.CurveTable(np.column_stack((np.cos(np.arange(5)), np.sin(np.arange(5)))),
                       [0, 5], [True])
-    segs = c.guard_segments(1)
+    cols, whole = c.guard_window(1)
+    side = (cols.shape[1] - 1) // 2
     for k in range(5):
-        rows = segs[k][segs[k, :, 0] >= 0]
-        assert sorted(map(tuple, rows.tolist())) == sorted(
-            (i, (i + 1) % 5) for i in range(5))
+        row = cols[k][cols[k] >= 0].tolist()
+        assert whole[k] == 1 and cols[k, side] == k
+        # every point once, in order along the loop
+        assert sorted(row) == list(range(5))
+        assert all((b - a) % 5 == 1 for a, b in zip(row, row[1:]))
 
 
 def test_numpy_colouring_equals_greedy_in_priority_order():

@@ -218,9 +218,11 @@ def smooth_file(task):
             "lost": lost,
             "warnings": warnings,
         })
-        for key in ("apex", "trimesh_volume"):
+        for key in ("apex", "quantity_note"):
             if key in before:
-                rec[key + "_before" if key == "trimesh_volume" else key] = before[key]
+                rec[key] = before[key]
+        if "trimesh_volume" in before:
+            rec["trimesh_volume_before"] = before["trimesh_volume"]
         if "trimesh_volume" in after:
             rec["trimesh_volume_after"] = after["trimesh_volume"]
             rec["trimesh_volume_note"] = "not conserved for open surfaces"

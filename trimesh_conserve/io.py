@@ -263,6 +263,19 @@ def _parts(geom):
     return [geom]
 
 
+def _closed(mesh):
+    """Closed once coincident vertices (UV seams) are welded, as the smoothers see it."""
+    from .adapters import weld_groups
+
+    if len(mesh.faces) == 0:
+        return False
+    inverse = np.asarray(weld_groups(mesh.vertices)[1])
+    f = inverse[np.asarray(mesh.faces)]
+    edges = np.sort(np.concatenate((f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]])), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.all(counts == 2))
+
+
 def crossing_loops(curves, points=None):
     """Indices of closed loops that cross or touch themselves (shapely's is_simple)."""
     import shapely
@@ -308,7 +321,7 @@ def measure(geom, like=None):
     if isinstance(geom, (trimesh.Trimesh, trimesh.Scene)):
         parts = _parts(geom)
         rough = float(np.mean([checks.roughness(m) for m in parts]))
-        closed = all(m.is_watertight for m in parts)
+        closed = all(_closed(m) for m in parts)
         quantity = like["quantity"] if like else ("volume" if closed else "cone volume")
         out = {"quantity": quantity, "roughness": rough}
         total = float(sum(m.volume for m in parts))
@@ -322,8 +335,8 @@ def measure(geom, like=None):
         value = float(sum(checks.signed_volume(m.vertices, m.faces, apex) for m in parts))
         out.update({"value": value, "apex": [float(a) for a in apex],
                     "trimesh_volume": total,
-                    "note": "open surface: the signed cone volume from `apex` is "
-                            "conserved; trimesh_volume is not"})
+                    "quantity_note": "open surface: the signed cone volume from `apex` is "
+                                     "conserved; trimesh_volume is not"})
         return out
     from .adapters import PathAdapter
 

@@ -387,14 +387,15 @@ class CurveTable:
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         return 0.5 * np.bincount(self.curve_of_point, weights=cross, minlength=self.n_curves)
 
-    def guard_segments(self, run, reach=GUARD_REACH):
+    def guard_window(self, run, reach=GUARD_REACH):
         """
-        The segments near every window that the curve guard tests.
+        The points near every window that the curve guard reads.
 
         A window moves ``run`` consecutive points (1: node, 2: edge) starting at
         point ``k``. Its neighbourhood is ``reach + 1`` points on either side along
         the curve, so every moved segment is tested against the segments up to
-        ``reach`` steps away; a loop too short for that is taken whole.
+        ``reach`` steps away; a loop too short for that is taken whole, closed by a
+        segment from its last column back to its first.
 
         Parameters
         ----------
@@ -403,9 +404,12 @@ class CurveTable:
 
         Returns
         -------
-        segments : (p, S, 2) int64
-          End points of the neighbourhood's segments, by first moved point;
-          ``-1`` rows where there is none (past an open end, or padding).
+        cols : (p, 2 * (reach + 1) + run) int32
+          Point indices along the curve, by first moved point: the moved points at
+          columns ``reach + 1 .. reach + run``; -1 past an open end (or padding).
+        whole : (p,) int8
+          1 where the row is a whole short loop: then its last valid column joins
+          its first valid one.
         """
         side = reach + 1
         width = 2 * side + run
@@ -414,29 +418,19 @@ class CurveTable:
         prev = np.append(self.prev, -1)   # index -1 stays -1
         nxt = np.append(self.next, -1)
         last = k if run == 1 else nxt[k]
-        back = [prev[k]]
-        fwd = [nxt[last]]
+        back, fwd = [prev[k]], [nxt[last]]
         for _ in range(side - 1):
             back.append(prev[back[-1]])
             fwd.append(nxt[fwd[-1]])
         run_cols = [k] if run == 1 else [k, last]
         cols = np.column_stack(back[::-1] + run_cols + fwd)
         size = self.sizes[self.curve_of_point]
-        small = self.closed[self.curve_of_point] & (size < width)
-        if small.any():
-            # the whole loop, from the window's first point round to the point before it
-            steps = [k[small]]
-            for _ in range(width - 1):
-                steps.append(nxt[steps[-1]])
-            whole = np.column_stack(steps)
-            j = np.arange(width)
-            whole[j[None, :] >= size[small, None]] = -1
-            cols[small] = whole
-        a, b = cols[:, :-1], cols[:, 1:]
-        closing = np.full((n, 1, 2), -1, dtype=np.int64)
-        if small.any():
-            closing[small, 0, 0] = cols[small, size[small] - 1]
-            closing[small, 0, 1] = k[small]
-        seg = np.concatenate((np.stack((a, b), axis=2), closing), axis=1)
-        seg[(seg < 0).any(axis=2)] = -1
-        return np.ascontiguousarray(seg)
+        whole = self.closed[self.curve_of_point] & (size < width)
+        if whole.any():
+            # the whole loop: (size - run) // 2 points before the window, the rest after
+            j = np.arange(width)[None, :]
+            nb = ((size[whole] - run) // 2)[:, None]
+            nf = (size[whole] - run)[:, None] - nb
+            keep = (j >= side - nb) & (j < side + run + nf)
+            cols[whole] = np.where(keep, cols[whole], -1)
+        return np.ascontiguousarray(cols, dtype=np.int32), whole.astype(np.int8)

@@ -1,10 +1,10 @@
 """
 Compiled curve sweeps (thesis Alg 2, Alg 3 = Alg 6) and per-curve signed areas.
 The numpy twin is ``curve_numpy.py``. ``prev[k]`` / ``nxt[k]`` are the neighbours
-of point k along its curve (-1 past the end of an open curve); ``segs[k]`` are the
-segments near the window that starts at k, which the guard tests for crossings
-(``CurveTable.guard_segments``); the other arguments are those of the surface
-sweeps (``surface_numba``).
+of point k along its curve (-1 past the end of an open curve); ``cols[k]``,
+``whole[k]`` are the points near the window that starts at k, whose segments the
+guard tests for crossings (``CurveTable.guard_window``); the other arguments are
+those of the surface sweeps (``surface_numba``).
 """
 
 import numpy as np
@@ -31,45 +31,87 @@ def _cross_segments(p1x, p1y, p2x, p2y, p3x, p3y, p4x, p4y):
 
 
 @njit(cache=True, inline="always")
-def _at(P, i, k, ax, ay, k2, bx, by):
-    if i == k:
-        return ax, ay
-    if i == k2:
-        return bx, by
-    return P[i, 0], P[i, 1]
+def _cross_moved(p3x, p3y, p4x, p4y, j0, j1, i0, i1, i2, i3, run,
+                 q0x, q0y, q1x, q1y, q2x, q2y, q3x, q3y):
+    """A segment (j0, j1) against the moved segments q0 q1, q1 q2 (and q2 q3)."""
+    if j0 != i0 and j1 != i0 and j0 != i1 and j1 != i1:
+        if _cross_segments(q0x, q0y, q1x, q1y, p3x, p3y, p4x, p4y):
+            return True
+    if j0 != i1 and j1 != i1 and j0 != i2 and j1 != i2:
+        if _cross_segments(q1x, q1y, q2x, q2y, p3x, p3y, p4x, p4y):
+            return True
+    if run == 2 and j0 != i2 and j1 != i2 and j0 != i3 and j1 != i3:
+        if _cross_segments(q2x, q2y, q3x, q3y, p3x, p3y, p4x, p4y):
+            return True
+    return False
 
 
 @njit(cache=True)
-def _window_crosses(P, seg, k, ax, ay, k2, bx, by):
+def _window_crosses(P, cols, whole, run, k, ax, ay, k2, bx, by):
     """
-    True if a segment of the neighbourhood ``seg`` (rows of end points, -1 unused)
-    that touches a moved point (k at (ax, ay), k2 at (bx, by)) properly crosses
-    another segment of it that shares no end point with it.
+    True if a moved segment of the window properly crosses a segment of its
+    neighbourhood that shares no end point with it (k moved to (ax, ay), k2 to
+    (bx, by); ``cols`` one row of ``CurveTable.guard_window``).
     """
-    S = seg.shape[0]
-    for i in range(S):
-        i0 = seg[i, 0]
-        i1 = seg[i, 1]
-        if i0 < 0 or not (i0 == k or i1 == k or i0 == k2 or i1 == k2):
+    width = cols.shape[0]
+    side = (width - run) // 2
+    # the moved chain q0 q1 q2 (q3): the fixed point before, the moved points, after
+    i0 = cols[side - 1]
+    i1 = cols[side]
+    i2 = cols[side + 1]
+    i3 = cols[side + 2] if run == 2 else -1
+    q0x, q0y = P[i0, 0], P[i0, 1]
+    q1x, q1y = ax, ay
+    if run == 1:
+        q2x, q2y = P[i2, 0], P[i2, 1]
+        q3x, q3y = q2x, q2y
+    else:
+        q2x, q2y = bx, by
+        q3x, q3y = P[i3, 0], P[i3, 1]
+    lox = min(min(q0x, q1x), min(q2x, q3x))
+    hix = max(max(q0x, q1x), max(q2x, q3x))
+    loy = min(min(q0y, q1y), min(q2y, q3y))
+    hiy = max(max(q0y, q1y), max(q2y, q3y))
+    # edge window: its two outer moved segments
+    if run == 2 and _cross_segments(q0x, q0y, q1x, q1y, q2x, q2y, q3x, q3y):
+        return True
+    first = -1
+    last = -1
+    for c in range(width - 1):
+        j0 = cols[c]
+        if j0 >= 0 and first < 0:
+            first = c
+        if j0 >= 0:
+            last = c
+        if c >= side - 1 and c < side + run:
+            continue  # a moved segment
+        j1 = cols[c + 1]
+        if j0 < 0 or j1 < 0:
             continue
-        p1x, p1y = _at(P, i0, k, ax, ay, k2, bx, by)
-        p2x, p2y = _at(P, i1, k, ax, ay, k2, bx, by)
-        for j in range(S):
-            j0 = seg[j, 0]
-            j1 = seg[j, 1]
-            if j0 < 0 or j == i or j0 == i0 or j0 == i1 or j1 == i0 or j1 == i1:
-                continue
-            if j < i and (j0 == k or j1 == k or j0 == k2 or j1 == k2):
-                continue  # a pair of moved segments is tested once
-            p3x, p3y = _at(P, j0, k, ax, ay, k2, bx, by)
-            p4x, p4y = _at(P, j1, k, ax, ay, k2, bx, by)
-            if _cross_segments(p1x, p1y, p2x, p2y, p3x, p3y, p4x, p4y):
-                return True
+        p3x, p3y = P[j0, 0], P[j0, 1]
+        p4x, p4y = P[j1, 0], P[j1, 1]
+        if (max(p3x, p4x) < lox or min(p3x, p4x) > hix
+                or max(p3y, p4y) < loy or min(p3y, p4y) > hiy):
+            continue
+        if _cross_moved(p3x, p3y, p4x, p4y, j0, j1, i0, i1, i2, i3, run,
+                        q0x, q0y, q1x, q1y, q2x, q2y, q3x, q3y):
+            return True
+    if whole:  # the segment that closes a short loop
+        if cols[width - 1] >= 0:
+            last = width - 1
+        j0 = cols[last]
+        j1 = cols[first]
+        p3x, p3y = P[j0, 0], P[j0, 1]
+        p4x, p4y = P[j1, 0], P[j1, 1]
+        if _cross_moved(p3x, p3y, p4x, p4y, j0, j1, i0, i1, i2, i3, run,
+                        q0x, q0y, q1x, q1y, q2x, q2y, q3x, q3y):
+            return True
     return False
 
 
 @njit(cache=True, parallel=True)
-def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
+def sweep_area_node(P, order, offsets, prev, nxt, cols, whole, relax, guard, moved,
+                    rejected):
     """Single-node area-conserving relaxation of curve points (thesis Alg 2)."""
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -101,7 +143,8 @@ def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
                 continue  # never write a non-finite coordinate
             newx = P[k, 0] + dx
             newy = P[k, 1] + dy
-            if guard and _window_crosses(P, segs[k], k, newx, newy, -2, 0.0, 0.0):
+            if guard and _window_crosses(P, cols[k], whole[k], 1, k, newx, newy, -2, 0.0,
+                                         0.0):
                 rejected[t] = 1
                 continue
             P[k, 0] = newx
@@ -110,7 +153,8 @@ def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
 
 
 @njit(cache=True, parallel=True)
-def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
+def sweep_area_edge(P, order, offsets, prev, nxt, cols, whole, relax, guard, moved,
+                    rejected):
     """
     Edge area-conserving relaxation of curve points (thesis Alg 3 = TSUR 2-D, Alg 6).
 
@@ -165,7 +209,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
             q2y += c * ny
             if not np.isfinite(q1x + q1y + q2x + q2y):
                 continue
-            if guard and _window_crosses(P, segs[k], k, x0 + q1x, y0 + q1y,
+            if guard and _window_crosses(P, cols[k], whole[k], 2, k, x0 + q1x, y0 + q1y,
                                          k2, x0 + q2x, y0 + q2y):
                 rejected[t] = 1
                 continue

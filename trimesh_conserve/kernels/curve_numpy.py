@@ -23,44 +23,63 @@ def _cross_segments(p1, p2, p3, p4):
     return (d1 * d2 < 0.0) & (d3 * d4 < 0.0)
 
 
-_GUARD_CHUNK = 4096
+_GUARD_CHUNK = 8192
 
 
-def _window_crosses(P, seg, K, new1, K2, new2):
+def _window_crosses(P, cols, whole, run, K, new1, K2, new2):
     """
-    Vectorised twin of ``curve_numba._window_crosses`` for a batch: ``seg`` (B, S, 2)
-    neighbourhoods, ``K`` / ``K2`` the moved points (``K2`` = -2 for none) with their
-    new positions.
+    Vectorised twin of ``curve_numba._window_crosses`` for a batch: ``cols`` (B, W)
+    and ``whole`` (B,) rows of ``CurveTable.guard_window``, ``K`` / ``K2`` the moved
+    points (``K2`` = -2 for none) with their new positions.
     """
     out = np.zeros(len(K), dtype=bool)
+    width = cols.shape[1]
+    side = (width - run) // 2
+    moved = np.arange(side - 1, side + run)  # start columns of the moved segments
+    others = np.concatenate((np.arange(0, side - 1), np.arange(side + run, width - 1)))
     for lo in range(0, len(K), _GUARD_CHUNK):
         sl = slice(lo, lo + _GUARD_CHUNK)
-        g = seg[sl]
-        k = K[sl][:, None, None]
-        k2 = K2[sl][:, None, None]
-        xy = P[np.where(g >= 0, g, 0)]                        # (B, S, 2, 2)
-        xy = np.where((g == k)[..., None], new1[sl][:, None, None, :], xy)
-        xy = np.where((g == k2)[..., None], new2[sl][:, None, None, :], xy)
-        valid = g[:, :, 0] >= 0
-        touch = ((g == k) | (g == k2)).any(axis=2) & valid    # (B, S) moved segments
-        S = g.shape[1]
-        i, j = np.triu_indices(S, 1)
-        i, j = np.concatenate((i, j)), np.concatenate((j, i))  # both orders
-        gi, gj = g[:, i], g[:, j]
-        share = ((gi[:, :, :, None] == gj[:, :, None, :]).any(axis=(2, 3)))
-        # a moved segment against any other, a pair of moved segments once (i < j)
-        test = (touch[:, i] & valid[:, j] & ~share
-                & ~(touch[:, j] & (j < i)[None, :]))
-        a, b = xy[:, i, 0], xy[:, i, 1]
-        c, d = xy[:, j, 0], xy[:, j, 1]
-        B, T = test.shape
-        cross = _cross_segments(a.reshape(-1, 2), b.reshape(-1, 2),
-                                c.reshape(-1, 2), d.reshape(-1, 2)).reshape(B, T)
-        out[sl] = (cross & test).any(axis=1)
+        g = cols[sl].astype(np.int64)
+        B = len(g)
+        k, k2 = K[sl][:, None], K2[sl][:, None]
+        xy = P[np.where(g >= 0, g, 0)]                             # (B, W, 2)
+        xy = np.where((g == k)[..., None], new1[sl][:, None, :], xy)
+        xy = np.where((g == k2)[..., None], new2[sl][:, None, :], xy)
+        valid = g >= 0
+        first = np.argmax(valid, axis=1)
+        last = width - 1 - np.argmax(valid[:, ::-1], axis=1)
+        # the other segments' end columns: outside the run, the closing one, and for an
+        # edge window its far moved segment (tested against the first only)
+        a = np.broadcast_to(others, (B, len(others)))
+        b = a + 1
+        a = np.column_stack((a, np.where(whole[sl] > 0, last, 0)))
+        b = np.column_stack((b, np.where(whole[sl] > 0, first, 0)))
+        ok_o = np.column_stack((np.ones((B, len(others)), bool), whole[sl] > 0))
+        if run == 2:
+            a = np.column_stack((a, np.full(B, side + 1)))
+            b = np.column_stack((b, np.full(B, side + 2)))
+            ok_o = np.column_stack((ok_o, np.ones(B, bool)))
+        rows = np.arange(B)[:, None]
+        ja, jb = g[rows, a], g[rows, b]                            # (B, T)
+        ok_o &= (ja >= 0) & (jb >= 0)
+        ia, ib = g[:, moved], g[:, moved + 1]                      # (B, M)
+        share = ((ia[:, :, None] == ja[:, None, :]) | (ia[:, :, None] == jb[:, None, :])
+                 | (ib[:, :, None] == ja[:, None, :]) | (ib[:, :, None] == jb[:, None, :]))
+        test = ok_o[:, None, :] & ~share                           # (B, M, T)
+        if run == 2:
+            test[:, 1:, -1] = False  # the far moved segment is tested against the first
+        p1 = np.broadcast_to(xy[:, moved][:, :, None, :], test.shape + (2,))
+        p2 = np.broadcast_to(xy[:, moved + 1][:, :, None, :], test.shape + (2,))
+        p3 = np.broadcast_to(xy[rows, a][:, None, :, :], test.shape + (2,))
+        p4 = np.broadcast_to(xy[rows, b][:, None, :, :], test.shape + (2,))
+        cross = _cross_segments(p1.reshape(-1, 2), p2.reshape(-1, 2), p3.reshape(-1, 2),
+                                p4.reshape(-1, 2)).reshape(test.shape)
+        out[sl] = (cross & test).any(axis=(1, 2))
     return out
 
 
-def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
+def sweep_area_node(P, order, offsets, prev, nxt, cols, whole, relax, guard, moved,
+                    rejected):
     for lo, hi, K in _batches(order, offsets):
         p = prev[K]
         q = nxt[K]
@@ -76,14 +95,16 @@ def sweep_area_node(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
         new = X1 + d
         bad = np.zeros(len(K), dtype=bool)
         if guard:
-            bad = _window_crosses(P, segs[K], K, new, np.full_like(K, -2), new) & ok
+            bad = _window_crosses(P, cols[K], whole[K], 1, K, new, np.full_like(K, -2),
+                                  new) & ok
         apply = ok & ~bad
         P[K[apply]] = new[apply]
         moved[lo:hi] = np.where(apply, np.sqrt(_dot(d, d)), 0.0)
         rejected[lo:hi] = bad
 
 
-def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rejected):
+def sweep_area_edge(P, order, offsets, prev, nxt, cols, whole, relax, guard, moved,
+                    rejected):
     for lo, hi, K in _batches(order, offsets):
         k2 = nxt[K]
         p = prev[K]
@@ -115,7 +136,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, segs, relax, guard, moved, rej
         ok &= np.isfinite(q1).all(axis=1) & np.isfinite(q2).all(axis=1)
         bad = np.zeros(len(K), dtype=bool)
         if guard:
-            bad = _window_crosses(P, segs[K], K, X0 + q1, k2, X0 + q2) & ok
+            bad = _window_crosses(P, cols[K], whole[K], 2, K, X0 + q1, k2, X0 + q2) & ok
         apply = ok & ~bad
         n1 = X0 + q1
         n2 = X0 + q2

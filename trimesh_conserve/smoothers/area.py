@@ -51,7 +51,7 @@ class _AreaSmoother(Smoother):
         self._prev = np.ascontiguousarray(c.prev)
         self._next = np.ascontiguousarray(c.next)
         self.schedule = self._schedule()
-        self._segs = c.guard_segments(self._run)
+        self._cols, self._whole = c.guard_window(self._run)
         self._moved = np.zeros(len(self.schedule.order))
         self._rejected = np.zeros(len(self.schedule.order), dtype=np.int8)
         self._start()
@@ -59,7 +59,7 @@ class _AreaSmoother(Smoother):
     def _sweep(self):
         s = self.schedule
         self._kernel()(self.geometry.positions, s.order, s.offsets, self._prev, self._next,
-                       self._segs, self.relax, self.guard, self._moved, self._rejected)
+                       self._cols, self._whole, self.relax, self.guard, self._moved, self._rejected)
         return (self._moved.max() if len(self._moved) else 0.0), int(self._rejected.sum())
 
 
