@@ -190,7 +190,9 @@ def smooth_file(task):
             warnings.append(
                 f"{ext} stores coordinates as float32: the drift {drift:.1e} is their "
                 f"rounding when the file was written (in memory it is {drift_mem:.1e}); "
-                "write .ply (float64) to keep the volume")
+                + ("write .ply (float64) to keep the volume" if kind != "scene" else
+                   "every scene format stores float32: write the meshes as .ply files "
+                   "(float64) to keep the volume"))
         if before.get("note"):
             warnings.append(before["note"])
         n_vertices = (sum(p["vertices"] for p in parts.values()) if parts

@@ -10,6 +10,7 @@ Pictures for the command line (``--plot FILE.png``; needs matplotlib).
 import os
 
 import numpy as np
+import trimesh
 
 __all__ = ["plot_file", "plot_batch"]
 
@@ -106,6 +107,8 @@ def plot_file(record, path, overwrite=False):
     ax1.legend(lines, labels, loc="upper right")
     ax1.set_title(f"{record['method']}: roughness {record['roughness_before']:.2f} -> "
                   f"{record['roughness_after']:.2f} deg")
+    if isinstance(before, trimesh.Scene):  # drawn as one mesh in world coordinates
+        before, after = before.to_mesh(), after.to_mesh()
     _render(fig.add_subplot(1, 3, 2, projection="3d"), before, "before")
     _render(fig.add_subplot(1, 3, 3, projection="3d"), after, "after")
     _save(fig, path, overwrite)
