@@ -119,9 +119,10 @@ def test_a_killed_worker_is_a_failed_file_and_the_rest_go_on(tmp_path):
                                 "--report", str(rep)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert wait_for(lambda: len(children(p.pid)) == 2)
-    # both are busy once the first output is there (tasks are seconds long)
+    # both are busy once the first output is there and measured (tasks take seconds)
     assert wait_for(lambda: os.path.exists(tmp_path / "out") and any(
         n.endswith(".ply") for n in os.listdir(tmp_path / "out")))
+    time.sleep(0.5)
     os.kill(children(p.pid)[0], signal.SIGKILL)  # what the out-of-memory killer does
     out, err = p.communicate(timeout=300)
     assert p.returncode == 1, err
@@ -131,7 +132,8 @@ def test_a_killed_worker_is_a_failed_file_and_the_rest_go_on(tmp_path):
     assert status.count("failed") == 1 and status.count("ok") == len(files) - 1
     dead = next(r for r in report["files"] if r["status"] == "failed")
     assert "worker died" in dead["error"] and "signal 9" in dead["error"]
-    assert not os.path.exists(dead["output"])
+    if os.path.exists(dead["output"]):  # killed between writing and reporting
+        assert "had written the output" in dead["error"]
 
 
 # ------------------------------------------------------------ 3. report path
@@ -194,6 +196,7 @@ def test_ctrl_c_stops_promptly_with_a_partial_report(tmp_path, jobs):
                                 "--jobs", jobs, "--sweeps", "300", "--report", str(rep)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert wait_for(lambda: out.exists() and any(n.endswith(".ply") for n in os.listdir(out)))
+    time.sleep(0.5)  # its record is sent
     workers = children(p.pid)
     p.send_signal(signal.SIGINT)
     t0 = time.time()

@@ -361,6 +361,9 @@ class _Pool:
         how = (f"killed by signal {-code}" if code is not None and code < 0
                else f"exit status {code}")
         hint = " (the out-of-memory killer sends SIGKILL)" if code == -signal.SIGKILL else ""
+        if os.path.exists(task["output"]):
+            hint += ("; it had written the output (complete: outputs are renamed into "
+                     "place) but not measured it")
         return {"input": task["input"], "output": task["output"], "status": "failed",
                 "error": f"worker died ({how}){hint}", "method": task.get("method"),
                 "sweeps": task.get("sweeps"), "options": dict(task.get("options") or {}),
