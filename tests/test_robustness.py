@@ -126,3 +126,45 @@ def test_small_meshes_sweep_on_one_thread():
     assert seen[0] == 1
     assert seen[1] == numba.get_num_threads()
     assert len(s.geometry.positions) >= SERIAL_BELOW
+
+
+def test_inside_out_body_is_named_not_the_whole_mesh():
+    good = trimesh.creation.icosphere(1).apply_translation([5, 0, 0])
+    bad = trimesh.creation.icosphere(2, radius=2)
+    bad.invert()
+    m = trimesh.util.concatenate([good, bad])
+    assert m.volume < 0
+    with pytest.raises(ValueError) as info:
+        tc.smooth(m, method="volume-edge")
+    msg = str(info.value)
+    assert "1 of its 2 bodies" in msg and f"face {len(good.faces)}" in msg
+    assert "would flip the good bodies too" in msg
+    # following the advice fixes it
+    bodies = m.split(only_watertight=False)
+    for b in bodies:
+        if b.volume < 0:
+            b.invert()
+    fixed = trimesh.util.concatenate(bodies)
+    out = tc.smooth(fixed, method="volume-edge", sweeps=3)
+    assert abs(out.volume / fixed.volume - 1) < 1e-12
+
+
+def test_soup_far_from_the_origin_loads_welded(tmp_path):
+    import subprocess
+    import sys
+
+    m = noisy_sphere(2)
+    soup = m.vertices[m.faces].reshape(-1, 3) + 1e11
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in soup]
+    lines += [f"f {3 * i + 1} {3 * i + 2} {3 * i + 3}" for i in range(len(m.faces))]
+    src = tmp_path / "far.obj"
+    src.write_text("\n".join(lines) + "\n")
+    from trimesh_conserve.io import load_geometry
+
+    assert len(load_geometry(src).vertices) == len(m.vertices)
+    assert len(load_geometry(src, weld=False).vertices) == 3 * len(m.faces)
+    for extra in ([], ["--no-weld"]):
+        proc = subprocess.run([sys.executable, "-m", "trimesh_conserve.cli", "smooth", str(src),
+                               str(tmp_path / f"o{len(extra)}.ply"), *extra],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
