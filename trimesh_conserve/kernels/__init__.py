@@ -9,6 +9,7 @@ colour     ``colour_numba``        ``colour_numpy``        :mod:`trimesh_conserv
 guard      ``guard_numba``         ``guard_numpy``         the surface sweeps
 surface    ``surface_numba``       ``surface_numpy``       volume-conserving smoothers
 curve      ``curve_numba``         ``curve_numpy``         area-conserving smoothers
+potts      ``potts_numba``         ``potts_numpy``         :mod:`trimesh_conserve.potts`
 =========  ======================  ======================  ==============================
 
 Imports run one way: tables -> schedule -> kernels -> smoothers. Nothing here
@@ -34,7 +35,7 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 #: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
 SERIAL_BELOW = 16384
 
-_LAYERS = ("tables", "colour", "guard", "surface", "curve")
+_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts")
 #: the layers whose functions a Backend carries
 _SWEEP_LAYERS = ("guard", "surface", "curve")
 
@@ -71,7 +72,7 @@ def layer(name, backend="auto"):
 
     Parameters
     ----------
-    name : {"tables", "colour", "guard", "surface", "curve"}
+    name : {"tables", "colour", "guard", "surface", "curve", "potts"}
     backend : {"auto", "numba", "numpy"}
     """
     if name not in _LAYERS:
