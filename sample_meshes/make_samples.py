@@ -27,13 +27,32 @@ DESCRIPTIONS = {
     "noisy_polyline": "open noisy half sine, 200 points, ends fixed (Path2D)",
     "seam_sphere": "noisy icosphere with UVs, vertices duplicated along its UV seam",
     "two_bodies": "two closed bodies in one mesh: a noisy icosphere and a noisy box",
+    "potts_grains": "32^3 Potts grain-growth structure (24 grains, seeded Monte Carlo)",
+    "label_ball": "two-label ball of radius 6.5 voxels in a 16^3 background",
+    "t_junction": "three slabs of a 12^3 volume meeting along a T (one triple line)",
+    "checkerboard": "2 x 2 x 2 checkerboard of two labels",
 }
 
 
 def main():
     paths = write_samples(HERE)
     rows = []
+    label_rows = []
     for name, path in paths.items():
+        if path.endswith(".npy"):
+            import numpy as np
+
+            from trimesh_conserve.labels import interfaces_from_labels, junctions
+
+            lab = np.load(path)
+            mesh, _ = interfaces_from_labels(lab)
+            j = junctions(lab)
+            label_rows.append(
+                f"| `{os.path.basename(path)}` | {DESCRIPTIONS[name]} | "
+                f"{'x'.join(map(str, lab.shape))}, {len(np.unique(lab))} labels | "
+                f"{len(mesh.faces)} faces, {j['triple_line_edges']} triple-line edges, "
+                f"{j['quadruple_points']} quadruple points |")
+            continue
         g = trimesh.load(path) if path.endswith(".dxf") else trimesh.load(path, force="mesh")
         if path.endswith(".obj"):  # trimesh keeps the seam's duplicates (their UVs differ)
             g = g.copy()
@@ -62,6 +81,12 @@ def main():
         "|---|---|---|---|",
         *rows,
         "",
+        "Label volumes (`trimesh-conserve labels FILE.npy OUT.ply`):",
+        "",
+        "| file | what | size | interfaces |",
+        "|---|---|---|---|",
+        *label_rows,
+        "",
         "Coordinates are float32 values so that the PLY files (trimesh writes float32)",
         "hold the samples exactly; the OBJ file is written with 17 digits and no material",
         "file, and the seam sphere's numbers are those of its welded mesh. The volume of a",
@@ -71,7 +96,7 @@ def main():
     ]
     with open(os.path.join(HERE, "README.md"), "w") as fh:
         fh.write("\n".join(text))
-    print("\n".join(rows))
+    print("\n".join(rows + label_rows))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,11 @@ plus the Laplacian, Taubin and global least-squares baselines.
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
 from .api import register, smooth, smooth_scene
+from .labels import (
+    interfaces_from_labels, load_labels, load_regions, region_meshes, region_volumes,
+    save_regions,
+)
+from .potts import potts_grains
 from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
 from .smoothers import (
@@ -28,7 +33,8 @@ __all__ = [
     "TaubinSmoother", "GlobalLaplacianSmoother", "AreaNodeSmoother", "AreaEdgeSmoother",
     "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "SurfaceTable",
     "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
-    "edge_schedule", "register", "REGISTRY",
+    "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
+    "region_meshes", "load_labels", "save_regions", "load_regions", "potts_grains",
 ]
 
 register()

@@ -15,6 +15,8 @@ import signal
 import threading
 import time
 
+import numpy as np
+
 from . import __version__
 from .io import (
     FLOAT32, MESH_EXTENSIONS, PATH_EXTENSIONS, check_output, check_output_type, check_writable,
@@ -23,6 +25,18 @@ from .io import (
 
 __all__ = ["MESH_EXTENSIONS", "collect_inputs", "plan_outputs", "smooth_file", "run_batch",
            "check_report_path", "load_previous_report"]
+
+
+def _loadable(name):
+    from .labels import LABEL_EXTENSIONS, _extension
+
+    return _extension(name) in MESH_EXTENSIONS + PATH_EXTENSIONS + LABEL_EXTENSIONS
+
+
+def _is_labels(path):
+    from .labels import LABEL_EXTENSIONS, _extension
+
+    return _extension(path) in LABEL_EXTENSIONS
 
 
 def collect_inputs(items):
@@ -37,8 +51,7 @@ def collect_inputs(items):
         if os.path.isdir(item):
             names = sorted(os.listdir(item))
             found += [os.path.join(item, n) for n in names
-                      if os.path.splitext(n)[1].lower() in MESH_EXTENSIONS + PATH_EXTENSIONS
-                      and not n.startswith(".")
+                      if _loadable(n) and not n.startswith(".")
                       and os.path.isfile(os.path.join(item, n))]
         elif any(ch in item for ch in "*?["):
             found += sorted(p for p in glob.glob(item, recursive=True) if os.path.isfile(p))
@@ -58,13 +71,17 @@ def plan_outputs(inputs, out_dir):
     Output path of every input. Inputs from one folder go to ``out_dir/<name>``;
     inputs from several folders keep their folders below the deepest folder they
     share (``a/x.ply``, ``b/x.ply`` -> ``out_dir/a/x.ply``, ``out_dir/b/x.ply``),
-    so two inputs never get one output.
+    so two inputs never get one output. A label image becomes ``<name>.ply`` (its
+    interfaces with their regions); ``x.npy`` beside ``x.ply`` would clash, so that
+    is refused by :func:`run_batch`.
     """
     if not inputs:
         return []
     absolute = [os.path.abspath(f) for f in inputs]
     common = os.path.commonpath([os.path.dirname(a) for a in absolute])
-    return [os.path.join(out_dir, os.path.relpath(a, common)) for a in absolute]
+    outs = [os.path.join(out_dir, os.path.relpath(a, common)) for a in absolute]
+    # label images become meshes with regions
+    return [_label_output(o) if _is_labels(o) else o for o in outs]
 
 
 def check_report_path(path, overwrite=False, resume=False):
@@ -157,6 +174,8 @@ def smooth_file(task):
     """
     if task.get("threads"):
         _set_threads(task["threads"])
+    if _is_labels(task["input"]):
+        return labels_file(task)
     t0 = time.perf_counter()
     rec = {
         "input": task["input"], "output": task["output"], "status": "failed",
@@ -487,6 +506,12 @@ def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
                          f"{exc.strerror or exc}") from exc
     check_writable(out_dir)
     outs = plan_outputs(files, out_dir)
+    seen = {}
+    for f, o in zip(files, outs):
+        if o in seen:
+            raise ValueError(f"{seen[o]} and {f} would both be written to {o}: a label "
+                             "image becomes a .ply of the same name; rename one of them")
+        seen[o] = f
     in_place = [f for f, o in zip(files, outs) if os.path.exists(o) and _same_file(f, o)]
     if in_place and resume:
         raise ValueError(
@@ -571,3 +596,92 @@ def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
         "not_run": sum(r["status"] == "interrupted" for r in ordered),
         "files": ordered,
     }
+
+
+# ------------------------------------------------------------------ label images
+
+def _label_output(path):
+    """The output of a label image in a batch: the same name as a .ply with regions."""
+    from .labels import _extension
+
+    ext = _extension(path)
+    return path[: len(path) - len(ext)] + ".ply"
+
+
+def labels_file(task):
+    """
+    Extract the interfaces of one label image and write them with their regions;
+    never raises an Exception. ``task`` holds ``input``, ``output`` and optionally
+    ``spacing``, ``outside``, ``sweeps``, ``split_dir``, ``overwrite``.
+
+    Returns
+    -------
+    record : dict
+      Every region's voxel count, staircase volume in the written file and drift.
+    """
+    from .labels import (
+        check_regions, interfaces_from_labels, junctions, label_counts, load_labels,
+        load_regions, region_meshes, region_volumes, save_regions,
+    )
+
+    t0 = time.perf_counter()
+    rec = {"input": task["input"], "output": task["output"], "status": "failed",
+           "error": None, "kind": "labels", "method": None, "sweeps": 0, "warnings": []}
+    try:
+        output = task["output"]
+        ext = os.path.splitext(output)[1].lower()
+        if ext not in (".ply", ".vtu", ".vtk"):
+            raise ValueError(f"interfaces with regions are written as .ply (or .vtu / .vtk "
+                             f"with meshio), not {ext or 'a file without an extension'}")
+        folder = os.path.dirname(os.path.abspath(output))
+        if task.get("make_dirs") and not os.path.isdir(folder):
+            os.makedirs(folder, exist_ok=True)
+        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        if task.get("sweeps"):
+            rec["warnings"].append(
+                "not smoothed: smoothing interfaces with regions is not available yet; "
+                "the stair-stepped interfaces were extracted")
+        labels, file_spacing, file_origin = load_labels(task["input"])
+        spacing = task.get("spacing")
+        if spacing is None:
+            spacing = file_spacing if file_spacing is not None else (1.0, 1.0, 1.0)
+        origin = file_origin if file_origin is not None else (0.0, 0.0, 0.0)
+        outside = task.get("outside", -1)
+        mesh, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
+                                               outside=outside)
+        counts = label_counts(labels)
+        voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
+        before = region_volumes(mesh, regions, outside=outside)
+        written = [save_regions(mesh, regions, output)]
+        back_mesh, back_regions = load_regions(output)
+        check_regions(back_mesh, back_regions)
+        after = region_volumes(back_mesh, back_regions, outside=outside)
+        split = task.get("split_dir")
+        if split:
+            stem = os.path.splitext(os.path.basename(output))[0]
+            for lab, m in region_meshes(mesh, regions, outside=outside).items():
+                written += write_atomic(m, os.path.join(split, f"{stem}_region_{lab}.ply"),
+                                        overwrite=task.get("overwrite", False))
+        per = {}
+        for lab, n in counts.items():
+            exact = n * voxel
+            per[str(lab)] = {"voxels": n, "voxel_volume": exact, "before": before[lab],
+                             "after": after[lab],
+                             "drift": abs(after[lab] - exact) / exact}
+        j = junctions(labels, outside=outside)
+        rec.update({
+            "status": "ok", "quantity": "region volumes", "vertices": int(len(mesh.vertices)),
+            "faces": int(len(mesh.faces)), "shape": list(labels.shape),
+            "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
+            "outside": int(outside), "n_regions": len(counts), "regions": per,
+            "drift": max(r["drift"] for r in per.values()),
+            "before": float(sum(before.values())), "after": float(sum(after.values())),
+            "triple_line_edges": j["triple_line_edges"],
+            "quadruple_points": j["quadruple_points"], "written": written,
+            "sweeps_done": 0,
+        })
+    except Exception as exc:
+        rec["error"] = str(exc) if isinstance(exc, ValueError) else \
+            f"{type(exc).__name__}: {exc}"
+    rec["seconds"] = time.perf_counter() - t0
+    return rec

@@ -7,6 +7,8 @@ import json
 import os
 import sys
 
+import numpy as np
+
 from . import __version__
 
 __all__ = ["main"]
@@ -180,11 +182,59 @@ def _cmd_batch(args):
     return 1 if report["failed"] else 0
 
 
+def _cmd_labels(args):
+    from .batch import labels_file
+
+    if args.sweeps:
+        raise ValueError("smoothing interfaces with regions is not available yet: run with "
+                         "--sweeps 0 (the default) to extract the stair-stepped interfaces")
+    _check_paths(args)
+    if args.split_dir:
+        if not os.path.isdir(args.split_dir):
+            raise ValueError(f"--split-dir {args.split_dir} does not exist")
+        from .io import check_writable
+
+        check_writable(args.split_dir, "--split-dir")
+    task = {"input": args.input, "output": args.output, "spacing": args.spacing,
+            "outside": args.outside, "sweeps": args.sweeps, "split_dir": args.split_dir,
+            "overwrite": args.overwrite}
+    rec = labels_file(task)
+    if rec["status"] != "ok":
+        print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
+        if args.report:
+            _write_json({"version": __version__, "files": [rec]}, args.report)
+        return 1
+    if not args.quiet:
+        shape = "x".join(map(str, rec["shape"]))
+        print(f"{rec['input']} -> {rec['output']}  [{shape} voxels, {rec['n_regions']} "
+              f"regions, {rec['faces']} faces, {rec['seconds']:.2f} s]")
+        print(f"  triple-line edges {rec['triple_line_edges']}, quadruple points "
+              f"{rec['quadruple_points']}; not smoothed (--sweeps 0)")
+        print(f"  {'region':>8} {'voxels':>9} {'voxel volume':>14} {'in the file':>16} "
+              f"{'rel. drift':>10}")
+        for lab, r in rec["regions"].items():
+            print(f"  {lab:>8} {r['voxels']:>9} {r['voxel_volume']:>14.8g} "
+                  f"{r['after']:>16.10g} {r['drift']:>10.1e}")
+        print(f"  worst relative drift {rec['drift']:.1e}")
+        _print_warnings(rec)
+    if args.report:
+        _write_json({"version": __version__, "files": [rec]}, args.report)
+    if args.plot:
+        from .plots import plot_regions
+
+        plot_regions(rec, args.plot, overwrite=args.overwrite)
+    return 0
+
+
 def _cmd_info(args):
     from .io import describe, load_geometry
+    from .labels import LABEL_EXTENSIONS, _extension
 
     try:
-        info = describe(load_geometry(args.input))
+        if _extension(args.input) in LABEL_EXTENSIONS:
+            info = _describe_labels(args.input)
+        else:
+            info = describe(load_geometry(args.input))
     except ValueError as exc:
         print(f"trimesh-conserve: {exc}", file=sys.stderr)
         return 1
@@ -199,6 +249,27 @@ def _cmd_info(args):
             v = "n/a"
         print(f"{k.replace('_', ' '):<{width}}  {v}")
     return 0
+
+
+def _describe_labels(path):
+    from .labels import check_labels, interfaces_from_labels, junctions, load_labels
+
+    labels, spacing, origin = load_labels(path)
+    lab = check_labels(labels)
+    values, counts = np.unique(lab, return_counts=True)
+    mesh, _ = interfaces_from_labels(lab)
+    j = junctions(lab)
+    return {
+        "kind": "labels",
+        "shape": "x".join(map(str, lab.shape)),
+        "spacing": None if spacing is None else [float(x) for x in spacing],
+        "origin": None if origin is None else [float(x) for x in origin],
+        "regions": int(len(values)),
+        "voxel_counts": [f"{int(v)}: {int(c)}" for v, c in zip(values, counts)],
+        "interface_faces": int(len(mesh.faces)),
+        "triple_line_edges": j["triple_line_edges"],
+        "quadruple_points": j["quadruple_points"],
+    }
 
 
 def demo_table(sweeps=10):
@@ -283,6 +354,23 @@ def build_parser():
                         "is merged: skipped files keep their earlier records")
     _add_smoothing_options(p)
     p.set_defaults(func=_cmd_batch)
+
+    p = sub.add_parser("labels", help="interfaces of a label image, with their regions",
+                       description="Extract the interfaces between the labels of a 3-D "
+                                   "label image (.npy, .npz, TIFF, NIfTI, NRRD, .vti) as one "
+                                   "mesh whose faces keep the two regions they separate, "
+                                   "and report every region's volume.")
+    p.add_argument("input", metavar="INPUT")
+    p.add_argument("output", metavar="OUTPUT", help=".ply (regions as face properties), "
+                                                    ".vtu or .vtk (meshio)")
+    p.add_argument("--spacing", type=float, nargs=3, default=None, metavar=("DX", "DY", "DZ"),
+                   help="voxel size (default: the file's, else 1 1 1)")
+    p.add_argument("--outside", type=int, default=-1,
+                   help="label of everything beyond the grid (default -1)")
+    p.add_argument("--split-dir", default=None, metavar="DIR",
+                   help="also write every region's closed surface into DIR")
+    _add_smoothing_options(p)
+    p.set_defaults(func=_cmd_labels, sweeps=0)
 
     p = sub.add_parser("info", help="what a file holds and which methods apply",
                        description="Vertices, faces, bodies, watertightness, winding, "

@@ -135,3 +135,41 @@ def plot_batch(report, path, overwrite=False):
     _save(fig, path, overwrite)
     plt.close(fig)
     return path
+
+
+def plot_regions(record, path, overwrite=False, max_faces=40000):
+    """Picture of a mesh with regions (from a ``labels`` record), coloured by region."""
+    from .labels import load_regions
+
+    plt = _pyplot()
+    mesh, regions = load_regions(record["output"])
+    outside = record.get("outside", -1)
+    # colour each face by the region it bounds, the non-outside one on the box
+    owner = np.where(regions[:, 1] != outside, regions[:, 1], regions[:, 0])
+    f = np.asarray(mesh.faces)
+    keep = np.arange(len(f))
+    if len(f) > max_faces:
+        keep = np.linspace(0, len(f) - 1, max_faces).astype(int)
+    v = np.asarray(mesh.vertices)
+    labels, index = np.unique(owner, return_inverse=True)
+    cmap = plt.get_cmap("tab20")
+    colours = cmap(index[keep] % 20)
+    n = np.cross(v[f[keep, 1]] - v[f[keep, 0]], v[f[keep, 2]] - v[f[keep, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    shade = 0.45 + 0.55 * np.abs(n @ np.array([0.4, 0.3, 0.87]))
+    colours[:, :3] *= shade[:, None]
+    fig = plt.figure(figsize=(7, 7))
+    ax = fig.add_subplot(projection="3d")
+    coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f[keep], linewidth=0,
+                           antialiased=False)
+    coll.set_facecolor(colours)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    c, r = (lo + hi) / 2, (hi - lo).max() / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_axis_off()
+    ax.set_title(f"{len(labels)} regions, {len(f)} faces; worst volume drift "
+                 f"{record['drift']:.1e}")
+    _save(fig, path, overwrite)
+    plt.close(fig)

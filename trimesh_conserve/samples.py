@@ -12,6 +12,14 @@ and ``sample_meshes/``.
 * ``seam_sphere``: a noisy icosphere with texture coordinates, split at its UV seam
   (vertices on the seam are duplicated, as OBJ/PLY exporters write them).
 * ``two_bodies``: two closed bodies in one mesh, a noisy icosphere and a noisy box.
+
+Label volumes (``LABEL_SAMPLES``, saved as ``.npy``), for multi-region interfaces:
+
+* ``potts_grains``: a 32^3 Potts grain-growth structure with 24 grains.
+* ``label_ball``: a two-label segmentation-like ball (label 1) in a background (0).
+* ``t_junction``: three slabs meeting along a T (one triple line across the volume).
+* ``checkerboard``: the 2 x 2 x 2 checkerboard of two labels (regions touching
+  themselves across edges and a corner).
 """
 
 import os
@@ -19,7 +27,8 @@ import os
 import numpy as np
 import trimesh
 
-__all__ = ["voxel_surface", "pixel_outline", "noisy_icosphere", "voxel_ball",
+__all__ = ["LABEL_SAMPLES", "potts_sample", "label_ball", "t_junction", "checkerboard",
+           "voxel_surface", "pixel_outline", "noisy_icosphere", "voxel_ball",
            "voxel_torus", "noisy_box", "pixel_disk", "noisy_polyline", "SAMPLES",
            "seam_sphere", "two_bodies", "write_samples", "load_sample"]
 
@@ -233,10 +242,45 @@ SAMPLES = {
 }
 
 
+def potts_sample():
+    from .potts import potts_grains
+
+    return potts_grains((32, 32, 32), seeds=24, sweeps=40, seed=0, backend="numpy")
+
+
+def label_ball(radius=6.5, size=16):
+    c = (size - 1) / 2
+    i, j, k = np.indices((size, size, size))
+    return ((i - c) ** 2 + (j - c) ** 2 + (k - c) ** 2 <= radius ** 2).astype(np.int32)
+
+
+def t_junction(size=12):
+    lab = np.zeros((size, size, size), dtype=np.int32)
+    lab[:, size // 2:, :] = 1
+    lab[size // 2:, size // 2:, :] = 2
+    return lab
+
+
+def checkerboard():
+    return (np.indices((2, 2, 2)).sum(axis=0) % 2).astype(np.int32)
+
+
+#: label volumes: name -> (factory, file name)
+LABEL_SAMPLES = {
+    "potts_grains": (potts_sample, "potts_grains.npy"),
+    "label_ball": (label_ball, "label_ball.npy"),
+    "t_junction": (t_junction, "t_junction.npy"),
+    "checkerboard": (checkerboard, "checkerboard.npy"),
+}
+
+
 def load_sample(name):
     """A sample geometry by name (made in memory, the same as the bundled file)."""
+    if name in LABEL_SAMPLES:
+        return LABEL_SAMPLES[name][0]()
     if name not in SAMPLES:
-        raise ValueError(f"unknown sample {name!r}: choose one of {', '.join(SAMPLES)}")
+        raise ValueError(f"unknown sample {name!r}: choose one of "
+                         f"{', '.join(list(SAMPLES) + list(LABEL_SAMPLES))}")
     return SAMPLES[name][0]()
 
 
@@ -250,6 +294,10 @@ def write_samples(folder):
             _write_obj_with_uv(factory(), path)
         else:
             factory().export(path)
+        out[name] = path
+    for name, (factory, filename) in LABEL_SAMPLES.items():
+        path = os.path.join(folder, filename)
+        np.save(path, factory())
         out[name] = path
     return out
 
