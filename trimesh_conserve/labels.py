@@ -256,8 +256,10 @@ def region_volumes(mesh, regions, outside=-1):
         area = np.cross(q - p, s - p)
         for side, sign in ((1, 1.0), (0, -1.0)):  # back: +, front: -
             lab = inverse[lo:lo + _CHUNK, side]
-            cone = np.einsum("ij,ij->i", p - apex[lab], area) / 6.0
-            vol += sign * np.bincount(lab, weights=cone, minlength=len(labels))
+            cone6 = np.einsum("ij,ij->i", p - apex[lab], area)  # 6 x the cone
+            vol += sign * np.bincount(lab, weights=cone6, minlength=len(labels))
+    # divided once: sums of grid-exact terms stay exact (a staircase on a unit grid)
+    vol /= 6.0
     return {int(k): float(x) for k, x in zip(labels, vol) if k != outside}
 
 
