@@ -154,7 +154,7 @@ def test_curve_method_on_mesh(mesh):
 
 
 def test_surface_method_on_path(path):
-    with pytest.raises(ValueError, match="'volume-edge' smooths a trimesh.Trimesh, not a "
+    with pytest.raises(ValueError, match="'volume-edge' smooths a trimesh.Trimesh.*, not a "
                        "trimesh.path.Path2D: .*use one of the methods .*area-edge"):
         tc.smooth(path, "volume-edge")
     with pytest.raises(ValueError, match="VolumeNodeSmoother works on a trimesh.Trimesh"):

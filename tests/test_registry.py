@@ -45,7 +45,7 @@ def test_method_lists_are_derived_from_the_registry():
         assert issubclass(cls, Smoother)
         assert kind in cls.kinds
         assert cls.conserves in (None, "volume", "area")
-        kept = {"surface": "volume", "curve": "area"}[kind]
+        kept = {"surface": "volume", "curve": "area", "regions": "volume"}[kind]
         assert cls.conserves in (None, kept)
         assert registry.conserved_quantity(method, kind) == cls.conserves
 

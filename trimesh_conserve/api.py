@@ -27,9 +27,13 @@ def make_smoother(obj, method=None, **options):
     if isinstance(obj, trimesh.Scene):
         raise ValueError("a trimesh.Scene holds several meshes: use `tc.smooth(scene)` or "
                          "`smooth_scene`, or smooth one mesh (`scene.geometry[name]`)")
+    kind = "regions" if options.get("regions") is not None else None
+    if kind and not isinstance(obj, trimesh.Trimesh):
+        raise ValueError(f"`regions` label the faces of a trimesh.Trimesh, not of a "
+                         f"{type(obj).__name__}")
     if method is None:
-        method = default_method(input_kind(obj))
-    cls = smoother_class(method, obj)
+        method = default_method(kind or input_kind(obj))
+    cls = smoother_class(method, obj, kind=kind)
     given = {k: v for k, v in options.items() if v is not None}
     unknown = sorted(set(given) - set(cls.options))
     if unknown:
@@ -42,7 +46,8 @@ def make_smoother(obj, method=None, **options):
 def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
            weights=None, fixed=None, feature_angle=None, guard=None, backend=None,
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
-           laplacian_weight=None, barycenter_weight=None, anchor_weight=None):
+           laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
+           regions=None, outside=None, lamb_line=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -67,6 +72,12 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     lamb, mu, pass_band, laplacian_weight, barycenter_weight, anchor_weight
       Options of the baselines (:class:`LaplacianSmoother`, :class:`TaubinSmoother`,
       :class:`GlobalLaplacianSmoother`).
+    regions, outside, lamb_line
+      A multi-region interface mesh: ``regions`` (F, 2) is the ``(front, back)`` label
+      pair of every face (:func:`interfaces_from_labels`), ``outside`` the label beyond
+      the grid. Methods ``volume-edge`` (default) and ``volume-node`` keep every
+      region's volume exactly; ``laplacian`` and ``taubin`` (with ``lamb_line``, the
+      step of triple-line vertices) smooth as DREAM.3D does, conserving nothing.
 
       ``None`` means the method's default. An option that the method does not
       take raises a ``ValueError`` listing the ones it does.
@@ -87,7 +98,8 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
         relax=relax, weights=weights, fixed=fixed, feature_angle=feature_angle,
         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold, lamb=lamb, mu=mu,
         pass_band=pass_band, laplacian_weight=laplacian_weight,
-        barycenter_weight=barycenter_weight, anchor_weight=anchor_weight)
+        barycenter_weight=barycenter_weight, anchor_weight=anchor_weight, regions=regions,
+        outside=outside, lamb_line=lamb_line)
     if isinstance(obj, trimesh.Scene):
         if fixed is not None:
             raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "

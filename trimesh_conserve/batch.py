@@ -637,10 +637,6 @@ def labels_file(task):
         if task.get("make_dirs") and not os.path.isdir(folder):
             os.makedirs(folder, exist_ok=True)
         check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
-        if task.get("sweeps"):
-            rec["warnings"].append(
-                "not smoothed: smoothing interfaces with regions is not available yet; "
-                "the stair-stepped interfaces were extracted")
         labels, file_spacing, file_origin = load_labels(task["input"])
         spacing = task.get("spacing")
         if spacing is None:
@@ -652,14 +648,30 @@ def labels_file(task):
         counts = label_counts(labels)
         voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
         before = region_volumes(mesh, regions, outside=outside)
-        written = [save_regions(mesh, regions, output)]
+        sweeps = int(task.get("sweeps") or 0)
+        smoothed, history, s = mesh, [], None
+        if sweeps:
+            from .api import make_smoother
+
+            opts = {k: v for k, v in (task.get("options") or {}).items()
+                    if k in ("relax", "guard", "backend", "lamb")}
+            s = make_smoother(mesh, task.get("method"), regions=regions, outside=outside,
+                              **opts)
+            s.run(sweeps=sweeps, tol=task.get("tol"), progress=task.get("progress", False))
+            smoothed, history = s.to_trimesh(), s.history
+            rec.update({"method": s.method, "backend": s.backend,
+                        "rejected": int(sum(h["rejected"] for h in history)),
+                        "skipped": int(sum(h.get("skipped", 0) for h in history)),
+                        "roughness_before": float(s._rough0),
+                        "roughness_after": float(s.geometry.roughness())})
+        written = [save_regions(smoothed, regions, output)]
         back_mesh, back_regions = load_regions(output)
         check_regions(back_mesh, back_regions)
         after = region_volumes(back_mesh, back_regions, outside=outside)
         split = task.get("split_dir")
         if split:
             stem = os.path.splitext(os.path.basename(output))[0]
-            for lab, m in region_meshes(mesh, regions, outside=outside).items():
+            for lab, m in region_meshes(smoothed, regions, outside=outside).items():
                 written += write_atomic(m, os.path.join(split, f"{stem}_region_{lab}.ply"),
                                         overwrite=task.get("overwrite", False))
         per = {}
@@ -678,7 +690,7 @@ def labels_file(task):
             "before": float(sum(before.values())), "after": float(sum(after.values())),
             "triple_line_edges": j["triple_line_edges"],
             "quadruple_points": j["quadruple_points"], "written": written,
-            "sweeps_done": 0,
+            "sweeps_done": len(history), "history": history,
         })
     except Exception as exc:
         rec["error"] = str(exc) if isinstance(exc, ValueError) else \

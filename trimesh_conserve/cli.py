@@ -185,9 +185,6 @@ def _cmd_batch(args):
 def _cmd_labels(args):
     from .batch import labels_file
 
-    if args.sweeps:
-        raise ValueError("smoothing interfaces with regions is not available yet: run with "
-                         "--sweeps 0 (the default) to extract the stair-stepped interfaces")
     _check_paths(args)
     if args.split_dir:
         if not os.path.isdir(args.split_dir):
@@ -197,7 +194,8 @@ def _cmd_labels(args):
         check_writable(args.split_dir, "--split-dir")
     task = {"input": args.input, "output": args.output, "spacing": args.spacing,
             "outside": args.outside, "sweeps": args.sweeps, "split_dir": args.split_dir,
-            "overwrite": args.overwrite}
+            "overwrite": args.overwrite, "method": args.method, "tol": args.tol,
+            "options": _options(args), "progress": _progress(args)}
     rec = labels_file(task)
     if rec["status"] != "ok":
         print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
@@ -208,8 +206,12 @@ def _cmd_labels(args):
         shape = "x".join(map(str, rec["shape"]))
         print(f"{rec['input']} -> {rec['output']}  [{shape} voxels, {rec['n_regions']} "
               f"regions, {rec['faces']} faces, {rec['seconds']:.2f} s]")
+        done = (f"{rec['method']}, {rec['sweeps_done']} sweeps, roughness "
+                f"{rec['roughness_before']:.2f} -> {rec['roughness_after']:.2f} deg, "
+                f"rejected {rec['rejected']}, skipped {rec['skipped']}"
+                if rec["sweeps_done"] else "not smoothed (--sweeps 0)")
         print(f"  triple-line edges {rec['triple_line_edges']}, quadruple points "
-              f"{rec['quadruple_points']}; not smoothed (--sweeps 0)")
+              f"{rec['quadruple_points']}; {done}")
         print(f"  {'region':>8} {'voxels':>9} {'voxel volume':>14} {'in the file':>16} "
               f"{'rel. drift':>10}")
         for lab, r in rec["regions"].items():
@@ -370,7 +372,7 @@ def build_parser():
     p.add_argument("--split-dir", default=None, metavar="DIR",
                    help="also write every region's closed surface into DIR")
     _add_smoothing_options(p)
-    p.set_defaults(func=_cmd_labels, sweeps=0)
+    p.set_defaults(func=_cmd_labels)
 
     p = sub.add_parser("info", help="what a file holds and which methods apply",
                        description="Vertices, faces, bodies, watertightness, winding, "

@@ -25,7 +25,8 @@ __all__ = ["SurfaceGeometry", "CurveGeometry", "make_geometry", "input_kind",
            "not_a_geometry", "KINDS"]
 
 #: input kinds, with what the user passes for each
-KINDS = {"surface": "a trimesh.Trimesh", "curve": "a trimesh.path.Path2D"}
+KINDS = {"surface": "a trimesh.Trimesh", "curve": "a trimesh.path.Path2D",
+         "regions": "a trimesh.Trimesh with `regions`"}
 
 
 def _is_path2d(obj):
@@ -46,7 +47,9 @@ def not_a_geometry(obj):
 
 
 def input_kind(obj):
-    """``"surface"`` or ``"curve"`` for what a user passes; ValueError otherwise."""
+    """``"surface"``, ``"curve"`` or ``"regions"`` for what a user passes."""
+    if getattr(obj, "kind", None) == "regions" and hasattr(obj, "regions"):
+        return "regions"
     if isinstance(obj, (trimesh.Trimesh, MeshAdapter, SurfaceGeometry)):
         return "surface"
     if _is_path2d(obj) or isinstance(obj, (CurveTable, CurveGeometry)):
@@ -269,7 +272,7 @@ def make_geometry(obj, smoother, fixed=None, feature_angle=None, weld=True,
         from .registry import wrong_kind
 
         raise wrong_kind(smoother, kind)
-    if isinstance(obj, (SurfaceGeometry, CurveGeometry)):
+    if isinstance(obj, (SurfaceGeometry, CurveGeometry)) or kind == "regions":
         return obj
     if kind == "surface":
         return SurfaceGeometry(obj, fixed=fixed, feature_angle=feature_angle, weld=weld,

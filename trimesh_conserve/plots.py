@@ -157,7 +157,7 @@ def plot_regions(record, path, overwrite=False, max_faces=40000):
     n = np.cross(v[f[keep, 1]] - v[f[keep, 0]], v[f[keep, 2]] - v[f[keep, 0]])
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
     shade = 0.45 + 0.55 * np.abs(n @ np.array([0.4, 0.3, 0.87]))
-    colours[:, :3] *= shade[:, None]
+    colours[:, :3] = np.clip(colours[:, :3] * shade[:, None], 0.0, 1.0)
     fig = plt.figure(figsize=(7, 7))
     ax = fig.add_subplot(projection="3d")
     coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f[keep], linewidth=0,

@@ -14,6 +14,9 @@ To add a smoother: write its class (``method``, ``kinds``, ``conserves``,
 """
 
 from .geometry import KINDS, input_kind
+from .regions import (
+    RegionEdgeSmoother, RegionLaplacianSmoother, RegionNodeSmoother, RegionTaubinSmoother,
+)
 from .smoothers import (
     AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
     TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
@@ -38,10 +41,15 @@ REGISTRY = {
     ("tsur", "surface"): TsurSmoother,
     # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
     ("tsur", "curve"): AreaEdgeSmoother,
+    # multi-region interface meshes (a Trimesh with `regions=`)
+    ("laplacian", "regions"): RegionLaplacianSmoother,
+    ("taubin", "regions"): RegionTaubinSmoother,
+    ("volume-node", "regions"): RegionNodeSmoother,
+    ("volume-edge", "regions"): RegionEdgeSmoother,
 }
 
 #: the default method for each input kind
-_DEFAULTS = {"surface": "volume-edge", "curve": "area-edge"}
+_DEFAULTS = {"surface": "volume-edge", "curve": "area-edge", "regions": "volume-edge"}
 
 
 def methods_for(kind):
@@ -106,7 +114,7 @@ def _kinds_text(kinds):
     return " or ".join(f"{KINDS[k]}" for k in kinds)
 
 
-def smoother_class(method, obj):
+def smoother_class(method, obj, kind=None):
     """
     The smoother class that runs ``method`` on ``obj``.
 
@@ -117,7 +125,7 @@ def smoother_class(method, obj):
     """
     if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
-    kind = input_kind(obj)
+    kind = kind or input_kind(obj)
     cls = REGISTRY.get((method, kind))
     if cls is None:
         raise wrong_kind(method, kind)
