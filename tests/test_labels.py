@@ -293,7 +293,7 @@ def test_labels_command(tmp_path):
     src = os.path.join(ROOT, "sample_meshes", "potts_grains.npy")
     out, rep = tmp_path / "g.ply", tmp_path / "r.json"
     proc = run("labels", src, str(out), "--spacing", "0.5", "0.5", "1", "--report", str(rep),
-               "--split-dir", str(tmp_path))
+               "--split-dir", str(tmp_path), "--sweeps", "0")
     assert proc.returncode == 0, proc.stderr
     assert "not smoothed" in proc.stdout
     rec = json.loads(rep.read_text())["files"][0]
@@ -306,8 +306,12 @@ def test_labels_command(tmp_path):
     assert len(parts) == 24
     one = trimesh.load(str(tmp_path / parts[0]))
     assert one.volume > 0
-    proc = run("labels", src, str(tmp_path / "h.ply"), "--sweeps", "3")
-    assert proc.returncode == 2 and "not available yet" in proc.stderr
+    proc = run("labels", src, str(tmp_path / "h.ply"), "--sweeps", "3", "--report",
+               str(tmp_path / "h.json"))
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads((tmp_path / "h.json").read_text())["files"][0]
+    assert rec["method"] == "volume-edge" and rec["sweeps_done"] == 3
+    assert rec["drift"] < 3e-12 and rec["roughness_after"] < rec["roughness_before"]
     proc = run("info", src)
     assert proc.returncode == 0 and "quadruple points" in proc.stdout
 
@@ -323,5 +327,5 @@ def test_batch_takes_label_images(tmp_path):
     files = {os.path.basename(r["input"]): r for r in
              json.loads((tmp_path / "r.json").read_text())["files"]}
     assert files["cb.npy"]["output"].endswith("cb.ply") and files["cb.npy"]["kind"] == "labels"
-    assert any("not smoothed" in w for w in files["cb.npy"]["warnings"])
+    assert files["cb.npy"]["status"] == "ok" and files["cb.npy"]["sweeps_done"] == 2
     assert files["ball.ply"]["status"] == "ok"

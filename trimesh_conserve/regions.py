@@ -440,7 +440,8 @@ class RegionNodeSmoother(_RegionSmoother):
             keep = (j >= r)[:, None]
             v = vt[:, j, :]
             d += np.where(keep, np.einsum("ij,ij->i", step, v)[:, None] * v, 0.0)
-        return d, ok
+        # on a box plane the move is in it to round-off: make it exactly so
+        return np.where(g.box_axes[V], 0.0, d), ok
 
 
 class RegionLaplacianSmoother(_RegionSmoother):
@@ -674,4 +675,7 @@ class RegionEdgeSmoother(_RegionSmoother):
         scale = (np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1)
                  * np.linalg.norm(c, axis=1))
         ok = (rank <= 2) & (resid <= 1e-9 * np.maximum(scale, 1e-300))
-        return s1 + c, s2 + c, ok
+        # in a box plane to round-off: exactly so
+        d1 = np.where(g.box_axes[VI], 0.0, s1 + c)
+        d2 = np.where(g.box_axes[VJ], 0.0, s2 + c)
+        return d1, d2, ok

@@ -1,0 +1,158 @@
+"""
+Smoothing multi-region interface meshes: every region's volume exact, the outer box
+kept, quadruple points fixed, triple lines straightened, no inverted faces.
+"""
+
+import numpy as np
+import pytest
+import trimesh
+
+import trimesh_conserve as tc
+from trimesh_conserve import samples
+from trimesh_conserve.regions import RegionEdgeSmoother, RegionGeometry
+
+
+def self_touching():
+    """Region 1 touches itself across a voxel edge (two cubes sharing an edge)."""
+    lab = np.zeros((6, 6, 4), dtype=int)
+    lab[1:3, 1:3, :] = 1
+    lab[3:5, 3:5, :] = 1
+    lab[3:5, 1:3, :2] = 2
+    return lab
+
+
+CASES = {
+    "potts-24": samples.potts_sample,
+    "potts-small": lambda: tc.potts_grains((14, 12, 10), seeds=12, sweeps=10, seed=5),
+    "potts-flat": lambda: tc.potts_grains((20, 18, 6), seeds=10, sweeps=10, seed=9),
+    "t_junction": samples.t_junction,
+    "checkerboard": samples.checkerboard,
+    "ball": samples.label_ball,
+    "self_touching": self_touching,
+}
+
+
+def face_normals(vertices, faces):
+    v = np.asarray(vertices)
+    return np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+
+
+def triple_turning(g, P):
+    """Mean turning angle (degrees) of the line vertices that have two line neighbours."""
+    line = np.flatnonzero((g.rank == 2) & (g.line_nb[:, 1] >= 0))
+    if len(line) == 0:
+        return 0.0
+    a = P[line] - P[g.line_nb[line, 0]]
+    b = P[g.line_nb[line, 1]] - P[line]
+    c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return float(np.degrees(np.arccos(np.clip(c, -1, 1))).mean())
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node"])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_region_keeps_its_volume(case, method):
+    lab = CASES[case]()
+    mesh, regions = tc.interfaces_from_labels(lab)
+    sweeps = 8
+    s = tc.REGISTRY[(method, "regions")](mesh, regions=regions)
+    g = s.geometry
+    s.run(sweeps=sweeps)
+    out = s.to_trimesh()
+    before = tc.region_volumes(mesh, regions)
+    after = tc.region_volumes(out, regions)
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    for k, v in before.items():
+        assert v == pytest.approx(counts[k], rel=1e-14)
+        assert abs(after[k] / v - 1) < 1e-12 * sweeps, (k, after[k], v)
+    # the history's drift is the worst region's, by the sigma-sum
+    assert s.history[-1]["drift"] < 1e-12 * sweeps
+    # the outer box stays a box: box vertices stay in their planes
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    for a in range(3):
+        on = np.isclose(mesh.vertices[:, a], lo[a]) | np.isclose(mesh.vertices[:, a], hi[a])
+        assert np.array_equal(out.vertices[on, a], mesh.vertices[on, a])
+    # quadruple points and corners (rank 3) do not move
+    fixed = g.rank == 3
+    assert np.array_equal(out.vertices[fixed], mesh.vertices[fixed])
+    # no face turned against its input orientation
+    n0 = face_normals(mesh.vertices, mesh.faces)
+    n1 = face_normals(out.vertices, out.faces)
+    assert (np.einsum("ij,ij->i", n0, n1) > 0).all()
+
+
+@pytest.mark.parametrize("case", ["potts-24", "potts-small", "ball"])
+def test_interfaces_smooth_and_triple_lines_straighten(case):
+    mesh, regions = tc.interfaces_from_labels(CASES[case]())
+    s = RegionEdgeSmoother(mesh, regions=regions)
+    g = s.geometry
+    r0, t0 = g.roughness(), triple_turning(g, g.positions)
+    s.run(sweeps=10)
+    assert g.roughness() < 0.8 * r0
+    if t0:
+        assert triple_turning(g, g.positions) < t0
+    moved = np.linalg.norm(g.positions - g._initial, axis=1) > 1e-9
+    # triple lines (not the straight box edges, which have nothing to smooth)
+    line = (g.rank == 2) & g.movable & (g.box_axes.sum(axis=1) < 2)
+    if line.any():
+        assert moved[line].mean() > 0.2
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node"])
+def test_far_from_the_origin_is_the_same_result_translated(method):
+    lab = samples.potts_sample()
+    near = tc.interfaces_from_labels(lab)
+    far = tc.interfaces_from_labels(lab, origin=(1e6, -1e6, 1e6))
+    a = tc.smooth(near[0], method, regions=near[1], sweeps=5)
+    b = tc.smooth(far[0], method, regions=far[1], sweeps=5)
+    np.testing.assert_allclose(b.vertices - [1e6, -1e6, 1e6], a.vertices, rtol=0,
+                               atol=1e-8)
+    vb = tc.region_volumes(b, far[1])
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    assert max(abs(vb[k] / counts[k] - 1) for k in counts) < 1e-9
+
+
+def test_backend_names_give_the_same_result():
+    mesh, regions = tc.interfaces_from_labels(samples.t_junction(8))
+    a = tc.smooth(mesh, regions=regions, sweeps=4, backend="numpy")
+    b = tc.smooth(mesh, regions=regions, sweeps=4, backend="auto")
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+
+
+def test_classes_of_the_t_junction():
+    g = RegionGeometry(*tc.interfaces_from_labels(samples.t_junction(12)))
+    # two quadruple points where the T line meets the box, eight box corners; the
+    # rest of the T line, the lines where slabs meet the box and the box edges: rank 2
+    assert g.quadruple_points >= 2
+    # 8 corners, 2 ends of the T line, and where the two interface planes meet box
+    # edges: 4 (the y = 6 plane) + 2 (the x = 6 half plane)
+    assert np.count_nonzero(g.rank == 3) == 8 + 2 + 4 + 2
+    assert g.stuck == 0
+
+
+def test_the_baselines_shrink_small_grains():
+    lab = samples.potts_sample()
+    mesh, regions = tc.interfaces_from_labels(lab)
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    for method in ("laplacian", "taubin"):
+        out = tc.smooth(mesh, method, regions=regions, sweeps=10)
+        after = tc.region_volumes(out, regions)
+        change = {k: after[k] / counts[k] - 1 for k in counts}
+        assert max(abs(c) for c in change.values()) > 1e-3
+        lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+        assert np.allclose(out.vertices.min(axis=0), lo)
+        assert np.allclose(out.vertices.max(axis=0), hi)
+    ours = tc.region_volumes(tc.smooth(mesh, regions=regions, sweeps=10), regions)
+    assert max(abs(ours[k] / counts[k] - 1) for k in counts) < 1e-11
+
+
+def test_region_smoothing_errors():
+    mesh, regions = tc.interfaces_from_labels(samples.t_junction(6))
+    with pytest.raises(ValueError, match="shape"):
+        tc.smooth(mesh, regions=regions[:-2])
+    with pytest.raises(ValueError, match="tsur"):
+        tc.smooth(mesh, "tsur", regions=regions)
+    path = trimesh.load_path(np.array([[0, 0], [1, 0], [1, 1], [0, 0]], float))
+    with pytest.raises(ValueError, match="faces of a trimesh.Trimesh"):
+        tc.smooth(path, regions=regions)
+    with pytest.raises(ValueError, match="takes no option"):
+        tc.smooth(mesh, regions=regions, weights="edge")
