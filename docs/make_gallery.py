@@ -48,6 +48,16 @@ def main():
             shutil.copyfile(png, os.path.join(out_dir, name + ".png"))
             used.append(f"* {name}: ``{os.path.basename(src)}``, options "
                         f"``{' '.join(extra)}``")
+        # a Potts grain structure: every grain's interfaces, smoothed with regions
+        src = os.path.join(SAMPLES, "potts_grains.npy")
+        png = os.path.join(tmp, "grains.png")
+        code = cli.main(["labels", src, os.path.join(tmp, "grains.ply"), "--plot", png,
+                         "--quiet", "--sweeps", "10"])
+        if code:
+            raise SystemExit(f"the labels of {src} failed with exit code {code}")
+        shutil.copyfile(png, os.path.join(out_dir, "grains.png"))
+        used.append("* grains: ``potts_grains.npy``, ``trimesh-conserve labels`` options "
+                    "``--sweeps 10``")
     with open(os.path.join(out_dir, "sources.rst"), "w") as fh:
         fh.write("Sources of this build:\n\n" + "\n".join(used) + "\n")
     print("\n".join(used))

@@ -168,6 +168,18 @@ class RegionGeometry:
         line_nb[sel, 1] = lw[first[sel] + 1]
         self.line_nb = line_nb
         movable = (self.rank == 1) | ((self.rank == 2) & two)
+        # where a sheet (faces of one label pair) is non-manifold, a region touches
+        # itself across an edge: the two sides are not one surface, so those vertices
+        # stay (as single surfaces pin their non-manifold edges)
+        lo = np.minimum(r[:, 0], r[:, 1])[edge_slot_f]
+        hi = np.maximum(r[:, 0], r[:, 1])[edge_slot_f]
+        _, grp, cnt = np.unique(np.column_stack((edge_slot_e, lo, hi)), axis=0,
+                                return_inverse=True, return_counts=True)
+        contact = np.zeros(len(edges), dtype=bool)
+        contact[edge_slot_e[cnt[grp.reshape(-1)] > 2]] = True
+        self.contact_vertices = np.zeros(n, dtype=bool)
+        self.contact_vertices[edges[contact].ravel()] = True
+        movable &= ~self.contact_vertices
         if fixed is not None:
             movable[check_indices(fixed, n)] = False
         self.movable = movable
