@@ -156,3 +156,31 @@ def test_region_smoothing_errors():
         tc.smooth(path, regions=regions)
     with pytest.raises(ValueError, match="takes no option"):
         tc.smooth(mesh, regions=regions, weights="edge")
+
+
+def test_the_channels_facies_volume():
+    import os
+
+    from _helpers import SHARED
+    from trimesh_conserve.labels import label_counts, load_labels
+
+    path = os.path.join(SHARED, "..", "labels", "channels_facies.npz")
+    if not os.path.exists(path):
+        pytest.skip("../shared/labels is absent")
+    lab, spacing, _ = load_labels(path)
+    mesh, regions = tc.interfaces_from_labels(lab, spacing=spacing)
+    counts = label_counts(lab)
+    vols = tc.region_volumes(mesh, regions)
+    assert all(vols[k] == counts[k] * np.prod(spacing) for k in counts)
+    # a crop with thin channels touching along edges and corners
+    crop = lab[100:140, 100:140, 30:50]
+    mesh, regions = tc.interfaces_from_labels(crop)
+    s = RegionEdgeSmoother(mesh, regions=regions)
+    s.run(sweeps=3)
+    out = s.to_trimesh()
+    before, after = tc.region_volumes(mesh, regions), tc.region_volumes(out, regions)
+    assert max(abs(after[k] / before[k] - 1) for k in before) < 3e-12
+    n0 = face_normals(mesh.vertices, mesh.faces)
+    n1 = face_normals(out.vertices, out.faces)
+    assert (np.einsum("ij,ij->i", n0, n1) > 0).all()
+    assert s.geometry.contact_vertices.any()
