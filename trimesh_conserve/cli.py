@@ -109,6 +109,25 @@ def _need_plot(args):
         _pyplot()
 
 
+def _failed(args, rec):
+    """One line on stderr, the report if asked for; exit status 1."""
+    print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
+    if args.report:
+        _write_json({"version": __version__, "files": [rec]}, args.report)
+    return 1
+
+
+def _finish(args, rec, plot):
+    """Write the report and the picture of one finished file."""
+    if args.report:
+        _write_json({"version": __version__, "files": [rec]}, args.report)
+    if args.plot:
+        from . import plots
+
+        getattr(plots, plot)(rec, args.plot, overwrite=args.overwrite)
+    return 0
+
+
 def _cmd_smooth(args):
     from .batch import smooth_file
 
@@ -119,10 +138,7 @@ def _cmd_smooth(args):
             "roughness_history": bool(args.plot)}
     rec = smooth_file(task)
     if rec["status"] != "ok":
-        print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
-        if args.report:
-            _write_json({"version": __version__, "files": [rec]}, args.report)
-        return 1
+        return _failed(args, rec)
     if not args.quiet:
         print(f"{rec['input']} -> {rec['output']}  [{rec['method']}, "
               f"{rec['sweeps_done']} sweeps, {rec['seconds']:.2f} s]")
@@ -134,13 +150,7 @@ def _cmd_smooth(args):
         print(f"  roughness {rec['roughness_before']:.3f} -> {rec['roughness_after']:.3f} deg"
               f"   rejected moves {rec['rejected']}")
         _print_warnings(rec)
-    if args.report:
-        _write_json({"version": __version__, "files": [rec]}, args.report)
-    if args.plot:
-        from .plots import plot_file
-
-        plot_file(rec, args.plot, overwrite=args.overwrite)
-    return 0
+    return _finish(args, rec, "plot_file")
 
 
 def _cmd_batch(args):
@@ -198,10 +208,7 @@ def _cmd_labels(args):
             "options": _options(args), "progress": _progress(args)}
     rec = labels_file(task)
     if rec["status"] != "ok":
-        print(f"trimesh-conserve: {rec['error']}", file=sys.stderr)
-        if args.report:
-            _write_json({"version": __version__, "files": [rec]}, args.report)
-        return 1
+        return _failed(args, rec)
     if not args.quiet:
         shape = "x".join(map(str, rec["shape"]))
         print(f"{rec['input']} -> {rec['output']}  [{shape} voxels, {rec['n_regions']} "
@@ -219,13 +226,7 @@ def _cmd_labels(args):
                   f"{r['after']:>16.10g} {r['drift']:>10.1e}")
         print(f"  worst relative drift {rec['drift']:.1e}")
         _print_warnings(rec)
-    if args.report:
-        _write_json({"version": __version__, "files": [rec]}, args.report)
-    if args.plot:
-        from .plots import plot_regions
-
-        plot_regions(rec, args.plot, overwrite=args.overwrite)
-    return 0
+    return _finish(args, rec, "plot_regions")
 
 
 def _cmd_info(args):

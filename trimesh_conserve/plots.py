@@ -37,6 +37,16 @@ def _save(fig, path, overwrite):
     write_bytes_atomic(buf.getvalue(), path)
 
 
+def _equal_axes(ax, v):
+    """The same scale on the three axes, around the points ``v``; no axes drawn."""
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    c, r = (lo + hi) / 2, (hi - lo).max() / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_axis_off()
+
+
 def _render(ax, mesh, title, max_faces=20000):
     v = np.asarray(mesh.vertices)
     f = np.asarray(mesh.faces)
@@ -50,12 +60,7 @@ def _render(ax, mesh, title, max_faces=20000):
                            antialiased=False)
     coll.set_facecolor(np.column_stack((0.55 * shade, 0.65 * shade, 0.85 * shade,
                                         np.ones_like(shade))))
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    c, r = (lo + hi) / 2, (hi - lo).max() / 2
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_axis_off()
+    _equal_axes(ax, v)
     ax.set_title(title)
 
 
@@ -163,12 +168,7 @@ def plot_regions(record, path, overwrite=False, max_faces=40000):
     coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f[keep], linewidth=0,
                            antialiased=False)
     coll.set_facecolor(colours)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    c, r = (lo + hi) / 2, (hi - lo).max() / 2
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_axis_off()
+    _equal_axes(ax, v)
     ax.set_title(f"{len(labels)} regions, {len(f)} faces; worst volume drift "
                  f"{record['drift']:.1e}")
     _save(fig, path, overwrite)

@@ -298,16 +298,20 @@ class RegionGeometry:
         return self.vv_offsets, self.vv_indices
 
 
-def _guard(geom, P, V, new):
-    """True where moving vertex V to ``new`` would turn an incident face past its
-    input orientation (or collapse it); faces already turned may unfold."""
+def _turned(geom, P, V, moves):
+    """
+    True where a face around V turns past its input orientation (or collapses) once
+    every ``(vertices, new positions)`` of ``moves`` is applied; faces already turned
+    may unfold.
+    """
     flat, seg, counts = gather(geom.vf_offsets, V)
     f = geom.vf_faces[flat]
     tri = geom.faces[f]
     owner = np.repeat(np.arange(len(V)), counts)
     X = P[tri]
     old = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-    X = np.where((tri == V[owner][:, None])[..., None], new[owner][:, None, :], X)
+    for W, new in moves:
+        X = np.where((tri == W[owner][:, None])[..., None], new[owner][:, None, :], X)
     A = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
     ref = geom.face_ref[f]
     was_ok = np.einsum("ij,ij->i", old, ref) > 0
@@ -317,24 +321,15 @@ def _guard(geom, P, V, new):
     return out
 
 
+def _guard(geom, P, V, new):
+    """The guard for single-vertex moves."""
+    return _turned(geom, P, V, [(V, new)])
+
+
 def _guard_pair(geom, P, VI, new_i, VJ, new_j):
     """The guard for moving VI and VJ together (each row one pair)."""
-    out = np.zeros(len(VI), dtype=bool)
-    for V in (VI, VJ):
-        flat, seg, counts = gather(geom.vf_offsets, V)
-        f = geom.vf_faces[flat]
-        tri = geom.faces[f]
-        owner = np.repeat(np.arange(len(V)), counts)
-        X = P[tri]
-        old = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-        X = np.where((tri == VI[owner][:, None])[..., None], new_i[owner][:, None, :], X)
-        X = np.where((tri == VJ[owner][:, None])[..., None], new_j[owner][:, None, :], X)
-        A = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-        ref = geom.face_ref[f]
-        was_ok = np.einsum("ij,ij->i", old, ref) > 0
-        bad = was_ok & (np.einsum("ij,ij->i", A, ref) <= _TINY * np.linalg.norm(old, axis=1))
-        np.logical_or.at(out, owner[bad], True)
-    return out
+    moves = [(VI, new_i), (VJ, new_j)]
+    return _turned(geom, P, VI, moves) | _turned(geom, P, VJ, moves)
 
 
 def _targets(geom, P, V):
@@ -358,6 +353,8 @@ class _RegionSmoother(Smoother):
     def _prepare(self, mesh, regions, outside, fixed, relax, guard, backend):
         from .schedule import node_schedule
 
+        if regions is None and not isinstance(mesh, RegionGeometry):
+            raise ValueError("`regions` is needed: the (front, back) label pair of every face")
         geom = mesh if isinstance(mesh, RegionGeometry) else RegionGeometry(
             mesh, regions, outside=outside, fixed=fixed)
         self._setup(geom, fixed=None, feature_angle=None, backend=backend)
@@ -433,8 +430,6 @@ class RegionNodeSmoother(_RegionSmoother):
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
                  backend="auto"):
-        if regions is None and not isinstance(geometry, RegionGeometry):
-            raise ValueError("`regions` is needed: the (front, back) label pair of every face")
         self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
         self._start()
 
@@ -476,8 +471,6 @@ class RegionLaplacianSmoother(_RegionSmoother):
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, lamb=0.5,
                  lamb_line=None, backend="auto"):
-        if regions is None and not isinstance(geometry, RegionGeometry):
-            raise ValueError("`regions` is needed: the (front, back) label pair of every face")
         self._prepare(geometry, regions, outside, fixed, 1.0, False, backend)
         self.lamb = float(lamb)
         self.lamb_line = self.lamb if lamb_line is None else float(lamb_line)
@@ -550,8 +543,6 @@ class RegionEdgeSmoother(_RegionSmoother):
                  backend="auto"):
         from .schedule import edge_schedule, node_schedule
 
-        if regions is None and not isinstance(geometry, RegionGeometry):
-            raise ValueError("`regions` is needed: the (front, back) label pair of every face")
         self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
         g = self.geometry
         active = g.interface_edges | g.triple_edges
