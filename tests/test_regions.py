@@ -111,11 +111,11 @@ def test_far_from_the_origin_is_the_same_result_translated(method):
     assert max(abs(vb[k] / counts[k] - 1) for k in counts) < 1e-9
 
 
-def test_backend_names_give_the_same_result():
+def test_backend_auto_is_numba_or_numpy():
     mesh, regions = tc.interfaces_from_labels(samples.t_junction(8))
     a = tc.smooth(mesh, regions=regions, sweeps=4, backend="numpy")
     b = tc.smooth(mesh, regions=regions, sweeps=4, backend="auto")
-    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_allclose(a.vertices, b.vertices, rtol=0, atol=1e-12)
 
 
 def test_classes_of_the_t_junction():
@@ -184,3 +184,23 @@ def test_the_channels_facies_volume():
     n1 = face_normals(out.vertices, out.faces)
     assert (np.einsum("ij,ij->i", n0, n1) > 0).all()
     assert s.geometry.contact_vertices.any()
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node"])
+@pytest.mark.parametrize("case", ["t_junction", "ball", "potts-small"])
+def test_numba_and_numpy_agree(case, method):
+    from trimesh_conserve.kernels import have_numba
+
+    if not have_numba():
+        pytest.skip("numba not installed")
+    mesh, regions = tc.interfaces_from_labels(CASES[case]())
+    cls = tc.REGISTRY[(method, "regions")]
+    outs = []
+    for backend in ("numba", "numpy"):
+        s = cls(mesh, regions=regions, backend=backend)
+        s.run(sweeps=10)
+        v = tc.region_volumes(s.to_trimesh(), regions)
+        before = tc.region_volumes(mesh, regions)
+        assert max(abs(v[k] / before[k] - 1) for k in before) < 1e-11
+        outs.append(s.to_trimesh().vertices)
+    np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-10)

@@ -97,6 +97,9 @@ class RegionGeometry:
         self._initial = P0 - self.origin
         self.positions = self._initial.copy()
         self.labels = np.unique(r[r != self.outside])
+        # label indices for the compiled sweeps: 0 .. L - 1, and L for `outside`
+        self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
+                                                  np.searchsorted(self.labels, r)))
         # vertex -> face slots (every corner of every face)
         corner_v = faces.reshape(-1)
         corner_f = np.repeat(np.arange(len(faces)), 3)
@@ -349,6 +352,8 @@ class _RegionSmoother(Smoother):
 
     kinds = ("regions",)
     conserves = None
+    #: whether the class has compiled sweeps (the baselines are numpy only)
+    compiled = False
 
     def _prepare(self, mesh, regions, outside, fixed, relax, guard, backend):
         from .schedule import node_schedule
@@ -366,8 +371,26 @@ class _RegionSmoother(Smoother):
         self.skipped = 0
         self._rough0 = g.roughness()
 
+    def _compiled_nodes(self):
+        """The node sweep with the compiled kernel; returns (max move, rejected, skipped)."""
+        from .kernels.regions_numba import region_node_sweep
+
+        g, sch = self.geometry, self.schedule
+        n = len(sch.order)
+        moved, rej, skip = np.zeros(n), np.zeros(n, np.int8), np.zeros(n, np.int8)
+        region_node_sweep(g.positions, sch.order, sch.offsets, g.faces, g.ridx,
+                          len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
+                          g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
+                          self.relax, RANK_RTOL, self.guard, moved, rej, skip)
+        return (moved.max() if n else 0.0), int(rej.sum()), int(skip.sum())
+
     def _sweep(self):
         g, P = self.geometry, self.geometry.positions
+        if self.backend == "numba" and self.compiled:
+            moved_max, rejected, skipped = self._compiled_nodes()
+            self.skipped += skipped
+            self._last_skipped = skipped
+            return moved_max, rejected
         moved_max, rejected, skipped = 0.0, 0, 0
         for V in self.schedule.batches():
             d, ok = self._moves(P, V)
@@ -421,11 +444,13 @@ class RegionNodeSmoother(_RegionSmoother):
     guard : bool
       Refuse a move that would turn an incident face past its input orientation.
     backend : {"auto", "numba", "numpy"}
-      The sweeps are numpy for now (the same for every name).
+      Compiled sweeps (``kernels/regions_numba.py``) or their numpy twin; the same
+      batches for both.
     """
 
     method = "volume-node"
     conserves = "volume"
+    compiled = True
     options = ("regions", "outside", "fixed", "relax", "guard", "backend")
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
@@ -537,6 +562,7 @@ class RegionEdgeSmoother(_RegionSmoother):
 
     method = "volume-edge"
     conserves = "volume"
+    compiled = True
     options = ("regions", "outside", "fixed", "relax", "guard", "backend")
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
@@ -561,6 +587,19 @@ class RegionEdgeSmoother(_RegionSmoother):
         skipped_nodes = self._last_skipped
         g, P = self.geometry, self.geometry.positions
         m2, r2, skipped = 0.0, 0, 0
+        if self.backend == "numba":
+            from .kernels.regions_numba import region_edge_sweep
+
+            sch = self.edge_plan
+            n = len(sch.order)
+            moved, rej, skip = np.zeros(n), np.zeros(n, np.int8), np.zeros(n, np.int8)
+            region_edge_sweep(P, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces,
+                              g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
+                              g.vv_indices, g.box_axes, g.line_nb, g.face_ref, self.relax,
+                              RANK_RTOL, self.guard, moved, rej, skip)
+            self.skipped += int(skip.sum())
+            self._last_skipped = skipped_nodes + int(skip.sum())
+            return max(m1, moved.max() if n else 0.0), r1 + int(rej.sum())
         for E in self.edge_plan.batches():
             VI, VJ = g.edges[E, 0], g.edges[E, 1]
             d1, d2, ok = self._pair_moves(P, E, VI, VJ)

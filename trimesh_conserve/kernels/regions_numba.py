@@ -1,0 +1,290 @@
+"""
+Compiled sweeps of the multi-region smoothers (:mod:`trimesh_conserve.regions`),
+one operation per thread within a batch. The numpy twin is the vectorised code in
+``regions.py`` (``RegionNodeSmoother._moves`` and ``RegionEdgeSmoother._pair_moves``);
+both take the same batches and solve the same small systems (singular value
+decompositions of the constraint rows), so they agree to round-off.
+
+Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
+(``ridx[f] = (front, back)``). Every function writes ``moved``, ``rejected`` and
+``skipped`` per operation.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["region_node_sweep", "region_edge_sweep"]
+
+_TINY = 1e-13
+_KMAX = 24  # labels around one vertex or edge (a voxel corner has at most 8)
+
+
+@njit(cache=True, inline="always")
+def _area(P, faces, f):
+    a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+    ux = P[b, 0] - P[a, 0]
+    uy = P[b, 1] - P[a, 1]
+    uz = P[b, 2] - P[a, 2]
+    vx = P[c, 0] - P[a, 0]
+    vy = P[c, 1] - P[a, 1]
+    vz = P[c, 2] - P[a, 2]
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+
+@njit(cache=True)
+def _slot(labs, count, lab):
+    for k in range(count):
+        if labs[k] == lab:
+            return k, count
+    labs[count] = lab
+    return count, count + 1
+
+
+@njit(cache=True, inline="always")
+def _at(P, w, i, ni, j, nj):
+    if w == i:
+        return ni[0], ni[1], ni[2]
+    if w == j:
+        return nj[0], nj[1], nj[2]
+    return P[w, 0], P[w, 1], P[w, 2]
+
+
+@njit(cache=True)
+def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ni, j, nj):
+    """True if a face around v turns past its reference once i -> ni and j -> nj."""
+    for s in range(vf_off[v], vf_off[v + 1]):
+        f = vf_faces[s]
+        ox, oy, oz = _area(P, faces, f)
+        rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
+        if ox * rx + oy * ry + oz * rz <= 0.0:
+            continue  # already turned: may unfold
+        x0, y0, z0 = _at(P, faces[f, 0], i, ni, j, nj)
+        x1, y1, z1 = _at(P, faces[f, 1], i, ni, j, nj)
+        x2, y2, z2 = _at(P, faces[f, 2], i, ni, j, nj)
+        ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
+        vx, vy, vz = x2 - x0, y2 - y0, z2 - z0
+        ax = uy * vz - uz * vy
+        ay = uz * vx - ux * vz
+        az = ux * vy - uy * vx
+        norm = np.sqrt(ox * ox + oy * oy + oz * oz)
+        if ax * rx + ay * ry + az * rz <= _TINY * norm:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _targets(P, v, vv_off, vv_idx, rank, line_nb):
+    if rank[v] == 2:
+        a, b = line_nb[v, 0], line_nb[v, 1]
+        return (0.5 * (P[a, 0] + P[b, 0]), 0.5 * (P[a, 1] + P[b, 1]),
+                0.5 * (P[a, 2] + P[b, 2]))
+    sx = sy = sz = 0.0
+    for s in range(vv_off[v], vv_off[v + 1]):
+        w = vv_idx[s]
+        sx += P[w, 0]
+        sy += P[w, 1]
+        sz += P[w, 2]
+    k = max(vv_off[v + 1] - vv_off[v], 1)
+    return sx / k, sy / k, sz / k
+
+
+@njit(cache=True, parallel=True)
+def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                      box, rank, line_nb, face_ref, relax, rtol, guard, moved, rejected,
+                      skipped):
+    """Node operations: every move in the null space of the vertex's constraints."""
+    for bt in range(len(offsets) - 1):
+        for t in prange(offsets[bt], offsets[bt + 1]):
+            v = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            skipped[t] = 0
+            labs = np.full(_KMAX, -1, dtype=np.int64)
+            N = np.zeros((_KMAX, 3))
+            count = 0
+            for s in range(vf_off[v], vf_off[v + 1]):
+                f = vf_faces[s]
+                ax, ay, az = _area(P, faces, f)
+                for side in range(2):
+                    lab = ridx[f, side]
+                    if lab == L:
+                        continue
+                    k, count = _slot(labs, count, lab)
+                    sign = 1.0 if side == 1 else -1.0
+                    N[k, 0] += sign * ax
+                    N[k, 1] += sign * ay
+                    N[k, 2] += sign * az
+            M = np.zeros((count + 3, 3))
+            for k in range(count):
+                nk = np.sqrt(N[k, 0] ** 2 + N[k, 1] ** 2 + N[k, 2] ** 2)
+                if nk > 0.0:
+                    M[k] = N[k] / nk
+            for a in range(3):
+                if box[v, a]:
+                    M[count + a, a] = 1.0
+            _, sv, vt = np.linalg.svd(M, full_matrices=False)
+            r = rank[v]
+            if r >= 3 or sv[min(r, 2)] > rtol * max(sv[0], 1e-300):
+                skipped[t] = 1
+                continue
+            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb)
+            sx = relax * (tx - P[v, 0])
+            sy = relax * (ty - P[v, 1])
+            sz = relax * (tz - P[v, 2])
+            dx = dy = dz = 0.0
+            for j in range(r, 3):
+                dot = sx * vt[j, 0] + sy * vt[j, 1] + sz * vt[j, 2]
+                dx += dot * vt[j, 0]
+                dy += dot * vt[j, 1]
+                dz += dot * vt[j, 2]
+            if box[v, 0]:
+                dx = 0.0
+            if box[v, 1]:
+                dy = 0.0
+            if box[v, 2]:
+                dz = 0.0
+            if not np.isfinite(dx + dy + dz):
+                skipped[t] = 1
+                continue
+            new = np.array([P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz])
+            if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, new, -1, new):
+                rejected[t] = 1
+                continue
+            P[v, 0] = new[0]
+            P[v, 1] = new[1]
+            P[v, 2] = new[2]
+            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, parallel=True)
+def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
+                      vv_off, vv_idx, box, line_nb, face_ref, relax, rtol, guard, moved,
+                      rejected, skipped):
+    """Pair operations on interface and triple-line edges, every region exact."""
+    for bt in range(len(offsets) - 1):
+        for t in prange(offsets[bt], offsets[bt + 1]):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            skipped[t] = 0
+            i, j = edges[e, 0], edges[e, 1]
+            s1 = np.zeros(3)
+            s2 = np.zeros(3)
+            if triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
+                x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
+                x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
+                for c in range(3):
+                    s1[c] = (2.0 * P[x0, c] + P[x3, c]) / 3.0 - P[i, c]
+                    s2[c] = (P[x0, c] + 2.0 * P[x3, c]) / 3.0 - P[j, c]
+            else:  # joint umbrella targets (thesis eq. 4.3-4.4)
+                S1 = np.zeros(3)
+                S2 = np.zeros(3)
+                for s in range(vv_off[i], vv_off[i + 1]):
+                    w = vv_idx[s]
+                    if w != j:
+                        S1 += P[w]
+                for s in range(vv_off[j], vv_off[j + 1]):
+                    w = vv_idx[s]
+                    if w != i:
+                        S2 += P[w]
+                n1 = float(vv_off[i + 1] - vv_off[i])
+                n2 = float(vv_off[j + 1] - vv_off[j])
+                for c in range(3):
+                    x1 = (n2 * S1[c] + S2[c]) / (n1 * n2 - 1.0)
+                    x2 = (x1 + S2[c]) / n2
+                    s1[c] = x1 - P[i, c]
+                    s2[c] = x2 - P[j, c]
+            for c in range(3):
+                s1[c] = 0.0 if box[i, c] else relax * s1[c]
+                s2[c] = 0.0 if box[j, c] else relax * s2[c]
+            labs = np.full(_KMAX, -1, dtype=np.int64)
+            N1 = np.zeros((_KMAX, 3))
+            N2 = np.zeros((_KMAX, 3))
+            W = np.zeros((_KMAX, 3))
+            count = 0
+            for end in range(2):
+                v = i if end == 0 else j
+                other = j if end == 0 else i
+                for s in range(vf_off[v], vf_off[v + 1]):
+                    f = vf_faces[s]
+                    ax, ay, az = _area(P, faces, f)
+                    has = faces[f, 0] == other or faces[f, 1] == other or faces[f, 2] == other
+                    sf = 0.0
+                    y = -1
+                    if end == 0 and has:
+                        for c in range(3):
+                            if faces[f, c] == i:
+                                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
+                            elif faces[f, c] != j:
+                                y = faces[f, c]
+                    for side in range(2):
+                        lab = ridx[f, side]
+                        if lab == L:
+                            continue
+                        k, count = _slot(labs, count, lab)
+                        sign = 1.0 if side == 1 else -1.0
+                        if end == 0:
+                            N1[k, 0] += sign * ax
+                            N1[k, 1] += sign * ay
+                            N1[k, 2] += sign * az
+                            if y >= 0:
+                                W[k] += sign * sf * P[y]
+                        else:
+                            N2[k, 0] += sign * ax
+                            N2[k, 1] += sign * ay
+                            N2[k, 2] += sign * az
+            C = np.zeros((count + 6, 3))
+            G = np.zeros(count + 6)
+            ds = s1 - s2
+            cr = np.cross(s1, s2)
+            for k in range(count):
+                C[k] = N1[k] + N2[k] + np.cross(W[k], ds)
+                G[k] = -(s1[0] * N1[k, 0] + s1[1] * N1[k, 1] + s1[2] * N1[k, 2]
+                         + s2[0] * N2[k, 0] + s2[1] * N2[k, 1] + s2[2] * N2[k, 2]
+                         + cr[0] * W[k, 0] + cr[1] * W[k, 1] + cr[2] * W[k, 2])
+            for a in range(3):
+                if box[i, a]:
+                    C[count + a, a] = 1.0
+                if box[j, a]:
+                    C[count + 3 + a, a] = 1.0
+            U, sv, vt = np.linalg.svd(C, full_matrices=False)
+            cvec = np.zeros(3)
+            r = 0
+            for k in range(3):
+                if sv[k] > rtol * max(sv[0], 1e-300):
+                    r += 1
+                    coef = 0.0
+                    for m in range(len(G)):
+                        coef += U[m, k] * G[m]
+                    cvec += (coef / sv[k]) * vt[k]
+            resid = 0.0
+            gmax = 0.0
+            cmax = 0.0
+            for m in range(len(G)):
+                res = C[m, 0] * cvec[0] + C[m, 1] * cvec[1] + C[m, 2] * cvec[2] - G[m]
+                resid = max(resid, abs(res))
+                gmax = max(gmax, abs(G[m]))
+                cmax = max(cmax, np.sqrt(C[m, 0] ** 2 + C[m, 1] ** 2 + C[m, 2] ** 2))
+            scale = gmax + cmax * np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2)
+            if r > 2 or resid > 1e-9 * max(scale, 1e-300):
+                skipped[t] = 1
+                continue
+            d1 = s1 + cvec
+            d2 = s2 + cvec
+            for c in range(3):
+                if box[i, c]:
+                    d1[c] = 0.0
+                if box[j, c]:
+                    d2[c] = 0.0
+            if not np.isfinite(d1.sum() + d2.sum()):
+                skipped[t] = 1
+                continue
+            n1v = P[i] + d1
+            n2v = P[j] + d2
+            if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
+                          or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
+                rejected[t] = 1
+                continue
+            P[i] = n1v
+            P[j] = n2v
+            moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
