@@ -48,7 +48,7 @@ def triple_turning(g, P):
     return float(np.degrees(np.arccos(np.clip(c, -1, 1))).mean())
 
 
-@pytest.mark.parametrize("method", ["volume-edge", "volume-node"])
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_every_region_keeps_its_volume(case, method):
     lab = CASES[case]()
@@ -149,8 +149,8 @@ def test_region_smoothing_errors():
     mesh, regions = tc.interfaces_from_labels(samples.t_junction(6))
     with pytest.raises(ValueError, match="shape"):
         tc.smooth(mesh, regions=regions[:-2])
-    with pytest.raises(ValueError, match="tsur"):
-        tc.smooth(mesh, "tsur", regions=regions)
+    with pytest.raises(ValueError, match="smooths"):
+        tc.smooth(mesh, "area-edge", regions=regions)
     path = trimesh.load_path(np.array([[0, 0], [1, 0], [1, 1], [0, 0]], float))
     with pytest.raises(ValueError, match="faces of a trimesh.Trimesh"):
         tc.smooth(path, regions=regions)
@@ -186,7 +186,7 @@ def test_the_channels_facies_volume():
     assert s.geometry.contact_vertices.any()
 
 
-@pytest.mark.parametrize("method", ["volume-edge", "volume-node"])
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
 @pytest.mark.parametrize("case", ["t_junction", "ball", "potts-small"])
 def test_numba_and_numpy_agree(case, method):
     from trimesh_conserve.kernels import have_numba

@@ -33,7 +33,7 @@ from .options import check_bool, check_indices, check_relax
 from .smoothers.base import Smoother
 from .tables import csr_offsets
 
-__all__ = ["RegionGeometry", "RegionNodeSmoother", "RegionEdgeSmoother",
+__all__ = ["RegionGeometry", "RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
            "RegionLaplacianSmoother",
            "RegionTaubinSmoother", "RANK_RTOL"]
 
@@ -193,6 +193,12 @@ class RegionGeometry:
         mutual = ((line_nb[a] == b[:, None]).any(axis=1)
                   & (line_nb[b] == a[:, None]).any(axis=1))
         self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
+        # TSUR undulation removal: interface edges inside the box between two regions
+        two_regions = np.diff(self.vr_offsets) == 2
+        self.tsur_edges = (self.interface_edges & ~box[a].any(axis=1) & ~box[b].any(axis=1)
+                           & two_regions[a] & two_regions[b])
+        first_face = self.vf_faces[self.vf_offsets[a]]
+        self.tsur_label = np.ascontiguousarray(self.ridx[first_face].min(axis=1))
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + (box.any(axis=1)) >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
@@ -721,3 +727,101 @@ class RegionEdgeSmoother(_RegionSmoother):
         d1 = np.where(g.box_axes[VI], 0.0, s1 + c)
         d2 = np.where(g.box_axes[VJ], 0.0, s2 + c)
         return d1, d2, ok
+
+
+class RegionTsurSmoother(_RegionSmoother):
+    """
+    TSUR mass-conserving smoothing of a multi-region interface mesh (thesis section
+    5.3): the vertex balance of every movable vertex (the node operation of
+    :class:`RegionNodeSmoother`), then undulation removal on every interface edge
+    inside the box between two regions A, B: both ends go to the same height along
+    ``n`` (the normalised sum of their unit ``N_A``) above the plane through the
+    edge's midpoint, at ``h = (h1 g1 + h2 g2) / (g1 + g2)`` with ``g_i = n . N_A(x_i)``.
+    The two moves are parallel, so their cross term vanishes and both regions keep
+    their volumes exactly. Parameters as :class:`RegionNodeSmoother`.
+    """
+
+    method = "tsur"
+    conserves = "volume"
+    compiled = True
+    options = ("regions", "outside", "fixed", "relax", "guard", "backend")
+
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
+                 backend="auto"):
+        from .schedule import edge_schedule
+
+        self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
+        self.edge_plan = edge_schedule(self.geometry, self.geometry.tsur_edges, backend="auto")
+        self._node = RegionNodeSmoother._moves.__get__(self)
+        self._start()
+
+    def _moves(self, P, V):
+        return self._node(P, V)
+
+    def _sweep(self):
+        m1, r1 = super()._sweep()  # vertex balance
+        skipped_nodes = self._last_skipped
+        g, P = self.geometry, self.geometry.positions
+        sch = self.edge_plan
+        if self.backend == "numba":
+            from .kernels.regions_numba import region_tsur_sweep
+
+            n = len(sch.order)
+            moved, rej, skip = np.zeros(n), np.zeros(n, np.int8), np.zeros(n, np.int8)
+            region_tsur_sweep(P, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces,
+                              g.ridx, g.vf_offsets, g.vf_faces, g.face_ref, self.relax,
+                              self.guard, moved, rej, skip)
+            m2, r2, sk = (moved.max() if n else 0.0), int(rej.sum()), int(skip.sum())
+        else:
+            m2, r2, sk = 0.0, 0, 0
+            for E in sch.batches():
+                VI, VJ = g.edges[E, 0], g.edges[E, 1]
+                d1, d2, ok = self._tsur_moves(P, E, VI, VJ)
+                n1, n2 = P[VI] + d1, P[VJ] + d2
+                ok &= np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
+                bad = np.zeros(len(E), dtype=bool)
+                if self.guard and ok.any():
+                    bad[ok] = _guard_pair(g, P, VI[ok], n1[ok], VJ[ok], n2[ok])
+                apply = ok & ~bad
+                P[VI[apply]] = n1[apply]
+                P[VJ[apply]] = n2[apply]
+                if apply.any():
+                    m2 = max(m2, float(np.maximum(np.linalg.norm(d1[apply], axis=1),
+                                                  np.linalg.norm(d2[apply], axis=1)).max()))
+                r2 += int(bad.sum())
+                sk += int(np.count_nonzero(~ok))
+        self.skipped += sk
+        self._last_skipped = skipped_nodes + sk
+        return max(m1, m2), r1 + r2
+
+    def _side_normal(self, P, V, lab):
+        """N_A at the vertices V for the region ``lab`` (label indices), per row."""
+        g = self.geometry
+        flat, seg, counts = gather(g.vf_offsets, V)
+        f = g.vf_faces[flat]
+        A = _area_vectors(P, g.faces[f])
+        sign = np.where(g.ridx[f, 1] == np.repeat(lab, counts), 1.0, -1.0)
+        return np.add.reduceat(sign[:, None] * A, seg, axis=0)
+
+    def _tsur_moves(self, P, E, VI, VJ):
+        g = self.geometry
+        lab = g.tsur_label[E]
+        N1 = self._side_normal(P, VI, lab)
+        N2 = self._side_normal(P, VJ, lab)
+        l1 = np.linalg.norm(N1, axis=1)
+        l2 = np.linalg.norm(N2, axis=1)
+        ok = (l1 > 0) & (l2 > 0)
+        n = N1 / np.where(ok, l1, 1.0)[:, None] + N2 / np.where(ok, l2, 1.0)[:, None]
+        ln = np.linalg.norm(n, axis=1)
+        ok &= ln > _TINY
+        n = n / np.where(ok, ln, 1.0)[:, None]
+        h1 = np.einsum("ij,ij->i", 0.5 * (P[VI] - P[VJ]), n)
+        h2 = -h1
+        g1 = np.einsum("ij,ij->i", n, N1)
+        g2 = np.einsum("ij,ij->i", n, N2)
+        den = g1 + g2
+        ok &= np.abs(den) > _TINY * (l1 + l2)
+        h = (h1 * g1 + h2 * g2) / np.where(ok, den, 1.0)
+        s1 = self.relax * (h - h1)
+        s2 = self.relax * (h - h2)
+        return s1[:, None] * n, s2[:, None] * n, ok

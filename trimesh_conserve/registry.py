@@ -16,6 +16,7 @@ To add a smoother: write its class (``method``, ``kinds``, ``conserves``,
 from .geometry import KINDS, input_kind
 from .regions import (
     RegionEdgeSmoother, RegionLaplacianSmoother, RegionNodeSmoother, RegionTaubinSmoother,
+    RegionTsurSmoother,
 )
 from .smoothers import (
     AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
@@ -46,6 +47,7 @@ REGISTRY = {
     ("taubin", "regions"): RegionTaubinSmoother,
     ("volume-node", "regions"): RegionNodeSmoother,
     ("volume-edge", "regions"): RegionEdgeSmoother,
+    ("tsur", "regions"): RegionTsurSmoother,
 }
 
 #: the default method for each input kind

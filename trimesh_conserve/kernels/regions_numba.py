@@ -13,7 +13,7 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["region_node_sweep", "region_edge_sweep"]
+__all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep"]
 
 _TINY = 1e-13
 _KMAX = 24  # labels around one vertex or edge (a voxel corner has at most 8)
@@ -288,3 +288,71 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             P[i] = n1v
             P[j] = n2v
             moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
+
+
+@njit(cache=True, inline="always")
+def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
+    nx = ny = nz = 0.0
+    for s in range(vf_off[v], vf_off[v + 1]):
+        f = vf_faces[s]
+        ax, ay, az = _area(P, faces, f)
+        sign = 1.0 if ridx[f, 1] == lab else -1.0
+        nx += sign * ax
+        ny += sign * ay
+        nz += sign * az
+    return nx, ny, nz
+
+
+@njit(cache=True, parallel=True)
+def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
+                      face_ref, relax, guard, moved, rejected, skipped):
+    """TSUR undulation removal on interface edges between two regions."""
+    for bt in range(len(offsets) - 1):
+        for t in prange(offsets[bt], offsets[bt + 1]):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            skipped[t] = 0
+            i, j = edges[e, 0], edges[e, 1]
+            lab = tsur_label[e]
+            a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
+            a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
+            l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+            l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
+            if l1 == 0.0 or l2 == 0.0:
+                skipped[t] = 1
+                continue
+            nx = a1x / l1 + a2x / l2
+            ny = a1y / l1 + a2y / l2
+            nz = a1z / l1 + a2z / l2
+            ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+            if ln <= _TINY:
+                skipped[t] = 1
+                continue
+            nx /= ln
+            ny /= ln
+            nz /= ln
+            h1 = 0.5 * ((P[i, 0] - P[j, 0]) * nx + (P[i, 1] - P[j, 1]) * ny
+                        + (P[i, 2] - P[j, 2]) * nz)
+            h2 = -h1
+            g1 = nx * a1x + ny * a1y + nz * a1z
+            g2 = nx * a2x + ny * a2y + nz * a2z
+            den = g1 + g2
+            if abs(den) <= _TINY * (l1 + l2):
+                skipped[t] = 1
+                continue
+            h = (h1 * g1 + h2 * g2) / den
+            s1 = relax * (h - h1)
+            s2 = relax * (h - h2)
+            if not np.isfinite(s1 + s2):
+                skipped[t] = 1
+                continue
+            n1v = np.array([P[i, 0] + s1 * nx, P[i, 1] + s1 * ny, P[i, 2] + s1 * nz])
+            n2v = np.array([P[j, 0] + s2 * nx, P[j, 1] + s2 * ny, P[j, 2] + s2 * nz])
+            if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
+                          or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
+                rejected[t] = 1
+                continue
+            P[i] = n1v
+            P[j] = n2v
+            moved[t] = max(abs(s1), abs(s2))
