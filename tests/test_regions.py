@@ -204,3 +204,13 @@ def test_numba_and_numpy_agree(case, method):
         assert max(abs(v[k] / before[k] - 1) for k in before) < 1e-11
         outs.append(s.to_trimesh().vertices)
     np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-10)
+
+
+def test_history_has_the_worst_drift_and_region_volumes_on_request():
+    mesh, regions = tc.interfaces_from_labels(samples.t_junction(8))
+    s = RegionEdgeSmoother(mesh, regions=regions)
+    s.run(sweeps=3, callback=lambda entry, sm: entry.update(regions=sm.region_volumes()))
+    for h in s.history:
+        assert {"drift", "max_move", "rejected", "skipped", "regions"} <= set(h)
+        assert set(h["regions"]) == {0, 1, 2}
+    assert s.history[-1]["regions"][0] == pytest.approx(256.0, rel=1e-14)

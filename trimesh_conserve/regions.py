@@ -421,7 +421,11 @@ class _RegionSmoother(Smoother):
         return entry
 
     def region_volumes(self):
-        """``{label: volume}`` of the current positions (the sigma-sum)."""
+        """
+        ``{label: volume}`` of the current positions (the sigma-sum). For every
+        region's volume in the history, ask for it after each sweep:
+        ``s.run(sweeps, callback=lambda entry, s: entry.update(regions=s.region_volumes()))``.
+        """
         return self.geometry.region_volumes()
 
     def to_trimesh(self):
