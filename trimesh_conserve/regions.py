@@ -420,6 +420,29 @@ class _RegionSmoother(Smoother):
         entry["skipped"] = self._last_skipped
         return entry
 
+    def _pair_batches(self, plan, moves):
+        """Run pair operations batch by batch (numpy): ``moves(P, E, VI, VJ)`` gives
+        ``(d1, d2, ok)``; returns (max move, rejected, skipped)."""
+        g, P = self.geometry, self.geometry.positions
+        m, rejected, skipped = 0.0, 0, 0
+        for E in plan.batches():
+            VI, VJ = g.edges[E, 0], g.edges[E, 1]
+            d1, d2, ok = moves(P, E, VI, VJ)
+            n1, n2 = P[VI] + d1, P[VJ] + d2
+            ok &= np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
+            bad = np.zeros(len(E), dtype=bool)
+            if self.guard and ok.any():
+                bad[ok] = _guard_pair(g, P, VI[ok], n1[ok], VJ[ok], n2[ok])
+            apply = ok & ~bad
+            P[VI[apply]] = n1[apply]
+            P[VJ[apply]] = n2[apply]
+            if apply.any():
+                m = max(m, float(np.maximum(np.linalg.norm(d1[apply], axis=1),
+                                            np.linalg.norm(d2[apply], axis=1)).max()))
+            rejected += int(bad.sum())
+            skipped += int(np.count_nonzero(~ok))
+        return m, rejected, skipped
+
     def region_volumes(self):
         """
         ``{label: volume}`` of the current positions (the sigma-sum). For every
@@ -610,22 +633,7 @@ class RegionEdgeSmoother(_RegionSmoother):
             self.skipped += int(skip.sum())
             self._last_skipped = skipped_nodes + int(skip.sum())
             return max(m1, moved.max() if n else 0.0), r1 + int(rej.sum())
-        for E in self.edge_plan.batches():
-            VI, VJ = g.edges[E, 0], g.edges[E, 1]
-            d1, d2, ok = self._pair_moves(P, E, VI, VJ)
-            n1, n2 = P[VI] + d1, P[VJ] + d2
-            ok &= np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
-            bad = np.zeros(len(E), dtype=bool)
-            if self.guard and ok.any():
-                bad[ok] = _guard_pair(g, P, VI[ok], n1[ok], VJ[ok], n2[ok])
-            apply = ok & ~bad
-            P[VI[apply]] = n1[apply]
-            P[VJ[apply]] = n2[apply]
-            if apply.any():
-                m2 = max(m2, float(np.maximum(np.linalg.norm(d1[apply], axis=1),
-                                              np.linalg.norm(d2[apply], axis=1)).max()))
-            r2 += int(bad.sum())
-            skipped += int(np.count_nonzero(~ok))
+        m2, r2, skipped = self._pair_batches(self.edge_plan, self._pair_moves)
         self.skipped += skipped
         self._last_skipped = skipped_nodes + skipped
         return max(m1, m2), r1 + r2
@@ -777,23 +785,7 @@ class RegionTsurSmoother(_RegionSmoother):
                               self.guard, moved, rej, skip)
             m2, r2, sk = (moved.max() if n else 0.0), int(rej.sum()), int(skip.sum())
         else:
-            m2, r2, sk = 0.0, 0, 0
-            for E in sch.batches():
-                VI, VJ = g.edges[E, 0], g.edges[E, 1]
-                d1, d2, ok = self._tsur_moves(P, E, VI, VJ)
-                n1, n2 = P[VI] + d1, P[VJ] + d2
-                ok &= np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
-                bad = np.zeros(len(E), dtype=bool)
-                if self.guard and ok.any():
-                    bad[ok] = _guard_pair(g, P, VI[ok], n1[ok], VJ[ok], n2[ok])
-                apply = ok & ~bad
-                P[VI[apply]] = n1[apply]
-                P[VJ[apply]] = n2[apply]
-                if apply.any():
-                    m2 = max(m2, float(np.maximum(np.linalg.norm(d1[apply], axis=1),
-                                                  np.linalg.norm(d2[apply], axis=1)).max()))
-                r2 += int(bad.sum())
-                sk += int(np.count_nonzero(~ok))
+            m2, r2, sk = self._pair_batches(sch, self._tsur_moves)
         self.skipped += sk
         self._last_skipped = skipped_nodes + sk
         return max(m1, m2), r1 + r2

@@ -73,6 +73,20 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ni, j, nj):
 
 
 @njit(cache=True)
+def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved, rejected):
+    """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
+    n1v = P[i] + d1
+    n2v = P[j] + d2
+    if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
+                  or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
+        rejected[t] = 1
+        return
+    P[i] = n1v
+    P[j] = n2v
+    moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
+
+
+@njit(cache=True)
 def _targets(P, v, vv_off, vv_idx, rank, line_nb):
     if rank[v] == 2:
         a, b = line_nb[v, 0], line_nb[v, 1]
@@ -279,15 +293,8 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             if not np.isfinite(d1.sum() + d2.sum()):
                 skipped[t] = 1
                 continue
-            n1v = P[i] + d1
-            n2v = P[j] + d2
-            if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
-                          or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
-                rejected[t] = 1
-                continue
-            P[i] = n1v
-            P[j] = n2v
-            moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
+            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved,
+                       rejected)
 
 
 @njit(cache=True, inline="always")
@@ -347,12 +354,7 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             if not np.isfinite(s1 + s2):
                 skipped[t] = 1
                 continue
-            n1v = np.array([P[i, 0] + s1 * nx, P[i, 1] + s1 * ny, P[i, 2] + s1 * nz])
-            n2v = np.array([P[j, 0] + s2 * nx, P[j, 1] + s2 * ny, P[j, 2] + s2 * nz])
-            if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
-                          or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
-                rejected[t] = 1
-                continue
-            P[i] = n1v
-            P[j] = n2v
-            moved[t] = max(abs(s1), abs(s2))
+            d1 = np.array([s1 * nx, s1 * ny, s1 * nz])
+            d2 = np.array([s2 * nx, s2 * ny, s2 * nz])
+            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved,
+                       rejected)
