@@ -489,7 +489,11 @@ class RegionNodeSmoother(_RegionSmoother):
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
                  backend="auto"):
         self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
+        self._plan()
         self._start()
+
+    def _plan(self):
+        """The schedules beyond the node batches (the pair operations of subclasses)."""
 
     def _moves(self, P, V):
         g = self.geometry
@@ -571,7 +575,7 @@ class RegionTaubinSmoother(RegionLaplacianSmoother):
         return max(m1, m2), r1 + r2
 
 
-class RegionEdgeSmoother(_RegionSmoother):
+class RegionEdgeSmoother(RegionNodeSmoother):
     """
     Edge volume-conserving smoothing of a multi-region interface mesh: every region
     keeps its volume exactly.
@@ -594,26 +598,16 @@ class RegionEdgeSmoother(_RegionSmoother):
     """
 
     method = "volume-edge"
-    conserves = "volume"
-    compiled = True
-    options = ("regions", "outside", "fixed", "relax", "guard", "backend")
 
-    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
-                 backend="auto"):
+    def _plan(self):
         from .schedule import edge_schedule, node_schedule
 
-        self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
         g = self.geometry
         active = g.interface_edges | g.triple_edges
         self.edge_plan = edge_schedule(g, active, backend="auto")
         covered = np.zeros(g.n_points, dtype=bool)
         covered[g.edges[active].ravel()] = True
         self.schedule = node_schedule(g, g.movable & ~covered, backend="auto")
-        self._node = RegionNodeSmoother._moves.__get__(self)
-        self._start()
-
-    def _moves(self, P, V):
-        return self._node(P, V)
 
     def _sweep(self):
         m1, r1 = super()._sweep()  # node operations of the uncovered vertices
@@ -741,7 +735,7 @@ class RegionEdgeSmoother(_RegionSmoother):
         return d1, d2, ok
 
 
-class RegionTsurSmoother(_RegionSmoother):
+class RegionTsurSmoother(RegionNodeSmoother):
     """
     TSUR mass-conserving smoothing of a multi-region interface mesh (thesis section
     5.3): the vertex balance of every movable vertex (the node operation of
@@ -754,21 +748,11 @@ class RegionTsurSmoother(_RegionSmoother):
     """
 
     method = "tsur"
-    conserves = "volume"
-    compiled = True
-    options = ("regions", "outside", "fixed", "relax", "guard", "backend")
 
-    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
-                 backend="auto"):
+    def _plan(self):
         from .schedule import edge_schedule
 
-        self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
         self.edge_plan = edge_schedule(self.geometry, self.geometry.tsur_edges, backend="auto")
-        self._node = RegionNodeSmoother._moves.__get__(self)
-        self._start()
-
-    def _moves(self, P, V):
-        return self._node(P, V)
 
     def _sweep(self):
         m1, r1 = super()._sweep()  # vertex balance
