@@ -173,6 +173,36 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     return mesh, regions
 
 
+def unique_rows(rows, return_inverse=False, return_counts=False):
+    """
+    ``np.unique(rows, axis=0)`` for integer rows, through one int64 key per row (much
+    faster than numpy's sort of row views); falls back to it when the key would
+    overflow.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    lo = rows.min(axis=0) if len(rows) else np.zeros(rows.shape[1], np.int64)
+    span = (rows.max(axis=0) - lo + 1) if len(rows) else np.ones(rows.shape[1], np.int64)
+    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:
+        out = np.unique(rows, axis=0, return_inverse=return_inverse,
+                        return_counts=return_counts)
+        if return_inverse:
+            out = list(out)
+            out[1] = np.asarray(out[1]).reshape(-1)
+            out = tuple(out)
+        return out
+    key = np.zeros(len(rows), dtype=np.int64)
+    for c in range(rows.shape[1]):
+        key = key * span[c] + (rows[:, c] - lo[c])
+    uniq, first, inverse, counts = np.unique(key, return_index=True, return_inverse=True,
+                                             return_counts=True)
+    out = [rows[first]]
+    if return_inverse:
+        out.append(inverse.reshape(-1))
+    if return_counts:
+        out.append(counts)
+    return out[0] if len(out) == 1 else tuple(out)
+
+
 def check_regions(mesh, regions, closed=True):
     """
     ``regions`` as an (F, 2) int64 array for ``mesh``, checked.
@@ -212,7 +242,7 @@ def check_regions(mesh, regions, closed=True):
         label = np.concatenate((np.repeat(r[:, 1], 3), np.repeat(r[:, 0], 3)))
         s = np.concatenate((sign, -sign))
         keys = np.column_stack((label, np.tile(lo, 2), np.tile(hi, 2)))
-        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        _, inverse = unique_rows(keys, return_inverse=True)
         total = np.bincount(inverse.reshape(-1), weights=s)
         if np.any(total != 0):
             bad = keys[np.flatnonzero(total[inverse.reshape(-1)] != 0)[0]]

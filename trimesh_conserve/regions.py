@@ -28,7 +28,7 @@ input orientation.
 import numpy as np
 
 from .kernels._batch import gather
-from .labels import check_regions
+from .labels import check_regions, unique_rows
 from .options import check_bool, check_indices, check_relax
 from .smoothers.base import Smoother
 from .tables import csr_offsets
@@ -107,7 +107,7 @@ class RegionGeometry:
         # vertex adjacency from the unique edges
         e = np.sort(np.concatenate((faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]])),
                     axis=1)
-        edges, edge_of = np.unique(e, axis=0, return_inverse=True)
+        edges, edge_of = unique_rows(e, return_inverse=True)
         edge_of = edge_of.reshape(-1)
         self.edges = edges
         src = np.concatenate((edges[:, 0], edges[:, 1]))
@@ -120,7 +120,7 @@ class RegionGeometry:
         pv = np.concatenate((slot_vertex, slot_vertex))
         pr = np.concatenate((r[slot_face, 1], r[slot_face, 0]))
         keep = pr != self.outside
-        pairs = np.unique(np.column_stack((pv[keep], pr[keep])), axis=0)
+        pairs = unique_rows(np.column_stack((pv[keep], pr[keep])))
         self.pair_vertex, self.pair_label = pairs[:, 0], pairs[:, 1]
         self.vr_offsets = csr_offsets(self.pair_vertex, n)
         key = pairs[:, 0] * (len(self.labels) + 1) + np.searchsorted(self.labels, pairs[:, 1])
@@ -151,7 +151,7 @@ class RegionGeometry:
         edge_slot_f = np.repeat(np.arange(len(faces)), 3)
         lab_e = np.concatenate((edge_slot_e, edge_slot_e))
         lab_l = np.concatenate((r[edge_slot_f, 0], r[edge_slot_f, 1]))
-        el = np.unique(np.column_stack((lab_e, lab_l)), axis=0)
+        el = unique_rows(np.column_stack((lab_e, lab_l)))
         n_labels = np.bincount(el[:, 0], minlength=len(edges))
         shared_box = (box[edges[:, 0]] & box[edges[:, 1]]).sum(axis=1) >= 2
         line_edge = (n_labels >= 3) | shared_box
@@ -176,8 +176,8 @@ class RegionGeometry:
         # stay (as single surfaces pin their non-manifold edges)
         lo = np.minimum(r[:, 0], r[:, 1])[edge_slot_f]
         hi = np.maximum(r[:, 0], r[:, 1])[edge_slot_f]
-        _, grp, cnt = np.unique(np.column_stack((edge_slot_e, lo, hi)), axis=0,
-                                return_inverse=True, return_counts=True)
+        _, grp, cnt = unique_rows(np.column_stack((edge_slot_e, lo, hi)),
+                                  return_inverse=True, return_counts=True)
         contact = np.zeros(len(edges), dtype=bool)
         contact[edge_slot_e[cnt[grp.reshape(-1)] > 2]] = True
         self.contact_vertices = np.zeros(n, dtype=bool)
@@ -275,8 +275,7 @@ class RegionGeometry:
             face = np.tile(np.arange(len(f)), 3)
             lo, hi = r.min(axis=1)[face], r.max(axis=1)[face]
             keys = np.column_stack((e, lo, hi))
-            _, group, counts = np.unique(keys, axis=0, return_inverse=True,
-                                         return_counts=True)
+            _, group, counts = unique_rows(keys, return_inverse=True, return_counts=True)
             group = group.reshape(-1)
             two = counts[group] == 2
             order = np.argsort(group[two], kind="stable")
