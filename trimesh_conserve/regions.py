@@ -223,13 +223,13 @@ class RegionGeometry:
         """(B, K, 3) unit constraint rows of every vertex (zero rows as padding)."""
         uniq, N = self.region_normals(P, vertices)
         owner = self.pair_vertex[uniq]
-        pos = np.searchsorted(vertices, owner) if np.all(np.diff(vertices) > 0) else None
-        if pos is None:
-            inv = {v: i for i, v in enumerate(vertices.tolist())}  # pragma: no cover
-            pos = np.array([inv[v] for v in owner.tolist()])
+        row = np.full(self.n_points, -1, dtype=np.int64)
+        row[vertices] = np.arange(len(vertices))
+        pos = row[owner]
         k = int(np.diff(self.vr_offsets).max(initial=0))
         B = len(vertices)
         M = np.zeros((B, k + 3, 3))
+        # uniq is sorted by pair id, so by vertex: the place of each pair in its vertex
         rank_in = np.arange(len(uniq)) - np.searchsorted(owner, owner, side="left")
         norm = np.linalg.norm(N, axis=1)
         M[pos, rank_in] = N / np.where(norm > 0, norm, 1.0)[:, None]
