@@ -187,7 +187,7 @@ def test_the_channels_facies_volume():
 
 
 @pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
-@pytest.mark.parametrize("case", ["t_junction", "ball", "potts-small"])
+@pytest.mark.parametrize("case", ["t_junction", "ball", "potts-small", "potts-24"])
 def test_numba_and_numpy_agree(case, method):
     from trimesh_conserve.kernels import have_numba
 

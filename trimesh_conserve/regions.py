@@ -725,8 +725,11 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         coef = np.where(keep, coef, 0.0)
         c = np.einsum("bk,bkj->bj", coef, Vt)
         resid = np.abs(np.einsum("bmj,bj->bm", C, c) - G).max(axis=1)
-        scale = (np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1)
-                 * np.linalg.norm(c, axis=1))
+        # the size of the terms of the constraints: g_R sums products of the targets
+        # with N_R, and may cancel to round-off (targets that already conserve)
+        size = (np.linalg.norm(s1, axis=1) + np.linalg.norm(s2, axis=1)
+                + np.linalg.norm(c, axis=1))
+        scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
         ok = (rank <= 2) & (resid <= 1e-9 * np.maximum(scale, 1e-300))
         # in a box plane to round-off: exactly so
         d1 = np.where(g.box_axes[VI], 0.0, s1 + c)

@@ -279,7 +279,10 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 resid = max(resid, abs(res))
                 gmax = max(gmax, abs(G[m]))
                 cmax = max(cmax, np.sqrt(C[m, 0] ** 2 + C[m, 1] ** 2 + C[m, 2] ** 2))
-            scale = gmax + cmax * np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2)
+            # the size of the constraints' terms (g_R may cancel to round-off)
+            size = (np.sqrt((s1 * s1).sum()) + np.sqrt((s2 * s2).sum())
+                    + np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2))
+            scale = gmax + cmax * size
             if r > 2 or resid > 1e-9 * max(scale, 1e-300):
                 skipped[t] = 1
                 continue
