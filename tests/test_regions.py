@@ -155,7 +155,7 @@ def test_region_smoothing_errors():
     with pytest.raises(ValueError, match="faces of a trimesh.Trimesh"):
         tc.smooth(path, regions=regions)
     with pytest.raises(ValueError, match="takes no option"):
-        tc.smooth(mesh, regions=regions, weights="edge")
+        tc.smooth(mesh, regions=regions, feature_angle=30)
 
 
 def test_the_channels_facies_volume():
@@ -214,3 +214,25 @@ def test_history_has_the_worst_drift_and_region_volumes_on_request():
         assert {"drift", "max_move", "rejected", "skipped", "regions"} <= set(h)
         assert set(h["regions"]) == {0, 1, 2}
     assert s.history[-1]["regions"][0] == pytest.approx(256.0, rel=1e-14)
+
+
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
+def test_edge_weights_with_regions(method):
+    from trimesh_conserve.kernels import have_numba
+
+    lab = CASES["potts-small"]()
+    mesh, regions = tc.interfaces_from_labels(lab, spacing=(1.0, 0.5, 2.0))
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    outs = []
+    for backend in ["numpy"] + (["numba"] if have_numba() else []):
+        out = tc.smooth(mesh, method, regions=regions, weights="edge", sweeps=6,
+                        backend=backend)
+        after = tc.region_volumes(out, regions)
+        assert max(abs(after[k] / counts[k] - 1) for k in counts) < 6e-12
+        outs.append(out.vertices)
+    if len(outs) == 2:
+        np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-10)
+    umbrella = tc.smooth(mesh, method, regions=regions, sweeps=6)
+    assert not np.allclose(umbrella.vertices, outs[0])
+    with pytest.raises(ValueError, match="weights"):
+        tc.smooth(mesh, method, regions=regions, weights="cotangent")

@@ -29,7 +29,7 @@ import numpy as np
 
 from .kernels._batch import gather
 from .labels import check_regions, unique_rows
-from .options import check_bool, check_indices, check_relax
+from .options import check_bool, check_indices, check_relax, check_weights
 from .smoothers.base import Smoother
 from .tables import csr_offsets
 
@@ -340,12 +340,38 @@ def _guard_pair(geom, P, VI, new_i, VJ, new_j):
     return _turned(geom, P, VI, moves) | _turned(geom, P, VJ, moves)
 
 
-def _targets(geom, P, V):
-    """Centroid of the neighbours (rank 1) or midpoint of the line neighbours (rank 2)."""
+def _ring_sums(geom, P, V, weighted, skip=None):
+    """
+    Weights and weighted sums of every vertex's neighbours: unit weights, or inverse
+    edge lengths when ``weighted``. With ``skip`` (one vertex per row) that
+    neighbour's weight is returned apart and left out of the sums.
+
+    Returns
+    -------
+    total : (B,) float, sums : (B, 3) float, w_skip : (B,) float
+    """
     flat, seg, counts = gather(geom.vv_offsets, V)
     nb = geom.vv_indices[flat]
-    sums = np.add.reduceat(P[nb], seg, axis=0) if len(nb) else np.zeros((len(V), 3))
-    target = sums / np.maximum(counts, 1)[:, None]
+    owner = np.repeat(np.arange(len(V)), counts)
+    if weighted:
+        w = 1.0 / np.maximum(np.linalg.norm(P[nb] - P[V[owner]], axis=1), 1e-300)
+    else:
+        w = np.ones(len(nb))
+    hit = nb == skip[owner] if skip is not None else np.zeros(len(nb), dtype=bool)
+    total = np.bincount(owner, weights=w, minlength=len(V))
+    ws = np.where(hit, 0.0, w)
+    sums = np.column_stack([np.bincount(owner, weights=ws * P[nb, c], minlength=len(V))
+                            for c in range(3)])
+    return total, sums, np.bincount(owner, weights=np.where(hit, w, 0.0), minlength=len(V))
+
+
+def _targets(geom, P, V, weighted=False):
+    """
+    Weighted centroid of the neighbours (rank 1: unit or inverse-edge-length weights)
+    or midpoint of the line neighbours (rank 2).
+    """
+    total, sums, _ = _ring_sums(geom, P, V, weighted)
+    target = sums / np.maximum(total, 1e-300)[:, None]
     line = geom.rank[V] == 2
     ln = geom.line_nb[V[line]]
     target[line] = 0.5 * (P[ln[:, 0]] + P[ln[:, 1]])
@@ -386,7 +412,7 @@ class _RegionSmoother(Smoother):
         region_node_sweep(g.positions, sch.order, sch.offsets, g.faces, g.ridx,
                           len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
                           g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
-                          self.relax, RANK_RTOL, self.guard, moved, rej, skip)
+                          self.relax, self._weighted, RANK_RTOL, self.guard, moved, rej, skip)
         return (moved.max() if n else 0.0), int(rej.sum()), int(skip.sum())
 
     def _sweep(self):
@@ -473,6 +499,9 @@ class RegionNodeSmoother(_RegionSmoother):
       The label beyond the grid: not a region; its faces are the outer box.
     fixed : (k,) int or (n,) bool, optional
     relax : float in (0, 1]
+    weights : {"umbrella", "edge"}
+      Targets of interface vertices: the centroid of the neighbours, or their
+      inverse-edge-length weighted mean (line vertices always take the midpoint).
     guard : bool
       Refuse a move that would turn an incident face past its input orientation.
     backend : {"auto", "numba", "numpy"}
@@ -483,11 +512,13 @@ class RegionNodeSmoother(_RegionSmoother):
     method = "volume-node"
     conserves = "volume"
     compiled = True
-    options = ("regions", "outside", "fixed", "relax", "guard", "backend")
+    options = ("regions", "outside", "fixed", "relax", "weights", "guard", "backend")
 
-    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0, guard=True,
-                 backend="auto"):
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
+                 weights="umbrella", guard=True, backend="auto"):
         self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
+        self.weights = check_weights(weights, ("umbrella", "edge"))
+        self._weighted = weights == "edge"
         self._plan()
         self._start()
 
@@ -502,7 +533,7 @@ class RegionNodeSmoother(_RegionSmoother):
         # the constraints must not have gained rank since the set-up (exactness)
         nxt = np.take_along_axis(s, np.minimum(r, 2)[:, None], axis=1)[:, 0]
         ok = (r < 3) & (nxt <= RANK_RTOL * np.maximum(s[:, 0], 1e-300))
-        step = self.relax * (_targets(g, P, V) - P[V])
+        step = self.relax * (_targets(g, P, V, self._weighted) - P[V])
         d = np.zeros_like(step)
         for j in (1, 2):  # the null space: right singular vectors r .. 2
             keep = (j >= r)[:, None]
@@ -622,7 +653,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
             region_edge_sweep(P, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces,
                               g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
                               g.vv_indices, g.box_axes, g.line_nb, g.face_ref, self.relax,
-                              RANK_RTOL, self.guard, moved, rej, skip)
+                              self._weighted, RANK_RTOL, self.guard, moved, rej, skip)
             self.skipped += int(skip.sum())
             self._last_skipped = skipped_nodes + int(skip.sum())
             return max(m1, moved.max() if n else 0.0), r1 + int(rej.sum())
@@ -637,17 +668,18 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         s2 = np.zeros((len(E), 3))
         line = g.triple_edges[E]
         iface = ~line
-        if iface.any():  # joint umbrella targets, thesis eq. 4.3-4.4
+        singular = np.zeros(len(E), dtype=bool)
+        if iface.any():  # joint Laplacian targets, thesis eq. 4.3-4.4
             a, b = VI[iface], VJ[iface]
-            fa, sa, ca = gather(g.vv_offsets, a)
-            fb, sb, cb = gather(g.vv_offsets, b)
-            S1 = np.add.reduceat(P[g.vv_indices[fa]], sa, axis=0) - P[b]
-            S2 = np.add.reduceat(P[g.vv_indices[fb]], sb, axis=0) - P[a]
-            n1, n2 = ca[:, None].astype(float), cb[:, None].astype(float)
-            x1 = (n2 * S1 + S2) / (n1 * n2 - 1.0)
-            x2 = (x1 + S2) / n2
+            W1, S1, w = _ring_sums(g, P, a, self._weighted, skip=b)
+            W2, S2, _ = _ring_sums(g, P, b, self._weighted, skip=a)
+            den = W1 * W2 - w * w
+            bad = ~(den > 1e-13 * W1 * W2)  # an almost collapsed edge, weighted
+            x1 = (W2[:, None] * S1 + w[:, None] * S2) / np.where(bad, 1.0, den)[:, None]
+            x2 = (S2 + w[:, None] * x1) / W2[:, None]
             s1[iface] = x1 - P[a]
             s2[iface] = x2 - P[b]
+            singular[iface] = bad
         if line.any():  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
             a, b = VI[line], VJ[line]
             na, nb = g.line_nb[a], g.line_nb[b]
@@ -658,8 +690,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         s1 *= self.relax
         s2 *= self.relax
         # stay in the box planes an end lies on
-        s1 = np.where(g.box_axes[VI], 0.0, s1)
-        s2 = np.where(g.box_axes[VJ], 0.0, s2)
+        s1 = np.where(g.box_axes[VI] | singular[:, None], 0.0, s1)
+        s2 = np.where(g.box_axes[VJ] | singular[:, None], 0.0, s2)
         return s1, s2
 
     def _pair_moves(self, P, E, VI, VJ):

@@ -87,25 +87,42 @@ def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, mov
 
 
 @njit(cache=True)
-def _targets(P, v, vv_off, vv_idx, rank, line_nb):
+def _ring(P, v, vv_off, vv_idx, weighted, skip):
+    """Total weight, weighted sums without ``skip``, and the weight of ``skip``."""
+    total = sx = sy = sz = wskip = 0.0
+    for s in range(vv_off[v], vv_off[v + 1]):
+        u = vv_idx[s]
+        w = 1.0
+        if weighted:
+            dx = P[u, 0] - P[v, 0]
+            dy = P[u, 1] - P[v, 1]
+            dz = P[u, 2] - P[v, 2]
+            w = 1.0 / max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-300)
+        total += w
+        if u == skip:
+            wskip = w
+        else:
+            sx += w * P[u, 0]
+            sy += w * P[u, 1]
+            sz += w * P[u, 2]
+    return total, sx, sy, sz, wskip
+
+
+@njit(cache=True)
+def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
     if rank[v] == 2:
         a, b = line_nb[v, 0], line_nb[v, 1]
         return (0.5 * (P[a, 0] + P[b, 0]), 0.5 * (P[a, 1] + P[b, 1]),
                 0.5 * (P[a, 2] + P[b, 2]))
-    sx = sy = sz = 0.0
-    for s in range(vv_off[v], vv_off[v + 1]):
-        w = vv_idx[s]
-        sx += P[w, 0]
-        sy += P[w, 1]
-        sz += P[w, 2]
-    k = max(vv_off[v + 1] - vv_off[v], 1)
-    return sx / k, sy / k, sz / k
+    total, sx, sy, sz, _ = _ring(P, v, vv_off, vv_idx, weighted, -1)
+    total = max(total, 1e-300)
+    return sx / total, sy / total, sz / total
 
 
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, relax, rtol, guard, moved, rejected,
-                      skipped):
+                      box, rank, line_nb, face_ref, relax, weighted, rtol, guard, moved,
+                      rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
@@ -141,7 +158,7 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
             if r >= 3 or sv[min(r, 2)] > rtol * max(sv[0], 1e-300):
                 skipped[t] = 1
                 continue
-            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb)
+            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
             sx = relax * (tx - P[v, 0])
             sy = relax * (ty - P[v, 1])
             sz = relax * (tz - P[v, 2])
@@ -172,8 +189,8 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
 
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, relax, rtol, guard, moved,
-                      rejected, skipped):
+                      vv_off, vv_idx, box, line_nb, face_ref, relax, weighted, rtol, guard,
+                      moved, rejected, skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
@@ -190,24 +207,18 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 for c in range(3):
                     s1[c] = (2.0 * P[x0, c] + P[x3, c]) / 3.0 - P[i, c]
                     s2[c] = (P[x0, c] + 2.0 * P[x3, c]) / 3.0 - P[j, c]
-            else:  # joint umbrella targets (thesis eq. 4.3-4.4)
-                S1 = np.zeros(3)
-                S2 = np.zeros(3)
-                for s in range(vv_off[i], vv_off[i + 1]):
-                    w = vv_idx[s]
-                    if w != j:
-                        S1 += P[w]
-                for s in range(vv_off[j], vv_off[j + 1]):
-                    w = vv_idx[s]
-                    if w != i:
-                        S2 += P[w]
-                n1 = float(vv_off[i + 1] - vv_off[i])
-                n2 = float(vv_off[j + 1] - vv_off[j])
-                for c in range(3):
-                    x1 = (n2 * S1[c] + S2[c]) / (n1 * n2 - 1.0)
-                    x2 = (x1 + S2[c]) / n2
-                    s1[c] = x1 - P[i, c]
-                    s2[c] = x2 - P[j, c]
+            else:  # joint Laplacian targets (thesis eq. 4.3-4.4)
+                W1, a1, b1, c1, w = _ring(P, i, vv_off, vv_idx, weighted, j)
+                W2, a2, b2, c2, _ = _ring(P, j, vv_off, vv_idx, weighted, i)
+                S1 = np.array([a1, b1, c1])
+                S2 = np.array([a2, b2, c2])
+                den = W1 * W2 - w * w
+                if den > 1e-13 * W1 * W2:  # else an almost collapsed edge: no target
+                    for c in range(3):
+                        x1 = (W2 * S1[c] + w * S2[c]) / den
+                        x2 = (S2[c] + w * x1) / W2
+                        s1[c] = x1 - P[i, c]
+                        s2[c] = x2 - P[j, c]
             for c in range(3):
                 s1[c] = 0.0 if box[i, c] else relax * s1[c]
                 s2[c] = 0.0 if box[j, c] else relax * s2[c]
