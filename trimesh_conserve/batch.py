@@ -654,7 +654,7 @@ def labels_file(task):
             from .api import make_smoother
 
             opts = {k: v for k, v in (task.get("options") or {}).items()
-                    if k in ("relax", "guard", "backend", "lamb")}
+                    if k in ("relax", "guard", "backend", "lamb", "weights")}
             s = make_smoother(mesh, task.get("method"), regions=regions, outside=outside,
                               **opts)
             s.run(sweeps=sweeps, tol=task.get("tol"), progress=task.get("progress", False))
