@@ -1,0 +1,188 @@
+"""
+Denoising quality: how close each smoother brings a noisy mesh back to its clean
+surface, the conserving methods next to trimesh's own filters (and Open3D's or
+PyMeshLab's Taubin when installed), in the same run.
+
+Protocol: noise of 0.25 mean edge lengths (seeded), along the vertex normals or
+isotropic. The figure is the symmetric mean surface distance, in mean edge
+lengths: the mean of (smoothed vertices -> clean surface) and (clean vertices ->
+smoothed surface); the second term keeps a filter that collapses thin parts from
+looking good. Every method gets its best sweep (iteration) count from
+{1, 2, 3, 5, 8, 13, 20, 30, 50}. Prints the table and writes a PNG of error against
+sweeps per mesh.
+
+    python benchmarks/bench_denoise.py [--meshes fandisk torus ...] [--png FILE]
+"""
+
+import argparse
+import os
+
+import numpy as np
+import trimesh
+
+from _common import print_table
+
+import trimesh_conserve as tc
+
+COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
+SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared",
+                      "meshes")
+SAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "sample_meshes")
+
+
+def load_meshes(names):
+    """The clean meshes: shared ones when present, the project's samples, an icosphere."""
+    out = {}
+    shared = {"fandisk": "fandisk.obj", "torus": "torus.STL", "featuretype": "featuretype.STL",
+              "rabbit": "rabbit.obj", "bunny": "bunny.ply"}
+    for name in names:
+        if name == "icosphere":
+            out[name] = trimesh.creation.icosphere(4)
+        elif name in shared and os.path.exists(os.path.join(SHARED, shared[name])):
+            m = trimesh.load(os.path.join(SHARED, shared[name]), force="mesh")
+            m.merge_vertices()
+            if name == "rabbit":  # its largest closed body
+                bodies = [b for b in m.split(only_watertight=True)]
+                m = max(bodies, key=lambda b: len(b.faces)) if bodies else m
+            if name == "bunny":  # duplicate faces out; its holes stay (boundary fixed)
+                m.update_faces(m.unique_faces())
+                m.remove_unreferenced_vertices()
+            out[name] = m
+        elif os.path.exists(os.path.join(SAMPLES, name + ".ply")):
+            out[name] = trimesh.load(os.path.join(SAMPLES, name + ".ply"), force="mesh")
+    return out
+
+
+def add_noise(mesh, kind, seed=0, amount=0.25):
+    rng = np.random.default_rng(seed)
+    el = mesh.edges_unique_length.mean()
+    if kind == "normal":
+        d = mesh.vertex_normals * rng.normal(0, amount * el, (len(mesh.vertices), 1))
+    else:
+        d = rng.normal(0, amount * el / np.sqrt(3), mesh.vertices.shape)
+    return trimesh.Trimesh(mesh.vertices + d, mesh.faces, process=False)
+
+
+def distance(a, clean, el):
+    """Symmetric mean surface distance in mean edge lengths."""
+    _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
+    _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
+    return 0.5 * (d1.mean() + d2.mean()) / el
+
+
+def ours(noisy, method, clean, el):
+    """Distance and relative drift after every count of sweeps."""
+    s = tc.api.make_smoother(noisy, method)
+    out, drift, done = {}, {}, 0
+    for n in COUNTS:
+        s.run(sweeps=n - done)
+        done = n
+        out[n] = distance(s.to_trimesh(), clean, el)
+        drift[n] = s.history[-1]["drift"]
+    return out, drift
+
+
+def trimesh_filter(noisy, name, clean, el):
+    out, vol = {}, {}
+    for n in COUNTS:
+        m = noisy.copy()
+        if name == "laplacian":
+            trimesh.smoothing.filter_laplacian(m, lamb=0.5, iterations=n,
+                                               volume_constraint=False)
+        elif name == "taubin":
+            trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
+        else:
+            trimesh.smoothing.filter_humphrey(m, alpha=0.1, beta=0.5, iterations=n)
+        out[n] = distance(m, clean, el)
+        vol[n] = m.volume / noisy.volume - 1 if noisy.is_watertight else float("nan")
+    return out, vol
+
+
+def other_taubin(noisy, clean, el):
+    """Open3D's Taubin filter, when Open3D is installed."""
+    try:
+        import open3d as o3d
+    except ImportError:
+        return None
+    out, vol = {}, {}
+    for n in COUNTS:
+        m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(noisy.vertices),
+                                      o3d.utility.Vector3iVector(noisy.faces))
+        m = m.filter_smooth_taubin(number_of_iterations=n)
+        smoothed = trimesh.Trimesh(np.asarray(m.vertices), noisy.faces, process=False)
+        out[n] = distance(smoothed, clean, el)
+        vol[n] = smoothed.volume / noisy.volume - 1 if noisy.is_watertight else float("nan")
+    return out, vol
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--meshes", nargs="+",
+                    default=["icosphere", "torus", "fandisk", "featuretype", "rabbit",
+                             "bunny", "voxel_ball", "noisy_box"])
+    ap.add_argument("--noise", nargs="+", default=["normal", "isotropic"])
+    ap.add_argument("--png", default="bench_denoise.png")
+    args = ap.parse_args()
+    meshes = load_meshes(args.meshes)
+    rows, curves = [], {}
+    for name, clean in meshes.items():
+        el = clean.edges_unique_length.mean()
+        for kind in args.noise:
+            noisy = add_noise(clean, kind)
+            results = {}
+            for method in ("volume-node", "volume-edge", "tsur"):
+                results[method] = ours(noisy, method, clean, el)
+            for f in ("laplacian", "taubin", "humphrey"):
+                results["trimesh " + f] = trimesh_filter(noisy, f, clean, el)
+            o3d = other_taubin(noisy, clean, el)
+            if o3d is not None:
+                results["open3d taubin"] = o3d
+            curves[(name, kind)] = {k: v[0] for k, v in results.items()}
+
+            def best(keys):
+                k = min(keys, key=lambda k: min(results[k][0].values()))
+                n = min(results[k][0], key=results[k][0].get)
+                return k, n, results[k][0][n], results[k][1][n]
+
+            c = best(["volume-node", "volume-edge", "tsur"])
+            p = best([k for k in results if k.startswith(("trimesh", "open3d"))])
+            rows.append({
+                "mesh": name, "noise": kind, "vertices": len(clean.vertices),
+                "best conserving": f"{c[2]:.3f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
+                "best filter": f"{p[2]:.3f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
+                "ratio": f"{c[2] / p[2]:.2f}",
+            })
+            print(f"{name} / {kind}: " + ", ".join(
+                f"{k} {min(v[0].values()):.3f}" for k, v in results.items()), flush=True)
+    print()
+    print_table(rows, ["mesh", "noise", "vertices", "best conserving", "best filter", "ratio"])
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        keys = list(curves)
+        cols = 2
+        rows_n = (len(keys) + cols - 1) // cols
+        fig, axes = plt.subplots(rows_n, cols, figsize=(11, 3.2 * rows_n), squeeze=False)
+        for ax, key in zip(axes.ravel(), keys):
+            for method, values in curves[key].items():
+                style = "-" if method in ("volume-node", "volume-edge", "tsur") else "--"
+                ax.plot(list(values), list(values.values()), style, marker=".", label=method)
+            ax.set_xscale("log")
+            ax.set_title(f"{key[0]}, noise {key[1]}")
+            ax.set_xlabel("sweeps / iterations")
+            ax.set_ylabel("distance (edge lengths)")
+        axes.ravel()[0].legend(fontsize=7)
+        for ax in axes.ravel()[len(keys):]:
+            ax.set_visible(False)
+        fig.tight_layout()
+        fig.savefig(args.png, dpi=100)
+        print(f"\nplot: {args.png}")
+    except ImportError:
+        pass
+
+
+if __name__ == "__main__":
+    main()
