@@ -72,7 +72,7 @@ def distance(a, clean, el):
 
 def ours(noisy, method, clean, el):
     """Distance and relative drift after every count of sweeps."""
-    s = tc.api.make_smoother(noisy, method)
+    s = tc.api.make_smoother(noisy, method, non_manifold="pin")  # the bunny has such edges
     out, drift, done = {}, {}, 0
     for n in COUNTS:
         s.run(sweeps=n - done)
