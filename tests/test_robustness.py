@@ -168,3 +168,43 @@ def test_soup_far_from_the_origin_loads_welded(tmp_path):
                                str(tmp_path / f"o{len(extra)}.ply"), *extra],
                               capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
+
+
+def test_edges_run_twice_in_one_direction_are_held_with_pin():
+    # the bunny scan without its duplicate faces: edges shared by three or more faces,
+    # two of them running it in the same direction; their vertices must be held, or
+    # the ring vectors of their corners no longer give the exact volume change
+    m = noisy_sphere(3)
+    faces = np.vstack((m.faces, m.faces[10:11], m.faces[40:41]))  # repeated faces
+    bad = trimesh.Trimesh(m.vertices, faces, process=False)
+    with pytest.raises(ValueError, match="non_manifold='pin'"):
+        tc.smooth(bad, method="volume-node")
+    flipped = m.faces.copy()
+    flipped[10] = flipped[10][::-1]
+    with pytest.raises(ValueError, match="winding is inconsistent"):
+        tc.smooth(trimesh.Trimesh(m.vertices, flipped, process=False), method="volume-node")
+
+    def cones(x):
+        v = x.vertices
+        return np.einsum("ij,ij->i", v[x.faces[:, 0]],
+                         np.cross(v[x.faces[:, 1]], v[x.faces[:, 2]])).sum() / 6
+
+    for method in ("volume-node", "volume-edge", "tsur"):
+        for backend in ("numpy", "auto"):
+            s = tc.api.make_smoother(bad, method, non_manifold="pin", backend=backend)
+            s.run(sweeps=5)
+            out = s.to_trimesh()
+            held = np.unique(faces[-2:])
+            np.testing.assert_array_equal(out.vertices[held], bad.vertices[held])
+            assert abs(cones(out) / cones(bad) - 1) < 5e-12, (method, backend)
+
+
+def test_the_bunny_without_duplicate_faces_keeps_its_cone_volume():
+    from _helpers import shared_mesh_path
+
+    m = trimesh.load(shared_mesh_path("bunny.ply"), force="mesh")
+    m.update_faces(m.unique_faces())
+    m.remove_unreferenced_vertices()
+    s = tc.api.make_smoother(m, "volume-node", non_manifold="pin")
+    s.run(sweeps=2)
+    assert s.history[-1]["drift"] < 1e-13

@@ -126,6 +126,17 @@ class SurfaceTable:
         faces = np.ascontiguousarray(faces, dtype=it)
         self.faces = faces
         self.n_vertices = n
+        # an edge run twice in the same direction: the faces around it are not wound
+        # consistently, and a vertex's ring vectors no longer add up to the gradient of
+        # the enclosed volume, so no move there could keep it exactly
+        a = faces.astype(np.int64)
+        directed = np.concatenate((a[:, 0] * n + a[:, 1], a[:, 1] * n + a[:, 2],
+                                   a[:, 2] * n + a[:, 0]))
+        uniq, counts_d = np.unique(directed, return_counts=True)
+        twice = uniq[counts_d > 1]
+        # raised below by the construction (with non_manifold="raise"); held fixed with
+        # "pin", whatever the construction counts for such an edge
+        self._misoriented = np.column_stack((twice // n, twice % n))
         backend = check_backend(backend)
         built = None
         if backend == "numba" or (backend == "auto" and have_numba()):
@@ -144,6 +155,15 @@ class SurfaceTable:
         boundary_vertices[edges[boundary_edges].ravel()] = True
         nonmanifold_vertices = np.zeros(n, dtype=bool)
         nonmanifold_vertices[edges[nonmanifold_edges].ravel()] = True
+        # edges run twice in one direction count as non-manifold: their vertices are held
+        bad = getattr(self, "_misoriented", np.zeros((0, 2), dtype=np.int64))
+        if len(bad):
+            key = np.sort(bad, axis=1)
+            pos = np.searchsorted(edges[:, 0].astype(np.int64) * n + edges[:, 1],
+                                  key[:, 0] * n + key[:, 1])
+            nonmanifold_edges = nonmanifold_edges.copy()
+            nonmanifold_edges[np.clip(pos, 0, len(edges) - 1)] = True
+            nonmanifold_vertices[bad.ravel()] = True
         self.twin = twin
         self.halfedge_edge = halfedge_edge
         self.edges = edges
