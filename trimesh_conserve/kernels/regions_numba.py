@@ -13,6 +13,8 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 from numba import njit, prange
 
+from .surface_numba import _weighted_ring
+
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep"]
 
 _TINY = 1e-13
@@ -88,24 +90,20 @@ def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, mov
 
 @njit(cache=True)
 def _ring(P, v, vv_off, vv_idx, weighted, skip):
-    """Total weight, weighted sums without ``skip``, and the weight of ``skip``."""
-    total = sx = sy = sz = wskip = 0.0
+    """Total weight, weighted sums without ``skip``, and the weight of ``skip``: the
+    inverse-edge-length ring of the surface kernels, or unit weights."""
+    if weighted:
+        return _weighted_ring(P, v, vv_off, vv_idx, skip)
+    sx = sy = sz = wskip = 0.0
     for s in range(vv_off[v], vv_off[v + 1]):
         u = vv_idx[s]
-        w = 1.0
-        if weighted:
-            dx = P[u, 0] - P[v, 0]
-            dy = P[u, 1] - P[v, 1]
-            dz = P[u, 2] - P[v, 2]
-            w = 1.0 / max(np.sqrt(dx * dx + dy * dy + dz * dz), 1e-300)
-        total += w
         if u == skip:
-            wskip = w
+            wskip = 1.0
         else:
-            sx += w * P[u, 0]
-            sy += w * P[u, 1]
-            sz += w * P[u, 2]
-    return total, sx, sy, sz, wskip
+            sx += P[u, 0]
+            sy += P[u, 1]
+            sz += P[u, 2]
+    return float(vv_off[v + 1] - vv_off[v]), sx, sy, sz, wskip
 
 
 @njit(cache=True)
