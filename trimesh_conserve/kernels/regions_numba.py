@@ -13,7 +13,7 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 from numba import njit, prange
 
-from .surface_numba import _weighted_ring
+from .surface_numba import _weighted_ring, _tsur_lift
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep"]
 
@@ -336,34 +336,9 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             lab = tsur_label[e]
             a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
             a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
-            l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
-            l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
-            if l1 == 0.0 or l2 == 0.0:
-                skipped[t] = 1
-                continue
-            nx = a1x / l1 + a2x / l2
-            ny = a1y / l1 + a2y / l2
-            nz = a1z / l1 + a2z / l2
-            ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-            if ln <= _TINY:
-                skipped[t] = 1
-                continue
-            nx /= ln
-            ny /= ln
-            nz /= ln
-            h1 = 0.5 * ((P[i, 0] - P[j, 0]) * nx + (P[i, 1] - P[j, 1]) * ny
-                        + (P[i, 2] - P[j, 2]) * nz)
-            h2 = -h1
-            g1 = nx * a1x + ny * a1y + nz * a1z
-            g2 = nx * a2x + ny * a2y + nz * a2z
-            den = g1 + g2
-            if abs(den) <= _TINY * (l1 + l2):
-                skipped[t] = 1
-                continue
-            h = (h1 * g1 + h2 * g2) / den
-            s1 = relax * (h - h1)
-            s2 = relax * (h - h2)
-            if not np.isfinite(s1 + s2):
+            ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z,
+                                               relax)
+            if not ok:
                 skipped[t] = 1
                 continue
             d1 = np.array([s1 * nx, s1 * ny, s1 * nz])

@@ -264,6 +264,45 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                            np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
 
 
+@njit(cache=True, inline="always")
+def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
+    """
+    TSUR undulation removal of edge (i, j) with end area vectors A1, A2 (thesis
+    section 5.3): the common normal n = normalised(A1/|A1| + A2/|A2|) (eq. 5.2), the
+    heights h_i above the midpoint plane, and the moves s_i along n to the common
+    height ``h = (h1 g1 + h2 g2) / (g1 + g2)``, ``g_i = n . A_i``, which keeps the
+    volume exactly (the two moves are parallel). Returns ``(ok, nx, ny, nz, s1, s2)``;
+    ``ok`` is False for a degenerate edge or a non-finite move.
+    """
+    l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+    l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
+    if l1 == 0.0 or l2 == 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    nx = a1x / l1 + a2x / l2
+    ny = a1y / l1 + a2y / l2
+    nz = a1z / l1 + a2z / l2
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if ln <= _TINY:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    nx /= ln
+    ny /= ln
+    nz /= ln
+    h1 = (0.5 * (P[i, 0] - P[j, 0]) * nx + 0.5 * (P[i, 1] - P[j, 1]) * ny
+          + 0.5 * (P[i, 2] - P[j, 2]) * nz)
+    h2 = -h1
+    g1 = nx * a1x + ny * a1y + nz * a1z
+    g2 = nx * a2x + ny * a2y + nz * a2z
+    den = g1 + g2
+    if abs(den) <= _TINY * (l1 + l2):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    h = (h1 * g1 + h2 * g2) / den
+    s1 = relax * (h - h1)
+    s2 = relax * (h - h2)
+    if not np.isfinite(s1 + s2):  # never write a non-finite coordinate
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    return True, nx, ny, nz, s1, s2
+
+
 @njit(cache=True, parallel=True)
 def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                     relax, guard, moved, rejected):
@@ -296,36 +335,9 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
                 a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
                 r1 = np.inf
                 r2 = np.inf
-            l1 = np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
-            l2 = np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z)
-            if l1 == 0.0 or l2 == 0.0:
+            ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax)
+            if not ok:
                 continue
-            # thesis eq. 5.2: the star normal equals the area vector direction
-            nx = a1x / l1 + a2x / l2
-            ny = a1y / l1 + a2y / l2
-            nz = a1z / l1 + a2z / l2
-            ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-            if ln <= _TINY:
-                continue
-            nx /= ln
-            ny /= ln
-            nz /= ln
-            # heights above the midpoint plane
-            hx = 0.5 * (P[i, 0] - P[j, 0])
-            hy = 0.5 * (P[i, 1] - P[j, 1])
-            hz = 0.5 * (P[i, 2] - P[j, 2])
-            h1 = hx * nx + hy * ny + hz * nz
-            h2 = -h1
-            g1 = nx * a1x + ny * a1y + nz * a1z
-            g2 = nx * a2x + ny * a2y + nz * a2z
-            den = g1 + g2
-            if abs(den) <= _TINY * (l1 + l2):
-                continue
-            h = (h1 * g1 + h2 * g2) / den
-            s1 = relax * (h - h1)
-            s2 = relax * (h - h2)
-            if not np.isfinite(s1 + s2):
-                continue  # never write a non-finite coordinate
             new1x = P[i, 0] + s1 * nx
             new1y = P[i, 1] + s1 * ny
             new1z = P[i, 2] + s1 * nz
