@@ -21,7 +21,7 @@ from .potts import potts_grains
 from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
 from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
+    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
     Smoother, TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
     smooth_polygon_3d,
 )
@@ -31,7 +31,7 @@ __all__ = [
     "__version__", "smooth", "smooth_scene", "smooth_polygon_3d", "METHODS", "SURFACE_METHODS",
     "CURVE_METHODS", "CONSERVING_METHODS", "Smoother", "LaplacianSmoother",
     "TaubinSmoother", "GlobalLaplacianSmoother", "AreaNodeSmoother", "AreaEdgeSmoother",
-    "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "SurfaceTable",
+    "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "BilateralSmoother", "SurfaceTable",
     "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
     "region_meshes", "load_labels", "save_regions", "load_regions", "potts_grains",

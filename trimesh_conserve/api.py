@@ -47,7 +47,7 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
            weights=None, fixed=None, feature_angle=None, guard=None, backend=None,
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
            laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
-           regions=None, outside=None, lamb_line=None):
+           regions=None, outside=None, lamb_line=None, sigma=None, monotone=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -66,7 +66,7 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
       edge length (see :meth:`Smoother.run`).
     progress : bool
       Show a progress bar (tqdm) over the sweeps.
-    relax, weights, fixed, feature_angle, guard, backend, weld, non_manifold
+    relax, weights, fixed, feature_angle, guard, backend, weld, non_manifold, monotone
       Options of the conserving smoothers (see :class:`VolumeEdgeSmoother`;
       the curve methods take ``fixed``, ``relax``, ``guard`` and ``backend``).
     lamb, mu, pass_band, laplacian_weight, barycenter_weight, anchor_weight
@@ -78,6 +78,9 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
       the grid. Methods ``volume-edge`` (default) and ``volume-node`` keep every
       region's volume exactly; ``laplacian`` and ``taubin`` (with ``lamb_line``, the
       step of triple-line vertices) smooth as DREAM.3D does, conserving nothing.
+    sigma
+      Range of the normal weights of ``method="bilateral"``
+      (:class:`BilateralSmoother`), the feature-preserving denoiser.
 
       ``None`` means the method's default. An option that the method does not
       take raises a ``ValueError`` listing the ones it does.
@@ -99,7 +102,7 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold, lamb=lamb, mu=mu,
         pass_band=pass_band, laplacian_weight=laplacian_weight,
         barycenter_weight=barycenter_weight, anchor_weight=anchor_weight, regions=regions,
-        outside=outside, lamb_line=lamb_line)
+        outside=outside, lamb_line=lamb_line, sigma=sigma, monotone=monotone)
     if isinstance(obj, trimesh.Scene):
         if fixed is not None:
             raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "

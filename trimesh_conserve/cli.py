@@ -30,6 +30,13 @@ def _add_smoothing_options(p):
                         "(or raises it), or moves nothing by more than TOL x mean edge length")
     p.add_argument("--feature-angle", type=float, default=None, metavar="DEG",
                    help="keep creases sharper than DEG degrees (meshes)")
+    p.add_argument("--sigma", type=float, default=None,
+                   help="bilateral: range of the normal weights (default 0.35, about 20 "
+                        "degrees); larger smooths more and keeps fewer creases")
+    p.add_argument("--allow-rougher", action="store_true",
+                   help="keep sweeps that raise the mean dihedral angle (by default such a "
+                        "sweep is undone and smoothing stops: a clean mesh never gets "
+                        "rougher)")
     p.add_argument("--no-guard", action="store_true",
                    help="do not refuse moves that would invert faces")
     p.add_argument("--backend", choices=BACKENDS, default=None)
@@ -54,9 +61,11 @@ def _add_smoothing_options(p):
 def _options(args):
     opts = {"relax": args.relax, "feature_angle": args.feature_angle,
             "backend": args.backend, "non_manifold": args.non_manifold,
-            "weights": args.weights}
+            "weights": args.weights, "sigma": args.sigma}
     if args.no_guard:
         opts["guard"] = False
+    if getattr(args, "allow_rougher", False):
+        opts["monotone"] = False
     if getattr(args, "no_weld", False):
         opts["weld"] = False
     return {k: v for k, v in opts.items() if v is not None}

@@ -158,9 +158,17 @@ class SurfaceGeometry:
     def n_points(self):
         return self.table.n_vertices
 
-    def roughness(self):
+    def roughness(self, kernels=None):
         """Mean dihedral angle (degrees) of the current positions."""
-        return float(np.nanmean(self.table.dihedral_angles(self.positions)))
+        if kernels is None:
+            return float(np.nanmean(self.table.dihedral_angles(self.positions)))
+        t = self.table
+        if not hasattr(self, "_inner_faces"):
+            inner = ~t.boundary_edges & ~t.nonmanifold_edges
+            self._inner_faces = (np.ascontiguousarray(t.edge_faces[inner, 0]),
+                                 np.ascontiguousarray(t.edge_faces[inner, 1]))
+        f0, f1 = self._inner_faces
+        return float(kernels.mean_dihedral(self.positions, t.faces, f0, f1))
 
     def quantity(self, kernels=None, positions=None):
         """Signed (cone) volume about the initial centroid, the local origin."""

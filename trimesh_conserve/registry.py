@@ -19,7 +19,7 @@ from .regions import (
     RegionTsurSmoother,
 )
 from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
+    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
     TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
 )
 
@@ -40,6 +40,7 @@ REGISTRY = {
     ("volume-node", "surface"): VolumeNodeSmoother,
     ("volume-edge", "surface"): VolumeEdgeSmoother,
     ("tsur", "surface"): TsurSmoother,
+    ("bilateral", "surface"): BilateralSmoother,
     # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
     ("tsur", "curve"): AreaEdgeSmoother,
     # multi-region interface meshes (a Trimesh with `regions=`)

@@ -30,8 +30,8 @@ from numba import njit, prange
 from .guard_numba import (_SAFE, _area_and_ring, _area_ring_radius, _cross, _faces_flip,
                           _move_pair)
 
-__all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "signed_volume",
-           "mean_edge_length"]
+__all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
+           "signed_volume", "mean_edge_length", "mean_dihedral"]
 
 _TINY = 1e-13
 
@@ -353,6 +353,87 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
 
 
 @njit(cache=True, parallel=True)
+def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, guard, moved, rejected):
+    """
+    Edge operations toward given targets ``T`` (n, 3), in exact form: the pair move
+    of ``sweep_volume_edge`` with ``d_i = relax (T_i - X_i)`` in place of the joint
+    Laplacian moves. The common shift ``h u`` removes what the pair would change of
+    the volume (the pair's mean move along its area vector) and keeps the rest, so
+    any target field (a better filter's output) is followed exactly conserving.
+    """
+    for bt in range(len(offsets) - 1):
+        lo = offsets[bt]
+        hi = offsets[bt + 1]
+        for t in prange(lo, hi):
+            e = order[t]
+            moved[t] = 0.0
+            rejected[t] = 0
+            i = edges[e, 0]
+            j = edges[e, 1]
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
+            d1x = relax * (T[i, 0] - P[i, 0])
+            d1y = relax * (T[i, 1] - P[i, 1])
+            d1z = relax * (T[i, 2] - P[i, 2])
+            d2x = relax * (T[j, 0] - P[j, 0])
+            d2y = relax * (T[j, 1] - P[j, 1])
+            d2z = relax * (T[j, 2] - P[j, 2])
+            pa = wings[e, 0]
+            pb = wings[e, 1]
+            vx = P[pa, 0] - P[pb, 0]
+            vy = P[pa, 1] - P[pb, 1]
+            vz = P[pa, 2] - P[pb, 2]
+            cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
+            Ax = a1x + a2x + cx
+            Ay = a1y + a2y + cy
+            Az = a1z + a2z + cz
+            norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+            scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+                     + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
+            if norm_a <= _TINY * scale or norm_a == 0.0:
+                continue
+            wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
+            h = -(d1x * a1x + d1y * a1y + d1z * a1z
+                  + d2x * a2x + d2y * a2y + d2z * a2z
+                  + d2x * wx + d2y * wy + d2z * wz) / norm_a
+            ux = Ax / norm_a
+            uy = Ay / norm_a
+            uz = Az / norm_a
+            d1x += h * ux
+            d1y += h * uy
+            d1z += h * uz
+            d2x += h * ux
+            d2y += h * uy
+            d2z += h * uz
+            if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
+                continue  # never write a non-finite coordinate
+            new1x = P[i, 0] + d1x
+            new1y = P[i, 1] + d1y
+            new1z = P[i, 2] + d1z
+            new2x = P[j, 0] + d2x
+            new2y = P[j, 1] + d2y
+            new2z = P[j, 2] + d2z
+            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
+                rejected[t] = 1
+                continue
+            moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                           np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+
+
+@njit(cache=True, parallel=True)
 def signed_volume(P, faces, ox, oy, oz):
     """Signed volume of the triangles as cones from (ox, oy, oz)."""
     total = 0.0
@@ -380,3 +461,31 @@ def mean_edge_length(P, edges):
         dz = P[a, 2] - P[b, 2]
         total += np.sqrt(dx * dx + dy * dy + dz * dz)
     return total / max(len(edges), 1)
+
+
+@njit(cache=True)
+def _unit_normal(P, faces, f):
+    a = faces[f, 0]
+    b = faces[f, 1]
+    c = faces[f, 2]
+    nx, ny, nz = _cross(P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2],
+                        P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2])
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if ln > 0.0:
+        return nx / ln, ny / ln, nz / ln
+    return nx, ny, nz
+
+
+@njit(cache=True, parallel=True)
+def mean_dihedral(P, faces, f0, f1):
+    """
+    Mean angle in degrees between the normals of the face pairs ``(f0[k], f1[k])``
+    (the two faces of every interior manifold edge); 0 for no pairs.
+    """
+    total = 0.0
+    for k in prange(len(f0)):
+        ax, ay, az = _unit_normal(P, faces, f0[k])
+        bx, by, bz = _unit_normal(P, faces, f1[k])
+        cos = min(max(ax * bx + ay * by + az * bz, -1.0), 1.0)
+        total += np.arccos(cos)
+    return np.degrees(total / len(f0)) if len(f0) else 0.0

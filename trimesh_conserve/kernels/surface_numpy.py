@@ -10,8 +10,8 @@ import numpy as np
 from ._batch import CHUNK, batches as _batches, dot as _dot, gather as _gather
 from .guard_numpy import _area_and_ring, _faces_flip
 
-__all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "signed_volume",
-           "mean_edge_length"]
+__all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
+           "signed_volume", "mean_edge_length", "mean_dihedral"]
 
 _TINY = 1e-13
 
@@ -89,6 +89,19 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
         rejected[lo:hi] = bad
 
 
+def _exact_pair(P, wings, A1, A2, d1, d2):
+    """The common shift h u that makes the pair moves d1, d2 keep the volume exactly."""
+    v = P[wings[:, 0]] - P[wings[:, 1]]
+    A = A1 + A2 + np.cross(v, d1 - d2)
+    norm_a = np.sqrt(_dot(A, A))
+    scale = np.sqrt(_dot(A1, A1)) + np.sqrt(_dot(A2, A2))
+    ok = (norm_a > _TINY * scale) & (norm_a != 0.0)
+    safe = np.where(ok, norm_a, 1.0)
+    h = -(_dot(d1, A1) + _dot(d2, A2) + _dot(d2, np.cross(v, d1))) / safe
+    u = A / safe[:, None]
+    return ok, d1 + h[:, None] * u, d2 + h[:, None] * u
+
+
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                       relax, weighted, guard, moved, rejected):
     def propose(i, j, Es):
@@ -111,17 +124,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
         x2 = (s2 + w * x1) / w2  # thesis eq. 4.4
         d1 = relax * (x1 - P[i])  # thesis eq. 4.5
         d2 = relax * (x2 - P[j])
-        v = P[wings[Es, 0]] - P[wings[Es, 1]]
-        A = A1 + A2 + np.cross(v, d1 - d2)
-        norm_a = np.sqrt(_dot(A, A))
-        scale = np.sqrt(_dot(A1, A1)) + np.sqrt(_dot(A2, A2))
-        ok = (norm_a > _TINY * scale) & (norm_a != 0.0) & regular
-        safe = np.where(ok, norm_a, 1.0)
-        h = -(_dot(d1, A1) + _dot(d2, A2) + _dot(d2, np.cross(v, d1))) / safe
-        u = A / safe[:, None]
-        d1 = d1 + h[:, None] * u
-        d2 = d2 + h[:, None] * u
-        return ok, d1, d2
+        ok, d1, d2 = _exact_pair(P, wings[Es], A1, A2, d1, d2)
+        return ok & regular, d1, d2
 
     _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
                  rejected, propose)
@@ -153,6 +157,17 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
     _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
                  rejected, propose)
 
+def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, guard, moved, rejected):
+    def propose(i, j, Es):
+        A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
+        A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]
+        return _exact_pair(P, wings[Es], A1, A2, relax * (T[i] - P[i]), relax * (T[j] - P[j]))
+
+    _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
+                 rejected, propose)
+
+
 def signed_volume(P, faces, ox, oy, oz):
     o = np.array([ox, oy, oz])
     total = 0.0
@@ -165,3 +180,14 @@ def signed_volume(P, faces, ox, oy, oz):
 def mean_edge_length(P, edges):
     d = P[edges[:, 0]] - P[edges[:, 1]]
     return float(np.sqrt(_dot(d, d)).sum() / max(len(edges), 1))
+
+
+def mean_dihedral(P, faces, f0, f1):
+    if not len(f0):
+        return 0.0
+    tri = P[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.sqrt(_dot(n, n))
+    n /= np.where(ln > 0.0, ln, 1.0)[:, None]
+    cos = np.clip(_dot(n[f0], n[f1]), -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos).mean()))

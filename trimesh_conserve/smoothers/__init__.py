@@ -2,11 +2,12 @@
 
 from .area import AreaEdgeSmoother, AreaNodeSmoother, smooth_polygon_3d
 from .base import Smoother
+from .bilateral import BilateralSmoother
 from .laplacian import GlobalLaplacianSmoother, LaplacianSmoother, TaubinSmoother
 from .volume import TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother
 
 __all__ = [
     "Smoother", "LaplacianSmoother", "TaubinSmoother", "GlobalLaplacianSmoother",
     "AreaNodeSmoother", "AreaEdgeSmoother", "VolumeNodeSmoother", "VolumeEdgeSmoother",
-    "TsurSmoother", "smooth_polygon_3d",
+    "TsurSmoother", "BilateralSmoother", "smooth_polygon_3d",
 ]

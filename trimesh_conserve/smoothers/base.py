@@ -21,6 +21,9 @@ from ..options import check_sweeps, check_tol
 
 __all__ = ["Smoother"]
 
+#: a sweep "raises" the roughness when it grows by more than this, relatively
+_RAISED = 1e-9
+
 
 class Smoother:
     """
@@ -47,6 +50,10 @@ class Smoother:
     conserves = None
     #: keyword options of the constructor (what ``tc.smooth`` accepts for it)
     options = ()
+    #: undo a sweep that raises the roughness, and stop (set by the constructor)
+    monotone = False
+    #: True once a sweep was undone by ``monotone``: later sweeps move nothing
+    converged = False
 
     def _setup(self, geometry, *, fixed, feature_angle, backend, weld=True,
                non_manifold="raise"):
@@ -57,6 +64,7 @@ class Smoother:
         self.kernels = get_backend(backend)  # checks the name
         self.backend = self.kernels.name
         self.history = []
+        self._rough = None
 
     def _start(self):
         """Record the conserved quantity at the start; called last by every constructor."""
@@ -66,6 +74,10 @@ class Smoother:
     # -- the conserved quantity
     def _quantity(self):
         return self.geometry.quantity(self.kernels)
+
+    def roughness(self):
+        """Roughness of the current positions (mean dihedral or turning angle, degrees)."""
+        return self.geometry.roughness()
 
     def _drift(self, q):
         q0 = self._q0
@@ -89,9 +101,24 @@ class Smoother:
         entry : dict
           The history entry of this sweep.
         """
+        undone = False
         with self.kernels.threads_for(self.geometry.n_points):
             t0 = time.perf_counter()
-            max_move, rejected = self._sweep()
+            if self.converged:
+                max_move, rejected = 0.0, 0
+            elif self.monotone:
+                if self._rough is None:
+                    self._rough = self.roughness()
+                saved = self.geometry.positions.copy()
+                max_move, rejected = self._sweep()
+                rough = self.roughness()
+                if rough > self._rough * (1.0 + _RAISED):  # rougher: undo it, exactly
+                    self.geometry.positions[...] = saved
+                    max_move, undone, self.converged = 0.0, True, True
+                else:
+                    self._rough = rough
+            else:
+                max_move, rejected = self._sweep()
             seconds = time.perf_counter() - t0
             q = self._quantity()
         entry = {
@@ -102,6 +129,9 @@ class Smoother:
             "rejected": int(rejected),
             "seconds": seconds,
         }
+        if self.monotone:
+            entry["roughness"] = self._rough
+            entry["undone"] = undone
         self.history.append(entry)
         return entry
 
@@ -141,12 +171,17 @@ class Smoother:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=sweeps, desc=self.method, unit="sweep", leave=False)
-        rough = self.geometry.roughness() if tol is not None else None
+        rough = self.roughness() if tol is not None else None
         try:
             for _ in range(sweeps):
+                if self.converged:
+                    break
                 entry = self.sweep()
+                if entry.get("undone"):
+                    break
                 if tol is not None:
-                    last, rough = rough, self.geometry.roughness()
+                    last = rough
+                    rough = entry["roughness"] if self.monotone else self.roughness()
                     entry["roughness"] = rough
                 if callback is not None:
                     callback(entry, self)

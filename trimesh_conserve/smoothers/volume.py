@@ -63,6 +63,13 @@ _PARAMETERS = """\
     non_manifold : {"raise", "pin"}
       Edges with more than two faces raise a ValueError, or (``"pin"``) have their
       end points held fixed while the rest is smoothed exactly.
+    monotone : bool
+      Undo a sweep that raises the mean dihedral angle (exactly: the positions
+      before it are restored) and stop there, so that smoothing never makes a mesh
+      rougher; ``history`` then marks the sweep ``undone`` and ``converged`` is set.
+      Off by default: rounding a cube or a voxel staircase toward a sphere raises
+      the mean dihedral angle (flat faces gain curvature) and is what these methods
+      are for.
 """
 
 
@@ -86,15 +93,16 @@ class _VolumeSmoother(Smoother):
     kinds = ("surface",)
     conserves = "volume"
     options = ("relax", "weights", "fixed", "feature_angle", "guard", "backend", "weld",
-               "non_manifold")
+               "non_manifold", "monotone")
 
     def __init__(self, geometry, *, relax=1.0, weights="umbrella", fixed=None,
                  feature_angle=None, guard=True, backend="auto", weld=True,
-                 non_manifold="raise"):
+                 non_manifold="raise", monotone=False):
         self._setup(geometry, fixed=fixed, feature_angle=feature_angle, backend=backend,
                     weld=weld, non_manifold=non_manifold)
         self.relax = check_relax(relax)
         self.guard = check_bool(guard, "guard")
+        self.monotone = check_bool(monotone, "monotone")
         hint = (" (cotangent targets are not available in the conserving methods)"
                 if weights == "cotangent" else "")
         self.weights = check_weights(weights, ("umbrella", "edge"), hint)
@@ -105,6 +113,10 @@ class _VolumeSmoother(Smoother):
         self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
         self._plan()
         self._start()
+
+    def roughness(self):
+        """Mean dihedral angle (degrees) of the current positions (compiled)."""
+        return self.geometry.roughness(self.kernels)
 
     def _plan(self):  # pragma: no cover - abstract
         """Build the schedules of one sweep."""

@@ -1,0 +1,179 @@
+"""
+Feature-preserving denoising that keeps the volume exactly (``method="bilateral"``).
+
+Each sweep computes a target for every vertex with a good non-conserving filter,
+then follows the targets with exact edge operations:
+
+1. **Normal filtering** (Zheng et al. 2011, local iterative form): every face normal
+   becomes the normalised sum over the faces sharing a vertex with it (itself
+   included) of ``a_j W_s(|c_i - c_j|) W_r(|n_i - n_j|) n_j``, with ``a`` the face
+   areas, ``c`` the centroids and Gaussian weights ``W_s`` (sigma: the mean distance
+   between the centroids of neighbouring faces of the input) and ``W_r`` (sigma
+   ``sigma``). Across a crease the normals differ by more than ``sigma``, so a crease
+   stays sharp; noise is averaged away. ``NORMAL_ITERATIONS`` passes per sweep.
+2. **Vertex update** (Sun et al. 2007): ``x_i += (1/|F_i|) sum over faces f of i of
+   n_f (n_f . (c_f - x_i))``, ``VERTEX_ITERATIONS`` passes, moves the vertices so that
+   the faces become normal to the filtered normals. These positions are the targets.
+3. **Exact following**: on every edge in turn (independent edges in parallel), both
+   ends move by ``relax`` times the way to their targets plus the common shift
+   ``h u`` of the volume-edge method (thesis Alg 5 in exact form), which removes what
+   the pair would change of the volume and keeps the rest. The volume of every body
+   is kept to round-off; the filter's shrinkage is what is removed.
+
+Steps 1 and 2 are the same vectorised array code for both backends; step 3 is a
+compiled kernel with its numpy twin (``sweep_target_edge``).
+
+References
+----------
+.. [1] Y. Zheng, H. Fu, O. K.-C. Au, C.-L. Tai, "Bilateral normal filtering for mesh
+   denoising", IEEE TVCG 17 (2011) 1521-1530.
+.. [2] X. Sun, P. L. Rosin, R. Martin, F. Langbein, "Fast and effective
+   feature-preserving mesh denoising", IEEE TVCG 13 (2007) 925-938.
+.. [3] A. Kuprat, A. Khamayseh, D. George, L. Larkey, "Volume conserving smoothing
+   for piecewise linear curves, surfaces, and triple lines", J. Comput. Phys. 172
+   (2001) 99-118.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..options import check_positive
+from .volume import _VolumeSmoother
+
+__all__ = ["BilateralSmoother", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
+
+#: normal-filtering passes per sweep
+NORMAL_ITERATIONS = 2
+#: vertex-update passes per sweep
+VERTEX_ITERATIONS = 3
+
+
+def _face_frames(P, faces):
+    """Unit normals, areas and centroids of the faces."""
+    a = P[faces[:, 0]]
+    cr = np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+    area = np.sqrt(np.einsum("ij,ij->i", cr, cr))
+    n = cr / np.where(area > 0.0, area, 1.0)[:, None]
+    return n, 0.5 * area, (a + P[faces[:, 1]] + P[faces[:, 2]]) / 3.0
+
+
+class BilateralSmoother(_VolumeSmoother):
+    """
+    Bilateral normal filtering followed exactly: feature-preserving denoising that
+    keeps the volume to round-off (Zheng et al. 2011, Sun et al. 2007, made exact
+    with the pair moves of Kuprat et al. 2001).
+
+    Each sweep filters the face normals (``NORMAL_ITERATIONS`` bilateral passes over
+    the faces sharing a vertex), moves copies of the vertices so that the faces
+    become normal to them (``VERTEX_ITERATIONS`` passes): these are the targets. Then
+    every interior edge moves both its ends toward their targets by ``relax`` times
+    the way, plus the common shift along the pair's area vector that keeps the
+    volume exactly. Creases and corners whose normals differ by more than ``sigma``
+    stay sharp, so the method suits scanned and CAD meshes; it does not remove
+    voxel staircases, whose steps are creases too (use ``volume-edge`` for those).
+    On a clean mesh the targets are the vertices themselves, so it moves little.
+
+    Parameters
+    ----------
+    geometry : trimesh.Trimesh
+      Consistently wound; closed (positive volume) or open.
+    relax : float in (0, 1]
+      Fraction of the way to the target taken by each edge operation.
+    sigma : float
+      Range of the normal weights, as a distance between unit normals (0.35 is
+      about 20 degrees): larger smooths more and keeps fewer creases.
+    fixed : (k,) int or (N,) bool, optional
+      Vertices (indices of ``mesh.vertices``) that must not move.
+    guard : bool
+      Refuse moves that would flip or collapse an incident face.
+    backend : {"auto", "numba", "numpy"}
+    weld : bool
+      Weld vertices at the same position (UV seams) for topology.
+    non_manifold : {"raise", "pin"}
+      Edges with more than two faces raise a ValueError, or have their end points
+      held fixed.
+    monotone : bool
+      Undo a sweep that raises the mean dihedral angle and stop there.
+
+    Examples
+    --------
+    >>> import numpy as np, trimesh, trimesh_conserve as tc
+    >>> m = trimesh.creation.box()
+    >>> m = m.subdivide().subdivide()
+    >>> rng = np.random.default_rng(0)
+    >>> m.vertices += rng.normal(0, 0.01, m.vertices.shape)
+    >>> s = tc.BilateralSmoother(m).run(10)
+    >>> bool(abs(s.to_trimesh().volume / m.volume - 1) < 1e-12)
+    True
+    """
+
+    method = "bilateral"
+    options = ("relax", "sigma", "fixed", "guard", "backend", "weld", "non_manifold",
+               "monotone")
+
+    def __init__(self, geometry, *, relax=1.0, sigma=0.25, fixed=None, guard=True,
+                 backend="auto", weld=True, non_manifold="raise", monotone=True):
+        self.sigma = check_positive(sigma, "sigma")
+        super().__init__(geometry, relax=relax, fixed=fixed, guard=guard, backend=backend,
+                         weld=weld, non_manifold=non_manifold, monotone=monotone)
+
+    def _plan(self):
+        t = self._t
+        self._edges = self._edge_plan()
+        faces = t.faces
+        nf, n = len(faces), t.n_vertices
+        rows = np.repeat(np.arange(nf), 3)
+        vf = sp.csr_matrix((np.ones(3 * nf), (rows, faces.ravel())), shape=(nf, n))
+        # faces sharing a vertex with each face, itself included
+        pairs = (vf @ vf.T).tocsr()
+        pairs.sort_indices()
+        self._pairs = pairs
+        self._pair_rows = np.repeat(np.arange(nf), np.diff(pairs.indptr))
+        self._pair_cols = pairs.indices
+        # vertex update: x_i += (1/|F_i|) sum_f n_f (n_f . (c_f - x_i))
+        deg = np.bincount(faces.ravel(), minlength=n).astype(np.float64)
+        self._vf_mean = sp.csr_matrix(
+            (1.0 / np.maximum(deg, 1.0)[faces.ravel()], (faces.ravel(), rows)), shape=(n, nf))
+        self._vf_t = vf.T.tocsr()
+        _, _, cen = _face_frames(self.geometry.positions, faces)
+        d = cen[self._pair_rows] - cen[self._pair_cols]
+        d = np.sqrt(np.einsum("ij,ij->i", d, d))
+        off = self._pair_rows != self._pair_cols
+        self._sigma_s = float(d[off].mean()) if off.any() else 1.0
+
+    def targets(self, positions=None):
+        """
+        The filter's target positions for the current (or given) positions: the
+        bilateral normal filter, then the vertex update.
+        """
+        P = self.geometry.positions if positions is None else positions
+        faces, r, c = self._t.faces, self._pair_rows, self._pair_cols
+        n, area, cen = _face_frames(P, faces)
+        d = cen[r] - cen[c]
+        spatial = area[c] * np.exp(-np.einsum("ij,ij->i", d, d) / (2.0 * self._sigma_s ** 2))
+        W = self._pairs.copy()
+        for _ in range(NORMAL_ITERATIONS):
+            dn = n[r] - n[c]
+            W.data = spatial * np.exp(-np.einsum("ij,ij->i", dn, dn) / (2.0 * self.sigma ** 2))
+            m = W @ n
+            norm = np.sqrt(np.einsum("ij,ij->i", m, m))
+            n = np.where(norm[:, None] > 0.0, m / np.where(norm > 0.0, norm, 1.0)[:, None], n)
+        X = P.copy()
+        for _ in range(VERTEX_ITERATIONS):
+            cen = (X[faces[:, 0]] + X[faces[:, 1]] + X[faces[:, 2]]) / 3.0
+            # sum over faces f of i of n_f (n_f . c_f) - n_f n_f^T x_i, per vertex
+            nc = np.einsum("ij,ij->i", n, cen)
+            rhs = self._vf_mean @ (n * nc[:, None])
+            nn = np.einsum("fi,fj->fij", n, n).reshape(len(n), 9)
+            M = (self._vf_mean @ nn).reshape(-1, 3, 3)
+            X = X + rhs - np.einsum("vij,vj->vi", M, X)
+        return X
+
+    def _sweep(self):
+        t, g, p = self._t, self.geometry, self._edges
+        T = self.targets()
+        s = p.schedule
+        self.kernels.sweep_target_edge(
+            g.positions, T, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
+            t.vf_next, t.vf_prev, self.vf_ref, self.relax, self.guard, p.moved, p.rejected)
+        return p.summary()
