@@ -21,7 +21,8 @@ from .potts import potts_grains
 from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
 from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
+    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother,
+    LaplacianSmoother,
     Smoother, TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
     smooth_polygon_3d,
 )

@@ -19,7 +19,8 @@ from .regions import (
     RegionTsurSmoother,
 )
 from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother, LaplacianSmoother,
+    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother,
+    LaplacianSmoother,
     TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
 )
 
