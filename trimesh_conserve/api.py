@@ -58,8 +58,10 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     method : str, optional
       One of :data:`METHODS`; default ``"volume-edge"`` for meshes and ``"area-edge"``
       for paths.
-    sweeps : int
-      Number of sweeps (every local operation once per sweep).
+    sweeps : int or "auto"
+      Number of sweeps (every local operation once per sweep); ``"auto"`` (meshes,
+      volume-conserving methods) sweeps until the surface has moved by the noise
+      level estimated from the input (:func:`noise_level`, :meth:`Smoother.run`).
     tol : float, optional
       Stop early when a sweep lowers the roughness by less than ``tol`` times
       itself (or raises it), or moves no point by more than ``tol`` times the mean

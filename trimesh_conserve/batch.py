@@ -648,7 +648,7 @@ def labels_file(task):
         counts = label_counts(labels)
         voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
         before = region_volumes(mesh, regions, outside=outside)
-        sweeps = int(task.get("sweeps") or 0)
+        sweeps = task.get("sweeps") or 0
         smoothed, history, s = mesh, [], None
         if sweeps:
             from .api import make_smoother

@@ -22,7 +22,9 @@ def _add_smoothing_options(p):
     p.add_argument("--method", choices=METHODS, default=None,
                    help="smoothing method (default: volume-edge for meshes, area-edge "
                         "for 2-D drawings)")
-    p.add_argument("--sweeps", type=int, default=10, help="number of sweeps (default 10)")
+    p.add_argument("--sweeps", type=_sweeps_arg, default=10,
+                   help="number of sweeps (default 10), or 'auto': until the surface has "
+                        "moved by the noise level estimated from the input (meshes)")
     p.add_argument("--relax", type=float, default=None,
                    help="under-relaxation factor in (0, 1] (conserving methods)")
     p.add_argument("--tol", type=float, default=None,
@@ -56,6 +58,18 @@ def _add_smoothing_options(p):
     p.add_argument("--overwrite", action="store_true",
                    help="allow replacing existing files (never implied)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+
+def _sweeps_arg(text):
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number or 'auto', got {text!r}")
+    if value < 0:
+        raise argparse.ArgumentTypeError("--sweeps must be >= 0")
+    return value
 
 
 def _options(args):
@@ -407,7 +421,7 @@ def main(argv=None):
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
-    if hasattr(args, "sweeps") and args.sweeps < 0:
+    if isinstance(getattr(args, "sweeps", None), int) and args.sweeps < 0:
         parser.error("--sweeps must be >= 0")
     if getattr(args, "jobs", None) is not None and args.jobs < 1:
         parser.error("--jobs must be >= 1")

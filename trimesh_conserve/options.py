@@ -45,10 +45,13 @@ def check_relax(relax):
     return r
 
 
-def check_sweeps(sweeps):
-    """A whole number of sweeps, >= 0."""
+def check_sweeps(sweeps, auto=False):
+    """A whole number of sweeps, >= 0 (or ``"auto"`` where ``auto`` allows it)."""
+    if auto and isinstance(sweeps, str) and sweeps == "auto":
+        return "auto"
     if isinstance(sweeps, bool) or not isinstance(sweeps, numbers.Integral) or sweeps < 0:
-        raise ValueError(f"`sweeps` must be a whole number >= 0, got {sweeps!r}")
+        also = ' or "auto"' if auto else ""
+        raise ValueError(f"`sweeps` must be a whole number >= 0{also}, got {sweeps!r}")
     return int(sweeps)
 
 

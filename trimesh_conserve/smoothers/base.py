@@ -17,6 +17,7 @@ import numpy as np
 
 from ..geometry import make_geometry
 from ..kernels import get_backend
+from ..noise import AUTO_MAX_SWEEPS
 from ..options import check_sweeps, check_tol
 
 __all__ = ["Smoother"]
@@ -149,9 +150,16 @@ class Smoother:
         roughness does settle; with ``tol`` every entry of ``history`` also holds
         ``roughness``, which costs one pass over the edges per sweep.
 
+        With ``sweeps="auto"`` (mesh smoothers that conserve volume), the run
+        stops by the discrepancy principle: once the root-mean-square displacement
+        of the movable vertices along their input normals has reached the noise
+        level estimated from the input (:func:`trimesh_conserve.noise_level`), or
+        after ``AUTO_MAX_SWEEPS`` sweeps. A clean mesh has a low noise level and
+        stops at once. Each history entry then holds ``displacement``.
+
         Parameters
         ----------
-        sweeps : int
+        sweeps : int or "auto"
         tol : float, optional
         progress : bool
           Show a progress bar (tqdm).
@@ -163,8 +171,16 @@ class Smoother:
         -------
         self
         """
-        sweeps = check_sweeps(sweeps)
+        sweeps = check_sweeps(sweeps, auto=True)
         tol = check_tol(tol)
+        target = None
+        if sweeps == "auto":
+            if not hasattr(self, "noise_level"):
+                raise ValueError(
+                    f"sweeps='auto' stops by the noise level of a mesh; method "
+                    f"{self.method!r} on this input has no such rule: give a number of sweeps")
+            target = self.noise_level()
+            sweeps = AUTO_MAX_SWEEPS
         limit = None if tol is None else tol * self.geometry.mean_edge_length
         bar = None
         if progress and sweeps > 1:
@@ -179,6 +195,8 @@ class Smoother:
                 entry = self.sweep()
                 if entry.get("undone"):
                     break
+                if target is not None:
+                    entry["displacement"] = self.normal_displacement()
                 if tol is not None:
                     last = rough
                     rough = entry["roughness"] if self.monotone else self.roughness()
@@ -189,6 +207,8 @@ class Smoother:
                     bar.update(1)
                 if tol is not None and (entry["max_move"] < limit
                                         or last - rough < tol * last):
+                    break
+                if target is not None and entry["displacement"] >= target:
                     break
         finally:
             if bar is not None:

@@ -31,7 +31,7 @@ References
 
 import numpy as np
 
-from .. import schedule
+from .. import noise, schedule
 from ..options import check_bool, check_relax, check_weights
 from .base import Smoother
 
@@ -117,6 +117,23 @@ class _VolumeSmoother(Smoother):
     def roughness(self):
         """Mean dihedral angle (degrees) of the current positions (compiled)."""
         return self.geometry.roughness(self.kernels)
+
+    def noise_level(self):
+        """
+        Standard deviation of the input's noise along the normals, estimated from
+        the input (see :mod:`trimesh_conserve.noise`); the target of ``sweeps="auto"``.
+        """
+        if not hasattr(self, "_noise"):
+            g, t = self.geometry, self._t
+            self._normals0 = noise.vertex_normals(g._initial, t.faces)
+            self._noise = noise.noise_level(g._initial, t.faces, t.edges, g.movable)
+        return self._noise
+
+    def normal_displacement(self):
+        """Root-mean-square displacement of the movable vertices along the input normals."""
+        self.noise_level()
+        g = self.geometry
+        return noise.normal_displacement(g.positions, g._initial, self._normals0, g.movable)
 
     def _plan(self):  # pragma: no cover - abstract
         """Build the schedules of one sweep."""

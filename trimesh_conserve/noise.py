@@ -1,0 +1,94 @@
+"""
+How noisy is a mesh: an estimate of the standard deviation of its vertices' noise
+along the normals, from the mesh alone, and the stopping rule built on it.
+
+The umbrella operator ``L = I - A`` (``A`` the ring average) applied to the
+positions and taken along the vertex normals, ``r = n . L x``, holds the noise
+and the curvature. A second application, ``rho = L r``, removes the part of the
+curvature that is locally constant and keeps the noise: for white noise of
+standard deviation s along the normals, ``rho_i`` has standard deviation
+``s sqrt(sum_j K_ij^2)`` with ``K = L L``, exactly, whatever the connectivity. The
+estimate is the median of ``|rho_i| / sqrt(sum_j K_ij^2)`` times 1.4826 (the
+median absolute deviation of a Gaussian), so that creases and corners, where
+``rho`` is large, do not count: a clean CAD part or a smooth scan gives a small
+value. A voxel staircase is rough everywhere and counts as noisy.
+
+``sweeps="auto"`` stops a denoising run by the discrepancy principle (Morozov):
+when the root-mean-square displacement of the movable vertices along their input
+normals has reached the estimated noise, the surface has moved as far as the
+noise was from it.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["noise_level", "vertex_normals", "normal_displacement", "AUTO_MAX_SWEEPS"]
+
+#: the most sweeps that ``sweeps="auto"`` runs
+AUTO_MAX_SWEEPS = 50
+
+#: 1 / Phi^-1(3/4): the median absolute deviation of a unit Gaussian is 1 / this
+_MAD = 1.482602218505602
+
+
+def vertex_normals(positions, faces):
+    """Unit area-weighted vertex normals ((n, 3); zero for an isolated vertex)."""
+    P = np.asarray(positions, dtype=np.float64)
+    a = P[faces[:, 0]]
+    fn = np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+    n = np.zeros_like(P)
+    for k in range(3):
+        for c in range(3):
+            n[:, c] += np.bincount(faces[:, k], weights=fn[:, c], minlength=len(P))
+    norm = np.sqrt(np.einsum("ij,ij->i", n, n))
+    return n / np.where(norm > 0.0, norm, 1.0)[:, None]
+
+
+def _umbrella(edges, n):
+    """The umbrella operator L = I - A over the graph of the edges, and the degrees."""
+    i, j = edges[:, 0], edges[:, 1]
+    A = sp.csr_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(n, n))
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    A = sp.diags(1.0 / np.maximum(deg, 1.0)) @ A
+    return (sp.identity(n, format="csr") - A).tocsr(), deg
+
+
+def noise_level(positions, faces, edges, movable=None):
+    """
+    Estimated standard deviation of the noise along the normals (see the module).
+
+    Parameters
+    ----------
+    positions : (n, 3) float
+    faces : (m, 3) int
+    edges : (e, 2) int
+      The unique edges.
+    movable : (n,) bool, optional
+      Vertices to measure (boundary and fixed vertices are better left out).
+
+    Returns
+    -------
+    sigma : float
+      In the units of the positions; 0 for a mesh too small to tell.
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    n = len(P)
+    L, deg = _umbrella(np.asarray(edges), n)
+    r = np.einsum("ij,ij->i", vertex_normals(P, faces), L @ P)
+    rho = L @ r
+    K = L @ L
+    scale = np.sqrt(np.asarray(K.multiply(K).sum(axis=1)).ravel())
+    ok = (deg > 2) & (scale > 0.0)
+    if movable is not None:
+        ok &= np.asarray(movable, dtype=bool)
+    if not ok.any():
+        return 0.0
+    return float(_MAD * np.median(np.abs(rho[ok]) / scale[ok]))
+
+
+def normal_displacement(positions, initial, normals, movable):
+    """Root-mean-square displacement of the movable vertices along the normals."""
+    if not movable.any():
+        return 0.0
+    d = np.einsum("ij,ij->i", positions[movable] - initial[movable], normals[movable])
+    return float(np.sqrt(np.mean(d * d)))
