@@ -66,7 +66,8 @@ def _sweeps_arg(text):
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number or 'auto', got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number or 'auto', got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError("--sweeps must be >= 0")
     return value
