@@ -9,7 +9,9 @@ lengths: the mean of (smoothed vertices -> clean surface) and (clean vertices ->
 smoothed surface); the second term keeps a filter that collapses thin parts from
 looking good. Every method gets its best sweep (iteration) count from
 {1, 2, 3, 5, 8, 13, 20, 30, 50}. Prints the table and writes a PNG of error against
-sweeps per mesh.
+sweeps per mesh. Every conserving method runs at its default options; the
+bilateral method also with ``sweeps="auto"`` (its stopping rule), and "auto ratio"
+is that result over the best filter's.
 
     python benchmarks/bench_denoise.py [--meshes fandisk torus ...] [--png FILE]
 """
@@ -25,6 +27,7 @@ from _common import print_table
 import trimesh_conserve as tc
 
 COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
+CONSERVING = ("volume-node", "volume-edge", "tsur", "bilateral")
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared",
                       "meshes")
 SAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "sample_meshes")
@@ -71,7 +74,7 @@ def distance(a, clean, el):
 
 
 def ours(noisy, method, clean, el):
-    """Distance and relative drift after every count of sweeps."""
+    """Distance and relative drift after every count of sweeps (default options)."""
     s = tc.api.make_smoother(noisy, method, non_manifold="pin")  # the bunny has such edges
     out, drift, done = {}, {}, 0
     for n in COUNTS:
@@ -80,6 +83,12 @@ def ours(noisy, method, clean, el):
         out[n] = distance(s.to_trimesh(), clean, el)
         drift[n] = s.history[-1]["drift"]
     return out, drift
+
+
+def auto(noisy, method, clean, el):
+    """Distance, sweeps and drift with ``sweeps="auto"``."""
+    s = tc.api.make_smoother(noisy, method, non_manifold="pin").run("auto")
+    return distance(s.to_trimesh(), clean, el), len(s.history), s.history[-1]["drift"]
 
 
 def trimesh_filter(noisy, name, clean, el):
@@ -130,8 +139,9 @@ def main():
         for kind in args.noise:
             noisy = add_noise(clean, kind)
             results = {}
-            for method in ("volume-node", "volume-edge", "tsur"):
+            for method in CONSERVING:
                 results[method] = ours(noisy, method, clean, el)
+            a = auto(noisy, "bilateral", clean, el)
             for f in ("laplacian", "taubin", "humphrey"):
                 results["trimesh " + f] = trimesh_filter(noisy, f, clean, el)
             o3d = other_taubin(noisy, clean, el)
@@ -144,18 +154,23 @@ def main():
                 n = min(results[k][0], key=results[k][0].get)
                 return k, n, results[k][0][n], results[k][1][n]
 
-            c = best(["volume-node", "volume-edge", "tsur"])
+            c = best(list(CONSERVING))
+            b = best(["bilateral"])
             p = best([k for k in results if k.startswith(("trimesh", "open3d"))])
             rows.append({
                 "mesh": name, "noise": kind, "vertices": len(clean.vertices),
                 "best conserving": f"{c[2]:.3f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
+                "bilateral": f"{b[2]:.3f} (N={b[1]})",
+                "bilateral auto": f"{a[0]:.3f} (N={a[1]}, {a[0] / b[2]:.2f}x best)",
                 "best filter": f"{p[2]:.3f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
                 "ratio": f"{c[2] / p[2]:.2f}",
+                "auto ratio": f"{a[0] / p[2]:.2f}",
             })
             print(f"{name} / {kind}: " + ", ".join(
                 f"{k} {min(v[0].values()):.3f}" for k, v in results.items()), flush=True)
     print()
-    print_table(rows, ["mesh", "noise", "vertices", "best conserving", "best filter", "ratio"])
+    print_table(rows, ["mesh", "noise", "vertices", "best conserving", "bilateral",
+                       "bilateral auto", "best filter", "ratio", "auto ratio"])
     try:
         import matplotlib
 
@@ -168,7 +183,7 @@ def main():
         fig, axes = plt.subplots(rows_n, cols, figsize=(11, 3.2 * rows_n), squeeze=False)
         for ax, key in zip(axes.ravel(), keys):
             for method, values in curves[key].items():
-                style = "-" if method in ("volume-node", "volume-edge", "tsur") else "--"
+                style = "-" if method in CONSERVING else "--"
                 ax.plot(list(values), list(values.values()), style, marker=".", label=method)
             ax.set_xscale("log")
             ax.set_title(f"{key[0]}, noise {key[1]}")
