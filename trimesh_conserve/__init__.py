@@ -17,6 +17,7 @@ from .labels import (
     interfaces_from_labels, load_labels, load_regions, region_meshes, region_volumes,
     save_regions,
 )
+from .noise import noise_level
 from .potts import potts_grains
 from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
 from .schedule import Schedule, edge_schedule, node_schedule
@@ -36,6 +37,7 @@ __all__ = [
     "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
     "region_meshes", "load_labels", "save_regions", "load_regions", "potts_grains",
+    "noise_level",
 ]
 
 register()

@@ -53,13 +53,15 @@ def _umbrella(edges, n):
     return (sp.identity(n, format="csr") - A).tocsr(), deg
 
 
-def noise_level(positions, faces, edges, movable=None):
+def noise_level(positions, faces=None, edges=None, movable=None):
     """
-    Estimated standard deviation of the noise along the normals (see the module).
+    Estimated standard deviation of a mesh's noise along its normals (see
+    :mod:`trimesh_conserve.noise`): what ``sweeps="auto"`` smooths away.
 
     Parameters
     ----------
-    positions : (n, 3) float
+    positions : (n, 3) float or trimesh.Trimesh
+      Vertex positions, or a mesh (then ``faces`` and ``edges`` are its own).
     faces : (m, 3) int
     edges : (e, 2) int
       The unique edges.
@@ -70,8 +72,25 @@ def noise_level(positions, faces, edges, movable=None):
     -------
     sigma : float
       In the units of the positions; 0 for a mesh too small to tell.
+
+    Examples
+    --------
+    >>> import numpy as np, trimesh, trimesh_conserve as tc
+    >>> m = trimesh.creation.icosphere(4)
+    >>> rng = np.random.default_rng(0)
+    >>> noisy = m.copy()
+    >>> noisy.vertices += m.vertex_normals * rng.normal(0, 0.01, (len(m.vertices), 1))
+    >>> bool(0.009 < tc.noise_level(noisy) < 0.011)
+    True
     """
+    if hasattr(positions, "faces") and hasattr(positions, "edges_unique"):
+        mesh = positions
+        positions, faces, edges = mesh.vertices, mesh.faces, mesh.edges_unique
+    if faces is None or edges is None:
+        raise ValueError("noise_level needs `faces` and `edges` with positions "
+                         "(or give a trimesh.Trimesh)")
     P = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces)
     n = len(P)
     L, deg = _umbrella(np.asarray(edges), n)
     r = np.einsum("ij,ij->i", vertex_normals(P, faces), L @ P)
