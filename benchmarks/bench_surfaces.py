@@ -3,7 +3,10 @@ Surfaces: ms per sweep, set-up time and peak memory of every volume-conserving
 method and backend, next to trimesh's own filters (``filter_laplacian`` with and
 without its volume constraint, ``filter_taubin``, ``filter_humphrey``) measured in
 the same run on the same meshes; plus the volume drift (trimesh's ``volume``) and the
-roughness (mean dihedral angle) each reaches after 10 and 50 sweeps.
+roughness (mean dihedral angle) each reaches after 10 and 50 sweeps, and the time to
+quality: the seconds each method needs to bring the same noisy start down to a mean
+dihedral angle of 5 and 3 degrees (sweeps or iterations added one at a time, the
+roughness measurement not counted).
 
 Every configuration runs in a fresh subprocess, so that its peak resident memory
 (``ru_maxrss``) is its own.
@@ -27,7 +30,11 @@ sys.path.insert(0, HERE)
 
 from _common import print_table  # noqa: E402
 
-OURS = ["volume-node", "volume-edge", "tsur"]
+OURS = ["volume-node", "volume-edge", "tsur", "bilateral"]
+#: roughness levels (mean dihedral angle, degrees) for the time-to-quality columns
+LEVELS = (5.0, 3.0)
+#: most sweeps / iterations tried to reach them
+MAX_TO_LEVEL = 60
 PEERS = ["filter_laplacian", "filter_laplacian+volume", "filter_taubin", "filter_humphrey"]
 
 
@@ -99,6 +106,18 @@ def worker(mesh_name, method, backend, sweeps, quality):
                 q[k] = (m.volume / v0 - 1, roughness(table, m.vertices))
             out["quality"] = q
             out["rejected"] = int(sum(h["rejected"] for h in s.history))
+            del s
+            s = make_smoother(mesh, method, backend=backend)
+            levels, spent = {}, 0.0
+            for k in range(1, MAX_TO_LEVEL + 1):
+                spent += s.sweep()["seconds"]
+                rough = s.roughness()
+                for level in LEVELS:
+                    if rough <= level and level not in levels:
+                        levels[level] = (k, spent)
+                if len(levels) == len(LEVELS) or s.converged:
+                    break
+            out["to_level"] = {str(k): v for k, v in levels.items()}
     else:
         from trimesh import smoothing
 
@@ -135,6 +154,20 @@ def worker(mesh_name, method, backend, sweeps, quality):
             for k in (10, 50):
                 m = run(k)
                 out["quality"][k] = (m.volume / v0 - 1, roughness(table, m.vertices))
+            # time to quality: the smallest iteration count that reaches each level
+            # (a fresh run per count: Taubin alternates its steps by iteration index)
+            levels = {}
+            for k in range(1, MAX_TO_LEVEL + 1):
+                t0 = time.perf_counter()
+                m = run(k)
+                seconds = time.perf_counter() - t0
+                rough = roughness(table, m.vertices)
+                for level in LEVELS:
+                    if rough <= level and level not in levels:
+                        levels[level] = (k, seconds)
+                if len(levels) == len(LEVELS):
+                    break
+            out["to_level"] = {str(k): v for k, v in levels.items()}
     print(json.dumps(out))
 
 
@@ -197,6 +230,7 @@ def report(results):
                 "x laplacian": f"{r['sweep'] / base['sweep']:.2f}" if base else "",
                 "unguarded ms (x laplacian)": (f"{1e3 * ng:.1f} ({ng / base['sweep']:.2f})"
                                                if ng and base else ""),
+                "guard overhead": f"{r['sweep'] / ng - 1:.2f}" if ng else "",
                 "laplacian+volume / ours": (f"{cons['sweep'] / r['sweep']:.1f}" if cons else ""),
                 "set-up s": f"{r['setup']:.3f}",
                 "set-up x laplacian_calculation": (f"{r['setup'] / lapc:.1f}"
@@ -208,10 +242,17 @@ def report(results):
                     d, rough = q[k]
                     row[f"drift@{k}"] = f"{d:+.1e}"
                     row[f"rough@{k}"] = f"{rough:.2f}"
+            reach = r.get("to_level")
+            for level in LEVELS:
+                if reach is not None:
+                    hit = reach.get(str(level))
+                    row[f"s to {level:g} deg"] = (f"{hit[1]:.2f} (N={hit[0]})" if hit
+                                                  else f"not in {MAX_TO_LEVEL}")
             table.append(row)
         cols = ["method", "backend", "ms/sweep", "x laplacian", "unguarded ms (x laplacian)",
-                "laplacian+volume / ours", "set-up s", "set-up x laplacian_calculation",
-                "peak MiB over mesh", "drift@10", "rough@10", "drift@50", "rough@50"]
+                "guard overhead", "laplacian+volume / ours", "set-up s",
+                "set-up x laplacian_calculation", "peak MiB over mesh", "drift@10", "rough@10",
+                "drift@50", "rough@50"] + [f"s to {level:g} deg" for level in LEVELS]
         print_table(table, cols)
     print("\nms/sweep: median of timed sweeps with the guard on (peers: per iteration); "
           "x laplacian: ratio to one filter_laplacian(volume_constraint=False) iteration; "
@@ -219,7 +260,9 @@ def report(results):
           "volume constraint; set-up: tables, schedule, guard references (peers: "
           "laplacian_calculation); peak MiB over mesh: peak resident memory of the process "
           "minus its peak after building the mesh; drift: relative change of trimesh's "
-          "volume; rough: mean dihedral angle in degrees.")
+          "volume; rough: mean dihedral angle in degrees; guard overhead: guarded over "
+          "unguarded sweep, minus 1; s to D deg: seconds (sweeps or iterations) to bring "
+          "the mean dihedral angle down to D degrees.")
 
 
 if __name__ == "__main__":

@@ -221,26 +221,18 @@ def _spend(budget, i, vf_off, vf_next):
 
 
 @njit(cache=True)
-def _guarded_pair(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
+def _pair_refused(P, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
                   vf_off, vf_next, vf_prev, vf_ref):
     """
-    Move vertices i and j unless the guard refuses; True when moved. Inside both
-    budgets nothing is checked; otherwise every face around both is checked
-    exactly and, if the move is taken, the budgets around both are spent.
+    The slow path of the guard, for a move outside a budget: True if the move of i
+    and j would flip or collapse a face around either; else their budgets (and
+    their neighbours') are spent, since the move is about to be taken.
     """
-    if not (_within(P, S, budget, i, new1x, new1y, new1z)
-            and _within(P, S, budget, j, new2x, new2y, new2z)):
-        if (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                        new1x, new1y, new1z, new2x, new2y, new2z)
-                or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                               new2x, new2y, new2z, new1x, new1y, new1z)):
-            return False
-        _spend(budget, i, vf_off, vf_next)
-        _spend(budget, j, vf_off, vf_next)
-    P[i, 0] = new1x
-    P[i, 1] = new1y
-    P[i, 2] = new1z
-    P[j, 0] = new2x
-    P[j, 1] = new2y
-    P[j, 2] = new2z
-    return True
+    if (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
+                    new1x, new1y, new1z, new2x, new2y, new2z)
+            or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
+                           new2x, new2y, new2z, new1x, new1y, new1z)):
+        return True
+    _spend(budget, i, vf_off, vf_next)
+    _spend(budget, j, vf_off, vf_next)
+    return False

@@ -33,7 +33,7 @@ rejected : (len(order),) int8
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import _area_and_ring, _cross, _faces_flip, _guarded_pair, _spend, _within
+from .guard_numba import _area_and_ring, _cross, _faces_flip, _pair_refused, _spend, _within
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
@@ -44,10 +44,17 @@ _TINY = 1e-13
 @njit(cache=True, inline="always")
 def _move(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard,
           vf_off, vf_next, vf_prev, vf_ref):
-    """Move the ends of an edge, through the guard when it is on; True when moved."""
-    if guard:
-        return _guarded_pair(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
-                             vf_off, vf_next, vf_prev, vf_ref)
+    """
+    Move the ends of an edge, through the guard when it is on; True when moved.
+    Inside both step budgets nothing is checked (inlined: a call that passes the
+    arrays costs as much as the operation); outside, every face around both ends is
+    checked exactly (``_pair_refused``).
+    """
+    if guard and not (_within(P, S, budget, i, new1x, new1y, new1z)
+                      and _within(P, S, budget, j, new2x, new2y, new2z)):
+        if _pair_refused(P, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
+                         vf_off, vf_next, vf_prev, vf_ref):
+            return False
     P[i, 0] = new1x
     P[i, 1] = new1y
     P[i, 2] = new1z
