@@ -10,13 +10,15 @@ guard      ``guard_numba``         ``guard_numpy``         the surface sweeps
 surface    ``surface_numba``       ``surface_numpy``       volume-conserving smoothers
 curve      ``curve_numba``         ``curve_numpy``         area-conserving smoothers
 potts      ``potts_numba``         ``potts_numpy``         :mod:`trimesh_conserve.potts`
+bilateral  ``bilateral_numba``     ``bilateral_numpy``     the bilateral denoiser
 =========  ======================  ======================  ==============================
 
 Imports run one way: tables -> schedule -> kernels -> smoothers. Nothing here
 imports the tables, the schedules or the smoothers.
 
 ``get_backend(name)`` returns the sweep functions of one backend (surface sweeps,
-curve sweeps, guard references and measures) as one :class:`Backend`:
+curve sweeps, guard references and budgets, bilateral targets and measures) as one
+:class:`Backend`:
 ``"numba"`` (compiled, each independent batch in parallel), ``"numpy"`` (vectorised
 per batch) or ``"auto"`` (numba when it imports, else numpy). Both have the same
 functions with the same signatures and give the same results up to round-off.
@@ -35,9 +37,9 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 #: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
 SERIAL_BELOW = 16384
 
-_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts")
+_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral")
 #: the layers whose functions a Backend carries
-_SWEEP_LAYERS = ("guard", "surface", "curve")
+_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral")
 
 _numba_error = None
 _checked = False
@@ -72,7 +74,7 @@ def layer(name, backend="auto"):
 
     Parameters
     ----------
-    name : {"tables", "colour", "guard", "surface", "curve", "potts"}
+    name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral"}
     backend : {"auto", "numba", "numpy"}
     """
     if name not in _LAYERS:
@@ -83,7 +85,7 @@ def layer(name, backend="auto"):
 class Backend:
     """
     The sweep functions of one backend: every name in the ``__all__`` of its guard,
-    surface and curve modules, as attributes.
+    surface, curve and bilateral modules, as attributes.
 
     Attributes
     ----------

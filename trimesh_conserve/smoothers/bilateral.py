@@ -20,8 +20,8 @@ then follows the targets with exact edge operations:
    the pair would change of the volume and keeps the rest. The volume of every body
    is kept to round-off; the filter's shrinkage is what is removed.
 
-Steps 1 and 2 are the same vectorised array code for both backends; step 3 is a
-compiled kernel with its numpy twin (``sweep_target_edge``).
+Steps 1 and 2 (``bilateral_targets``) and step 3 (``sweep_target_edge``) are
+compiled kernels with numpy twins.
 
 References
 ----------
@@ -35,7 +35,6 @@ References
 """
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..options import check_positive
 from .volume import _VolumeSmoother
@@ -46,15 +45,6 @@ __all__ = ["BilateralSmoother", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
 NORMAL_ITERATIONS = 2
 #: vertex-update passes per sweep
 VERTEX_ITERATIONS = 3
-
-
-def _face_frames(P, faces):
-    """Unit normals, areas and centroids of the faces."""
-    a = P[faces[:, 0]]
-    cr = np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
-    area = np.sqrt(np.einsum("ij,ij->i", cr, cr))
-    n = cr / np.where(area > 0.0, area, 1.0)[:, None]
-    return n, 0.5 * area, (a + P[faces[:, 1]] + P[faces[:, 2]]) / 3.0
 
 
 class BilateralSmoother(_VolumeSmoother):
@@ -118,28 +108,11 @@ class BilateralSmoother(_VolumeSmoother):
                          weld=weld, non_manifold=non_manifold, monotone=monotone)
 
     def _plan(self):
-        t = self._t
+        t, k = self._t, self.kernels
         self._edges = self._edge_plan()
-        faces = t.faces
-        nf, n = len(faces), t.n_vertices
-        rows = np.repeat(np.arange(nf), 3)
-        vf = sp.csr_matrix((np.ones(3 * nf), (rows, faces.ravel())), shape=(nf, n))
-        # faces sharing a vertex with each face, itself included
-        pairs = (vf @ vf.T).tocsr()
-        pairs.sort_indices()
-        self._pairs = pairs
-        self._pair_rows = np.repeat(np.arange(nf), np.diff(pairs.indptr))
-        self._pair_cols = pairs.indices
-        # vertex update: x_i += (1/|F_i|) sum_f n_f (n_f . (c_f - x_i))
-        deg = np.bincount(faces.ravel(), minlength=n).astype(np.float64)
-        self._vf_mean = sp.csr_matrix(
-            (1.0 / np.maximum(deg, 1.0)[faces.ravel()], (faces.ravel(), rows)), shape=(n, nf))
-        self._vf_t = vf.T.tocsr()
-        _, _, cen = _face_frames(self.geometry.positions, faces)
-        d = cen[self._pair_rows] - cen[self._pair_cols]
-        d = np.sqrt(np.einsum("ij,ij->i", d, d))
-        off = self._pair_rows != self._pair_cols
-        self._sigma_s = float(d[off].mean()) if off.any() else 1.0
+        # the faces sharing a vertex with each face (itself included), as a CSR
+        self._nb = k.face_neighbours(t.faces, t.vf_offsets, t.vf_faces)
+        self._sigma_s = float(k.neighbour_spacing(self.geometry.positions, t.faces, *self._nb))
 
     def targets(self, positions=None):
         """
@@ -147,27 +120,10 @@ class BilateralSmoother(_VolumeSmoother):
         bilateral normal filter, then the vertex update.
         """
         P = self.geometry.positions if positions is None else positions
-        faces, r, c = self._t.faces, self._pair_rows, self._pair_cols
-        n, area, cen = _face_frames(P, faces)
-        d = cen[r] - cen[c]
-        spatial = area[c] * np.exp(-np.einsum("ij,ij->i", d, d) / (2.0 * self._sigma_s ** 2))
-        W = self._pairs.copy()
-        for _ in range(NORMAL_ITERATIONS):
-            dn = n[r] - n[c]
-            W.data = spatial * np.exp(-np.einsum("ij,ij->i", dn, dn) / (2.0 * self.sigma ** 2))
-            m = W @ n
-            norm = np.sqrt(np.einsum("ij,ij->i", m, m))
-            n = np.where(norm[:, None] > 0.0, m / np.where(norm > 0.0, norm, 1.0)[:, None], n)
-        X = P.copy()
-        for _ in range(VERTEX_ITERATIONS):
-            cen = (X[faces[:, 0]] + X[faces[:, 1]] + X[faces[:, 2]]) / 3.0
-            # sum over faces f of i of n_f (n_f . c_f) - n_f n_f^T x_i, per vertex
-            nc = np.einsum("ij,ij->i", n, cen)
-            rhs = self._vf_mean @ (n * nc[:, None])
-            nn = np.einsum("fi,fj->fij", n, n).reshape(len(n), 9)
-            M = (self._vf_mean @ nn).reshape(-1, 3, 3)
-            X = X + rhs - np.einsum("vij,vj->vi", M, X)
-        return X
+        t = self._t
+        return self.kernels.bilateral_targets(
+            np.ascontiguousarray(P, dtype=np.float64), t.faces, t.vf_offsets, t.vf_faces,
+            *self._nb, self.sigma, self._sigma_s, NORMAL_ITERATIONS, VERTEX_ITERATIONS)
 
     def _sweep(self):
         t, g, p = self._t, self.geometry, self._edges
