@@ -17,7 +17,7 @@ Imports run one way: tables -> schedule -> kernels -> smoothers. Nothing here
 imports the tables, the schedules or the smoothers.
 
 ``get_backend(name)`` returns the sweep functions of one backend (surface sweeps,
-curve sweeps, guard references and budgets, bilateral targets and measures) as one
+curve sweeps, guard references, bilateral targets and measures) as one
 :class:`Backend`:
 ``"numba"`` (compiled, each independent batch in parallel), ``"numpy"`` (vectorised
 per batch) or ``"auto"`` (numba when it imports, else numpy). Both have the same

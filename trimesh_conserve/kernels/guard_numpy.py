@@ -8,7 +8,7 @@ import numpy as np
 
 from ._batch import CHUNK, dot as _dot, gather as _gather
 
-__all__ = ["slot_references", "guard_budgets"]
+__all__ = ["slot_references"]
 
 
 def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
@@ -56,21 +56,3 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     r = np.sqrt(_dot(ref, ref))
     ref /= np.where(r > 0, r, 1.0)[:, None]
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
-
-
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, S, budget):
-    """The step budgets of the numba twin (its rule); the numpy sweeps check every move."""
-    S[...] = P
-    q = np.full(len(faces), np.inf)
-    for lo in range(0, len(faces), 8 * CHUNK):  # in pieces, to bound the temporaries
-        f = faces[lo:lo + 8 * CHUNK]
-        u = P[f[:, 1]] - P[f[:, 0]]
-        w = P[f[:, 2]] - P[f[:, 0]]
-        v = w - u
-        orr = _dot(np.cross(u, w), face_ref[lo:lo + 8 * CHUNK])
-        per2 = 3.0 * (_dot(u, u) + _dot(w, w) + _dot(v, v))
-        good = orr > 0.0
-        q[lo:lo + 8 * CHUNK][good] = (0.49 * orr[good]) ** 2 / per2[good]
-    budget[...] = np.inf
-    nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
-    budget[nz] = np.minimum.reduceat(q[vf_faces], vf_off[nz])

@@ -14,12 +14,6 @@ vf_off, vf_next, vf_prev : int
   rotation of the face of slot s of vertex i.
 vf_ref : (3m, 3) float32
   Guard reference per vertex-face slot (read only when ``guard``).
-S, budget : (n, 3) float64, (n,) float64
-  Guard step budgets (``guard_budgets``, read only when ``guard``): positions when
-  they were taken and squared budgets. A move that leaves both ends inside their
-  budgets is taken unchecked; others are checked exactly, and a taken one sets the
-  budgets of its vertices and their neighbours to 0. The numpy twins check every
-  move exactly; both give the same decisions.
 relax : float
   Under-relaxation factor omega in (0, 1] (thesis eq. 4.5).
 guard : bool
@@ -33,35 +27,13 @@ rejected : (len(order),) int8
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import _area_and_ring, _cross, _faces_flip, _pair_refused, _spend, _within
+from .guard_numba import (_SAFE, _area_and_ring, _area_ring_radius, _cross, _faces_flip,
+                          _move_pair)
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
 
 _TINY = 1e-13
-
-
-@njit(cache=True, inline="always")
-def _move(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard,
-          vf_off, vf_next, vf_prev, vf_ref):
-    """
-    Move the ends of an edge, through the guard when it is on; True when moved.
-    Inside both step budgets nothing is checked (inlined: a call that passes the
-    arrays costs as much as the operation); outside, every face around both ends is
-    checked exactly (``_pair_refused``).
-    """
-    if guard and not (_within(P, S, budget, i, new1x, new1y, new1z)
-                      and _within(P, S, budget, j, new2x, new2y, new2z)):
-        if _pair_refused(P, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
-                         vf_off, vf_next, vf_prev, vf_ref):
-            return False
-    P[i, 0] = new1x
-    P[i, 1] = new1y
-    P[i, 2] = new1z
-    P[j, 0] = new2x
-    P[j, 1] = new2y
-    P[j, 2] = new2z
-    return True
 
 
 @njit(cache=True)
@@ -95,8 +67,8 @@ def _weighted_ring(P, i, vf_off, vf_next, skip):
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, S, budget, cn0,
-                      cn1, relax, weighted, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
+                      weighted, guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -114,7 +86,12 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, S, bu
             xi0 = P[i, 0]
             xi1 = P[i, 1]
             xi2 = P[i, 2]
-            ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+            if guard:
+                ax, ay, az, sx, sy, sz, r2, _, _ = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, -1)
+            else:
+                ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                r2 = np.inf
             aa = ax * ax + ay * ay + az * az
             if aa == 0.0:
                 continue
@@ -158,12 +135,11 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, S, bu
             newx = xi0 + dx
             newy = xi1 + dy
             newz = xi2 + dz
-            if guard and not _within(P, S, budget, i, newx, newy, newz):
-                if _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, -1, newx, newy, newz,
-                               0.0, 0.0, 0.0):
-                    rejected[t] = 1
-                    continue
-                _spend(budget, i, vf_off, vf_next)
+            safe = dx * dx + dy * dy + dz * dz < _SAFE * r2
+            if guard and not safe and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
+                                                  -1, newx, newy, newz, 0.0, 0.0, 0.0):
+                rejected[t] = 1
+                continue
             P[i, 0] = newx
             P[i, 1] = newy
             P[i, 2] = newz
@@ -171,8 +147,8 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, S, bu
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, S,
-                      budget, relax, weighted, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, weighted, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5), in exact form.
 
@@ -196,8 +172,19 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             j = edges[e, 1]
             deg1 = vf_off[i + 1] - vf_off[i]
             deg2 = vf_off[j + 1] - vf_off[j]
-            a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+            # the same ring-and-guard block as in sweep_tsur_edge: a shared helper
+            # (inlined, an 18-tuple) measured 3-24 % slower, so it stays written out
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             if weighted:  # inverse-edge-length weights
                 w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
                 w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
@@ -266,8 +253,11 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             new2x = P[j, 0] + d2x
             new2y = P[j, 1] + d2y
             new2z = P[j, 2] + d2z
-            if not _move(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
-                         guard, vf_off, vf_next, vf_prev, vf_ref):
+            # moves inside both safe radii need only the two shared faces checked
+            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
@@ -314,8 +304,8 @@ def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
 
 
 @njit(cache=True, parallel=True)
-def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, S,
-                    budget, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                    relax, guard, moved, rejected):
     """
     TSUR undulation removal on edges (thesis section 5.3), in exact form.
 
@@ -334,8 +324,17 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax)
             if not ok:
                 continue
@@ -345,8 +344,9 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             new2x = P[j, 0] + s2 * nx
             new2y = P[j, 1] + s2 * ny
             new2z = P[j, 2] + s2 * nz
-            if not _move(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
-                         guard, vf_off, vf_next, vf_prev, vf_ref):
+            shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(abs(s1), abs(s2))
@@ -354,7 +354,7 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
 
 @njit(cache=True, parallel=True)
 def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      S, budget, relax, guard, moved, rejected):
+                      relax, guard, moved, rejected):
     """
     Edge operations toward given targets ``T`` (n, 3), in exact form: the pair move
     of ``sweep_volume_edge`` with ``d_i = relax (T_i - X_i)`` in place of the joint
@@ -371,8 +371,17 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+            ia = ib = ja = jb = -1
+            if guard:
+                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
+                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
+                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
+                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
+            else:  # vf_ref is a placeholder then: do not read it
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+                r1 = np.inf
+                r2 = np.inf
             d1x = relax * (T[i, 0] - P[i, 0])
             d1y = relax * (T[i, 1] - P[i, 1])
             d1z = relax * (T[i, 2] - P[i, 2])
@@ -414,8 +423,10 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             new2x = P[j, 0] + d2x
             new2y = P[j, 1] + d2y
             new2z = P[j, 2] + d2z
-            if not _move(P, S, budget, i, j, new1x, new1y, new1z, new2x, new2y, new2z,
-                         guard, vf_off, vf_next, vf_prev, vf_ref):
+            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
+            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
+                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
                 rejected[t] = 1
                 continue
             moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),

@@ -31,8 +31,8 @@ def _weighted_ring(P, items, vf_off, vf_next, skip=None):
     return (total, np.add.reduceat(ws[:, None] * P[b], seg, axis=0),
             np.add.reduceat(np.where(hit, w, 0.0), seg))
 
-def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, S, budget, cn0,
-                      cn1, relax, weighted, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
+                      weighted, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A, sums, deg = _area_and_ring(P, V, vf_off, vf_next, vf_prev)
@@ -102,8 +102,8 @@ def _exact_pair(P, wings, A1, A2, d1, d2):
     return ok, d1 + h[:, None] * u, d2 + h[:, None] * u
 
 
-def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, S,
-                      budget, relax, weighted, guard, moved, rejected):
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                      relax, weighted, guard, moved, rejected):
     def propose(i, j, Es):
         A1, s1, n1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
         A2, s2, n2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
@@ -131,8 +131,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                  rejected, propose)
 
 
-def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, S,
-                    budget, relax, guard, moved, rejected):
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+                    relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
         A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]
@@ -158,7 +158,7 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
                  rejected, propose)
 
 def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      S, budget, relax, guard, moved, rejected):
+                      relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
         A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]

@@ -129,9 +129,7 @@ class BilateralSmoother(_VolumeSmoother):
         t, g, p = self._t, self.geometry, self._edges
         T = self.targets()
         s = p.schedule
-        self._budgets()
         self.kernels.sweep_target_edge(
             g.positions, T, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-            t.vf_next, t.vf_prev, self.vf_ref, self._S, self._budget, self.relax, self.guard,
-            p.moved, p.rejected)
+            t.vf_next, t.vf_prev, self.vf_ref, self.relax, self.guard, p.moved, p.rejected)
         return p.summary()

@@ -111,10 +111,6 @@ class _VolumeSmoother(Smoother):
         self._t = t
         # read by the kernels only when the guard is on
         self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
-        n = t.n_vertices if self.guard else 1
-        self._S = np.zeros((n, 3))  # guard step budgets: where they were taken, and them
-        self._budget = np.zeros(n)
-        self._face_ref = self.face_ref if self.guard else None
         self._plan()
         self._start()
 
@@ -162,16 +158,6 @@ class _VolumeSmoother(Smoother):
         out[t.vf_faces] = self.vf_ref
         return out
 
-    def _budgets(self):
-        """
-        Take the guard's step budgets (one pass over the faces) before a kernel: its
-        moves inside them are taken unchecked, the others are checked face by face.
-        """
-        if self.guard:
-            t = self._t
-            self.kernels.guard_budgets(self.geometry.positions, t.faces, self._face_ref,
-                                       t.vf_offsets, t.vf_faces, self._S, self._budget)
-
     def _node_plan(self, vertices):
         return _Plan(schedule.node_schedule(self._t, vertices))
 
@@ -184,18 +170,16 @@ class _VolumeSmoother(Smoother):
 
     def _run_node(self, plan):
         t, g, s = self._t, self.geometry, plan.schedule
-        self._budgets()
         self.kernels.sweep_volume_node(
             g.positions, s.order, s.offsets, t.vf_offsets, t.vf_next, t.vf_prev,
-            self.vf_ref, self._S, self._budget, g.crease_n0, g.crease_n1, self.relax,
-            self._weighted, self.guard, plan.moved, plan.rejected)
+            self.vf_ref, g.crease_n0, g.crease_n1, self.relax, self._weighted, self.guard,
+            plan.moved, plan.rejected)
         return plan.summary()
 
     def _run_edge(self, plan, kernel, weighted=None):
         t, g, s = self._t, self.geometry, plan.schedule
-        self._budgets()
         args = (g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-                t.vf_next, t.vf_prev, self.vf_ref, self._S, self._budget, self.relax)
+                t.vf_next, t.vf_prev, self.vf_ref, self.relax)
         if weighted is not None:
             args = args + (weighted,)
         kernel(*args, self.guard, plan.moved, plan.rejected)
