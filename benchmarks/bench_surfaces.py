@@ -31,6 +31,8 @@ sys.path.insert(0, HERE)
 from _common import print_table  # noqa: E402
 
 OURS = ["volume-node", "volume-edge", "tsur", "bilateral"]
+#: sweeps timed apart as the start (a noisy input's first sweeps move far)
+EARLY = 2
 #: roughness levels (mean dihedral angle, degrees) for the time-to-quality columns
 LEVELS = (5.0, 3.0)
 #: most sweeps / iterations tried to reach them
@@ -75,22 +77,18 @@ def worker(mesh_name, method, backend, sweeps, quality):
         t0 = time.perf_counter()
         s = make_smoother(mesh, method, backend=backend)
         out["setup"] = time.perf_counter() - t0
-        s.sweep()
-        times = []
-        for _ in range(sweeps):
-            t0 = time.perf_counter()
-            s.sweep()
-            times.append(time.perf_counter() - t0)
+        # the first two sweeps of a noisy start move far (the guard checks most of
+        # their moves face by face): timed apart from the steady sweeps after them
+        early = [s.sweep()["seconds"] for _ in range(EARLY)]
+        times = [s.sweep()["seconds"] for _ in range(sweeps)]
         out["peak_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        out["early"] = float(np.mean(early))
         out["sweep"] = float(np.median(times))
         out["sweep_min"] = float(np.min(times))
         g = make_smoother(mesh, method, backend=backend, guard=False)
-        g.sweep()
-        t_ng = []
-        for _ in range(sweeps):
-            t0 = time.perf_counter()
-            g.sweep()
-            t_ng.append(time.perf_counter() - t0)
+        early_ng = [g.sweep()["seconds"] for _ in range(EARLY)]
+        t_ng = [g.sweep()["seconds"] for _ in range(sweeps)]
+        out["early_noguard"] = float(np.mean(early_ng))
         out["sweep_noguard"] = float(np.median(t_ng))
         del s, g
         gc.collect()
@@ -175,7 +173,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="10k and 164k icospheres only")
     ap.add_argument("--meshes", nargs="+", default=None)
-    ap.add_argument("--sweeps", type=int, default=5)
+    ap.add_argument("--sweeps", type=int, default=8,
+                    help="steady sweeps timed, after the first two")
     ap.add_argument("--worker", nargs=3, metavar=("MESH", "METHOD", "BACKEND"))
     ap.add_argument("--quality", action="store_true")
     ap.add_argument("--json", default=None, help="also write the raw results here")
@@ -224,9 +223,12 @@ def report(results):
         for r in rows:
             q = r.get("quality") or {}
             ng = r.get("sweep_noguard")
+            e, eng = r.get("early"), r.get("early_noguard")
             row = {
                 "method": r["method"], "backend": r["backend"],
                 "ms/sweep": f"{1e3 * r['sweep']:.1f}",
+                "first 2 sweeps ms (unguarded)": (f"{1e3 * e:.0f} ({1e3 * eng:.0f})"
+                                                  if e is not None else ""),
                 "x laplacian": f"{r['sweep'] / base['sweep']:.2f}" if base else "",
                 "unguarded ms (x laplacian)": (f"{1e3 * ng:.1f} ({ng / base['sweep']:.2f})"
                                                if ng and base else ""),
@@ -249,12 +251,14 @@ def report(results):
                     row[f"s to {level:g} deg"] = (f"{hit[1]:.2f} (N={hit[0]})" if hit
                                                   else f"not in {MAX_TO_LEVEL}")
             table.append(row)
-        cols = ["method", "backend", "ms/sweep", "x laplacian", "unguarded ms (x laplacian)",
+        cols = ["method", "backend", "ms/sweep", "first 2 sweeps ms (unguarded)", "x laplacian",
+                "unguarded ms (x laplacian)",
                 "guard overhead", "laplacian+volume / ours", "set-up s",
                 "set-up x laplacian_calculation", "peak MiB over mesh", "drift@10", "rough@10",
                 "drift@50", "rough@50"] + [f"s to {level:g} deg" for level in LEVELS]
         print_table(table, cols)
-    print("\nms/sweep: median of timed sweeps with the guard on (peers: per iteration); "
+    print("\nms/sweep: median of the sweeps after the first two, guard on (peers: per "
+          "iteration); first 2 sweeps: their mean, from the noisy start; "
           "x laplacian: ratio to one filter_laplacian(volume_constraint=False) iteration; "
           "laplacian+volume / ours: how many times faster than filter_laplacian with its "
           "volume constraint; set-up: tables, schedule, guard references (peers: "
