@@ -146,6 +146,34 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(cache=True, inline="always")
+def _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z):
+    """
+    The common shift ``h u`` that makes the pair moves d1, d2 of an edge with end
+    area vectors A1, A2 and wings pa, pb keep the volume exactly (thesis Alg 5 in
+    exact form): ``A = A1 + A2 + v x (d1 - d2)``, ``v = P[pa] - P[pb]``,
+    ``u = A / |A|``, ``h = -(d1 . A1 + d2 . A2 + d2 . (v x d1)) / |A|``. Returns
+    ``(ok, h, ux, uy, uz)``; not ok when ``|A| <= 1e-13 (|A1| + |A2|)``.
+    """
+    vx = P[pa, 0] - P[pb, 0]
+    vy = P[pa, 1] - P[pb, 1]
+    vz = P[pa, 2] - P[pb, 2]
+    cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
+    Ax = a1x + a2x + cx
+    Ay = a1y + a2y + cy
+    Az = a1z + a2z + cz
+    norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
+    scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
+             + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
+    if norm_a <= _TINY * scale or norm_a == 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
+    h = -(d1x * a1x + d1y * a1y + d1z * a1z
+          + d2x * a2x + d2y * a2y + d2z * a2z
+          + d2x * wx + d2y * wy + d2z * wz) / norm_a
+    return True, h, Ax / norm_a, Ay / norm_a, Az / norm_a
+
+
 @njit(cache=True, parallel=True)
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                       relax, weighted, guard, moved, rejected):
@@ -218,27 +246,10 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             d2x = relax * (x2x - P[j, 0])
             d2y = relax * (x2y - P[j, 1])
             d2z = relax * (x2z - P[j, 2])
-            pa = wings[e, 0]
-            pb = wings[e, 1]
-            vx = P[pa, 0] - P[pb, 0]
-            vy = P[pa, 1] - P[pb, 1]
-            vz = P[pa, 2] - P[pb, 2]
-            cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
-            Ax = a1x + a2x + cx
-            Ay = a1y + a2y + cy
-            Az = a1z + a2z + cz
-            norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
-            scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
-                     + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
-            if norm_a <= _TINY * scale or norm_a == 0.0:
+            ok, h, ux, uy, uz = _common_shift(P, wings[e, 0], wings[e, 1], a1x, a1y, a1z,
+                                              a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
+            if not ok:
                 continue
-            wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
-            h = -(d1x * a1x + d1y * a1y + d1z * a1z
-                  + d2x * a2x + d2y * a2y + d2z * a2z
-                  + d2x * wx + d2y * wy + d2z * wz) / norm_a
-            ux = Ax / norm_a
-            uy = Ay / norm_a
-            uz = Az / norm_a
             d1x += h * ux
             d1y += h * uy
             d1z += h * uz
@@ -388,27 +399,10 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             d2x = relax * (T[j, 0] - P[j, 0])
             d2y = relax * (T[j, 1] - P[j, 1])
             d2z = relax * (T[j, 2] - P[j, 2])
-            pa = wings[e, 0]
-            pb = wings[e, 1]
-            vx = P[pa, 0] - P[pb, 0]
-            vy = P[pa, 1] - P[pb, 1]
-            vz = P[pa, 2] - P[pb, 2]
-            cx, cy, cz = _cross(vx, vy, vz, d1x - d2x, d1y - d2y, d1z - d2z)
-            Ax = a1x + a2x + cx
-            Ay = a1y + a2y + cy
-            Az = a1z + a2z + cz
-            norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
-            scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
-                     + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
-            if norm_a <= _TINY * scale or norm_a == 0.0:
+            ok, h, ux, uy, uz = _common_shift(P, wings[e, 0], wings[e, 1], a1x, a1y, a1z,
+                                              a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
+            if not ok:
                 continue
-            wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
-            h = -(d1x * a1x + d1y * a1y + d1z * a1z
-                  + d2x * a2x + d2y * a2y + d2z * a2z
-                  + d2x * wx + d2y * wy + d2z * wz) / norm_a
-            ux = Ax / norm_a
-            uy = Ay / norm_a
-            uz = Az / norm_a
             d1x += h * ux
             d1y += h * uy
             d1z += h * uz
