@@ -174,6 +174,27 @@ def _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z, d2x, d
     return True, h, Ax / norm_a, Ay / norm_a, Az / norm_a
 
 
+@njit(cache=True, inline="always")
+def _shifted_pair(P, i, j, d1x, d1y, d1z, d2x, d2y, d2z, r1, r2, ia, ib, ja, jb, guard,
+                  vf_off, vf_next, vf_prev, vf_ref, moved, rejected, t):
+    """
+    Apply the exact pair move (d1, d2) of operation t through the guard: moves inside
+    both safe radii r1, r2 need only the two shared faces checked. Records ``moved``
+    and ``rejected``; a non-finite move is never written.
+    """
+    if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
+        return
+    shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
+              and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
+    if not _move_pair(P, i, j, P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z, P[j, 0] + d2x,
+                      P[j, 1] + d2y, P[j, 2] + d2z, shared, ia, ib, ja, jb, guard, vf_off,
+                      vf_next, vf_prev, vf_ref):
+        rejected[t] = 1
+        return
+    moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                   np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+
+
 @njit(cache=True, parallel=True)
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                       relax, weighted, guard, moved, rejected):
@@ -250,29 +271,9 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                                               a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
             if not ok:
                 continue
-            d1x += h * ux
-            d1y += h * uy
-            d1z += h * uz
-            d2x += h * ux
-            d2y += h * uy
-            d2z += h * uz
-            if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
-                continue  # never write a non-finite coordinate
-            new1x = P[i, 0] + d1x
-            new1y = P[i, 1] + d1y
-            new1z = P[i, 2] + d1z
-            new2x = P[j, 0] + d2x
-            new2y = P[j, 1] + d2y
-            new2z = P[j, 2] + d2z
-            # moves inside both safe radii need only the two shared faces checked
-            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
-                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
-                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
-                rejected[t] = 1
-                continue
-            moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
-                           np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+            _shifted_pair(P, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
+                          d2y + h * uy, d2z + h * uz, r1, r2, ia, ib, ja, jb, guard, vf_off,
+                          vf_next, vf_prev, vf_ref, moved, rejected, t)
 
 
 @njit(cache=True, inline="always")
@@ -403,28 +404,9 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
                                               a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
             if not ok:
                 continue
-            d1x += h * ux
-            d1y += h * uy
-            d1z += h * uz
-            d2x += h * ux
-            d2y += h * uy
-            d2z += h * uz
-            if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
-                continue  # never write a non-finite coordinate
-            new1x = P[i, 0] + d1x
-            new1y = P[i, 1] + d1y
-            new1z = P[i, 2] + d1z
-            new2x = P[j, 0] + d2x
-            new2y = P[j, 1] + d2y
-            new2z = P[j, 2] + d2z
-            shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
-                      and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
-                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
-                rejected[t] = 1
-                continue
-            moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
-                           np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+            _shifted_pair(P, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
+                          d2y + h * uy, d2z + h * uz, r1, r2, ia, ib, ja, jb, guard, vf_off,
+                          vf_next, vf_prev, vf_ref, moved, rejected, t)
 
 
 @njit(cache=True, parallel=True)
