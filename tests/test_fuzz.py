@@ -157,3 +157,29 @@ def test_mesh_fuzz():
         if len(outs) == 2:
             # the backends share the schedule: the same result to round-off
             np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-9 * scale)
+
+
+def test_bilateral_fuzz():
+    """The bilateral denoiser over shapes, noise, scales, rotations and options."""
+    rng = np.random.default_rng(11)
+    shapes = _shapes()
+    for case in range(15):
+        m = shapes[case % len(shapes)].copy()
+        m.merge_vertices()
+        m = _noisy(m, float(rng.choice([0.05, 0.25, 0.5])), 100 + case)
+        scale = 10.0 ** rng.uniform(-3, 3)
+        m.vertices = scale * (m.vertices @ _random_rotation(rng).T + rng.uniform(-1e2, 1e2, 3))
+        opts = {"relax": float(rng.choice([1.0, 0.5])),
+                "sigma": float(rng.choice([0.15, 0.25, 0.5])),
+                "monotone": bool(rng.random() < 0.7)}
+        sweeps = "auto" if rng.random() < 0.3 else int(rng.integers(1, 10))
+        outs = []
+        for backend in BACKENDS:
+            s = tc.BilateralSmoother(m, backend=backend, **opts).run(sweeps)
+            out = s.to_trimesh()
+            assert np.isfinite(out.vertices).all(), (case, opts)
+            drift = abs(out.volume / m.volume - 1)
+            assert drift < 1e-12 * len(s.history) + 1e-13, (case, opts, drift)
+            outs.append(out.vertices)
+        if len(outs) == 2:
+            np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-9 * scale)
