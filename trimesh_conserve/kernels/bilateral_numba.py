@@ -52,6 +52,18 @@ def face_neighbours(faces, vf_off, vf_faces):
 
 
 @njit(cache=True, parallel=True)
+def _centroids(P, faces, C):
+    """Centroids of the faces, into C."""
+    for f in prange(len(faces)):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        C[f, 0] = (P[a, 0] + P[b, 0] + P[c, 0]) / 3.0
+        C[f, 1] = (P[a, 1] + P[b, 1] + P[c, 1]) / 3.0
+        C[f, 2] = (P[a, 2] + P[b, 2] + P[c, 2]) / 3.0
+
+
+@njit(cache=True, parallel=True)
 def _frames(P, faces, N, A, C):
     """Unit normals, areas and centroids of the faces, into N, A, C."""
     for f in prange(len(faces)):
@@ -73,9 +85,7 @@ def _frames(P, faces, N, A, C):
         N[f, 1] = ny * s
         N[f, 2] = nz * s
         A[f] = 0.5 * ln
-        C[f, 0] = (P[a, 0] + P[b, 0] + P[c, 0]) / 3.0
-        C[f, 1] = (P[a, 1] + P[b, 1] + P[c, 1]) / 3.0
-        C[f, 2] = (P[a, 2] + P[b, 2] + P[c, 2]) / 3.0
+    _centroids(P, faces, C)
 
 
 @njit(cache=True, parallel=True)
@@ -153,13 +163,7 @@ def bilateral_targets(P, faces, vf_off, vf_faces, ptr, idx, sigma, sigma_s,
     X = P.copy()
     Y = np.zeros((n, 3))
     for _ in range(vertex_iterations):
-        for f in prange(m):
-            a = faces[f, 0]
-            b = faces[f, 1]
-            c = faces[f, 2]
-            C[f, 0] = (X[a, 0] + X[b, 0] + X[c, 0]) / 3.0
-            C[f, 1] = (X[a, 1] + X[b, 1] + X[c, 1]) / 3.0
-            C[f, 2] = (X[a, 2] + X[b, 2] + X[c, 2]) / 3.0
+        _centroids(X, faces, C)
         for i in prange(n):
             deg = vf_off[i + 1] - vf_off[i]
             dx = 0.0
