@@ -417,7 +417,7 @@ def test_edge_move_is_the_joint_target_plus_a_common_shift(weights):
     moved = np.zeros(len(first))
     rejected = np.zeros(len(first), dtype=np.int8)
     s.kernels.sweep_volume_edge(P, first, np.array([0, len(first)]), t.edges, t.edge_wings,
-                                t.vf_offsets, t.vf_next, t.vf_prev, s.vf_ref, 1.0,
+                                t.vf_offsets, t.vf_next, t.vf_prev, s.vf_ref, s._G, 1.0,
                                 weights == "edge", False, moved, rejected)
     assert (moved > 0).all()
     for e in first[:20]:

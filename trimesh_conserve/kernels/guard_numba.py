@@ -8,17 +8,25 @@ invert or collapse a well-oriented face: a face whose normal agrees with its
 reference ``vf_ref[s]`` (the sum of its corners' input area vectors, a float32 unit
 vector per vertex-face slot) must keep ``new . old > 0`` and ``new . ref > 0``;
 a face folded against its reference may change freely, so that folds can unfold.
-A per-vertex safe radius, below which no face around the vertex can turn, lets
-most moves skip the exact check. The numpy twin is ``guard_numpy.py``.
+
+Step budgets make the check cheap: ``guard_budgets`` (one pass over the faces
+before a kernel) gives every vertex a radius below which no face can turn, in the
+guard state ``G`` (n, 4): the anchor position (columns 0-2) and the squared budget
+(column 3). A move that keeps its vertices inside their budgets needs no check; any
+other move is checked exactly face by face and, if taken, spends the budgets of its
+vertices and their neighbours (``_spend``). Every helper used inside a kernel's
+parallel loop is inlined: an out-of-line call there, even one never taken, slows
+the whole loop about twofold. The numpy twin is ``guard_numpy.py``; it checks
+every move exactly and makes the same decisions.
 """
 
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["slot_references"]
+__all__ = ["slot_references", "guard_budgets"]
 
-# margin on the guard's safe radius (its references are float32 unit vectors)
-_SAFE = 0.98
+# step budget factor (see guard_budgets)
+_BUDGET = 0.49
 
 
 @njit(cache=True, inline="always")
@@ -26,7 +34,7 @@ def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
     """
     Area vector of vertex i and the sum of its ring, in one pass over its faces:
@@ -59,67 +67,7 @@ def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
     return ax, ay, az, sx, sy, sz
 
 
-@njit(cache=True)
-def _area_ring_radius(P, i, vf_off, vf_next, vf_prev, vf_ref, j):
-    """
-    As ``_area_and_ring``, plus the squared radius r2 of moves of i alone that can
-    flip no well-oriented face around i (faces that also hold j are left out; they
-    are checked exactly; their slots sa, sb are returned, -1 if absent). For a face
-    (i, b, c) with normal o and unit reference r,
-    moving i by d changes the normal by -d x (c - b), so |d| < min(|o|, o.r) / |c - b|
-    keeps o_new . o > 0 and o_new . r > 0.
-    """
-    xi0 = P[i, 0]
-    xi1 = P[i, 1]
-    xi2 = P[i, 2]
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    num = 1.0  # r2 = num / den, kept as a fraction to avoid divisions
-    den = 0.0
-    sa = -1
-    sb = -1
-    for s in range(vf_off[i], vf_off[i + 1]):
-        b = vf_next[s]
-        c = vf_prev[s]
-        bx = P[b, 0]
-        by = P[b, 1]
-        bz = P[b, 2]
-        cx = P[c, 0]
-        cy = P[c, 1]
-        cz = P[c, 2]
-        sx += bx
-        sy += by
-        sz += bz
-        ox, oy, oz = _cross(bx - xi0, by - xi1, bz - xi2, cx - xi0, cy - xi1, cz - xi2)
-        ax += ox
-        ay += oy
-        az += oz
-        if b == j or c == j:
-            if sa < 0:
-                sa = s
-            else:
-                sb = s
-            continue
-        orr = ox * vf_ref[s, 0] + oy * vf_ref[s, 1] + oz * vf_ref[s, 2]
-        if orr <= 0.0:
-            continue  # folded: free to change
-        q = min(ox * ox + oy * oy + oz * oz, orr * orr)
-        wx = cx - bx
-        wy = cy - by
-        wz = cz - bz
-        w = wx * wx + wy * wy + wz * wz
-        if q * den < num * w:  # q / w < num / den
-            num = q
-            den = w
-    r2 = np.inf if den == 0.0 else num / den
-    return ax, ay, az, sx, sy, sz, r2, sa, sb
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
                 newjx, newjy, newjz):
     """
@@ -160,7 +108,7 @@ def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
     return mx * ox + my * oy + mz * oz <= 0.0 or mx * rx + my * ry + mz * rz <= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
                 newjx, newjy, newjz):
     """True if the move of i (and j) would flip or collapse any face around i."""
@@ -171,35 +119,59 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
     return False
 
 
-@njit(cache=True)
-def _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared, ia, ib, ja, jb, guard,
-               vf_off, vf_next, vf_prev, vf_ref):
+@njit(cache=True, inline="always")
+def _within(G, i, newx, newy, newz):
+    """True if vertex i at (newx, newy, newz) is inside its step budget."""
+    dx = newx - G[i, 0]
+    dy = newy - G[i, 1]
+    dz = newz - G[i, 2]
+    return dx * dx + dy * dy + dz * dz < G[i, 3]
+
+
+@njit(cache=True, inline="always")
+def _spend(G, i, vf_off, vf_next):
     """
-    Move vertices i and j unless the guard refuses; True when moved. With ``shared``
-    both moves lie inside their safe radii and only the faces that hold both ends
-    (slots ia, ib of i and ja, jb of j; -1 if absent) need the exact check.
+    Vertex i is about to leave its budget (after an exact check): the faces around it
+    lose their bound, so i and its neighbours are checked exactly from now on, until
+    the budgets are taken again. Safe inside a parallel batch: the operations of a
+    batch share no face, so no other operation of the batch moves (or reads the
+    budget of) a neighbour of i, and the stores are all zeros.
     """
-    if guard:
-        if shared:
-            for s in (ia, ib):
-                if s >= 0 and _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j,
-                                          new1x, new1y, new1z, new2x, new2y, new2z):
-                    return False
-            for s in (ja, jb):
-                if s >= 0 and _slot_flips(P, j, s, vf_next, vf_prev, vf_ref, i,
-                                          new2x, new2y, new2z, new1x, new1y, new1z):
-                    return False
-        elif (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
-                          new1x, new1y, new1z, new2x, new2y, new2z)
-              or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                             new2x, new2y, new2z, new1x, new1y, new1z)):
-            return False
-    P[i, 0] = new1x
-    P[i, 1] = new1y
-    P[i, 2] = new1z
-    P[j, 0] = new2x
-    P[j, 1] = new2y
-    P[j, 2] = new2z
+    G[i, 3] = 0.0
+    for s in range(vf_off[i], vf_off[i + 1]):
+        G[vf_next[s], 3] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _node_allowed(P, G, i, newx, newy, newz, guard, vf_off, vf_next, vf_prev, vf_ref):
+    """The guard for a move of vertex i alone: True if it may be applied."""
+    if not guard or _within(G, i, newx, newy, newz):
+        return True
+    if _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, -1, newx, newy, newz,
+                   0.0, 0.0, 0.0):
+        return False
+    _spend(G, i, vf_off, vf_next)
+    return True
+
+
+@njit(cache=True, inline="always")
+def _pair_allowed(P, G, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard, vf_off,
+                  vf_next, vf_prev, vf_ref):
+    """
+    The guard for a joint move of vertices i and j: True if it may be applied. Inside
+    both budgets nothing is checked; otherwise every face around either end is
+    checked exactly with both new positions.
+    """
+    if not guard or (_within(G, i, new1x, new1y, new1z)
+                     and _within(G, j, new2x, new2y, new2z)):
+        return True
+    if (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
+                    new1x, new1y, new1z, new2x, new2y, new2z)
+            or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
+                           new2x, new2y, new2z, new1x, new1y, new1z)):
+        return False
+    _spend(G, i, vf_off, vf_next)
+    _spend(G, j, vf_off, vf_next)
     return True
 
 
@@ -231,3 +203,57 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
             out[s, 1] = ry / r
             out[s, 2] = rz / r
     return out
+
+
+@njit(cache=True, parallel=True)
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
+    """
+    Take the guard's step budgets: for every vertex, its position now (``G[:, :3]``)
+    and its squared budget (``G[:, 3]``). While every vertex stays within the square
+    root of its budget of that position, no well-oriented face can flip or collapse,
+    so the exact check would accept every such move.
+
+    For a face (a, b, c) with normal o and unit reference r (``face_ref``), moving the
+    corners by d_a, d_b, d_c changes o by ``d_a x (b - c) + d_b x (c - a) + d_c x (a - b)``
+    plus ``(d_b - d_a) x (d_c - d_a)``. With every |d| at most
+    ``rho = 0.49 (o . r) / perimeter`` (half the inradius times cos(o, r), with a margin
+    for the float32 references) the change is below ``rho perimeter + 3 rho^2 < 0.56 o . r``
+    (a triangle's ``|o|`` is at most ``perimeter^2 / (6 sqrt 3)``), so ``new . r > 0`` and
+    the normal stays within 34 degrees of o: any two positions inside the budgets are
+    within 68 degrees of each other, so ``new . old > 0``. The perimeter is bounded by
+    ``sqrt(3 (|ab|^2 + |bc|^2 + |ca|^2))``, which needs no square root. Folded faces
+    (``o . r <= 0``) may change freely and set no budget; a vertex's budget is the
+    least of its faces'.
+    """
+    m = len(faces)
+    q = np.zeros(m)
+    for f in prange(m):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ux = P[b, 0] - P[a, 0]
+        uy = P[b, 1] - P[a, 1]
+        uz = P[b, 2] - P[a, 2]
+        wx = P[c, 0] - P[a, 0]
+        wy = P[c, 1] - P[a, 1]
+        wz = P[c, 2] - P[a, 2]
+        ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
+        orr = ox * face_ref[f, 0] + oy * face_ref[f, 1] + oz * face_ref[f, 2]
+        if orr <= 0.0:
+            q[f] = np.inf
+            continue
+        vx = wx - ux
+        vy = wy - uy
+        vz = wz - uz
+        per2 = 3.0 * (ux * ux + uy * uy + uz * uz + wx * wx + wy * wy + wz * wz
+                      + vx * vx + vy * vy + vz * vz)
+        q[f] = _BUDGET * _BUDGET * orr * orr / per2
+    n = len(vf_off) - 1
+    for i in prange(n):
+        G[i, 0] = P[i, 0]
+        G[i, 1] = P[i, 1]
+        G[i, 2] = P[i, 2]
+        best = np.inf
+        for s in range(vf_off[i], vf_off[i + 1]):
+            best = min(best, q[vf_faces[s]])
+        G[i, 3] = best

@@ -8,7 +8,10 @@ import numpy as np
 
 from ._batch import CHUNK, dot as _dot, gather as _gather
 
-__all__ = ["slot_references"]
+__all__ = ["slot_references", "guard_budgets"]
+
+# step budget factor (see guard_numba.guard_budgets)
+_BUDGET = 0.49
 
 
 def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
@@ -56,3 +59,26 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     r = np.sqrt(_dot(ref, ref))
     ref /= np.where(r > 0, r, 1.0)[:, None]
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
+
+
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
+    """
+    The guard's step budgets, as the numba twin (which explains the bound): the
+    numpy sweeps check every move exactly and do not read them, but the budgets
+    are the same, so either backend's can be inspected and tested.
+    """
+    a, b, c = P[faces[:, 0]], P[faces[:, 1]], P[faces[:, 2]]
+    u = b - a
+    w = c - a
+    v = w - u
+    orr = _dot(np.cross(u, w), face_ref)
+    per2 = 3.0 * (_dot(u, u) + _dot(w, w) + _dot(v, v))
+    good = orr > 0.0
+    q = np.full(len(faces), np.inf)
+    q[good] = _BUDGET * _BUDGET * orr[good] * orr[good] / per2[good]
+    G[:, :3] = P
+    G[:, 3] = np.inf
+    counts = np.diff(vf_off)
+    nz = counts > 0
+    if nz.any():
+        G[nz, 3] = np.minimum.reduceat(q[vf_faces], vf_off[:-1][nz])

@@ -14,6 +14,12 @@ vf_off, vf_next, vf_prev : int
   rotation of the face of slot s of vertex i.
 vf_ref : (3m, 3) float32
   Guard reference per vertex-face slot (read only when ``guard``).
+G : (n, 4) float64
+  Guard state (``guard_budgets``; read and written only when ``guard``): the anchor
+  of every vertex and its squared step budget. A move that keeps its vertices inside
+  their budgets is taken unchecked; any other is checked exactly face by face, and a
+  taken one spends the budgets of its vertices and their neighbours. The numpy twins
+  check every move exactly; both make the same decisions.
 relax : float
   Under-relaxation factor omega in (0, 1] (thesis eq. 4.5).
 guard : bool
@@ -27,8 +33,7 @@ rejected : (len(order),) int8
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import (_SAFE, _area_and_ring, _area_ring_radius, _cross, _faces_flip,
-                          _move_pair)
+from .guard_numba import _area_and_ring, _cross, _node_allowed, _pair_allowed
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
@@ -36,7 +41,7 @@ __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_t
 _TINY = 1e-13
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _weighted_ring(P, i, vf_off, vf_next, skip):
     """
     Inverse-edge-length weights around interior vertex i: their total W, the
@@ -67,8 +72,8 @@ def _weighted_ring(P, i, vf_off, vf_next, skip):
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
-                      weighted, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, G, cn0, cn1,
+                      relax, weighted, guard, moved, rejected):
     """
     Single-node volume-conserving relaxation (thesis Alg 4).
 
@@ -86,12 +91,7 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             xi0 = P[i, 0]
             xi1 = P[i, 1]
             xi2 = P[i, 2]
-            if guard:
-                ax, ay, az, sx, sy, sz, r2, _, _ = _area_ring_radius(
-                    P, i, vf_off, vf_next, vf_prev, vf_ref, -1)
-            else:
-                ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-                r2 = np.inf
+            ax, ay, az, sx, sy, sz = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
             aa = ax * ax + ay * ay + az * az
             if aa == 0.0:
                 continue
@@ -135,9 +135,8 @@ def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, 
             newx = xi0 + dx
             newy = xi1 + dy
             newz = xi2 + dz
-            safe = dx * dx + dy * dy + dz * dz < _SAFE * r2
-            if guard and not safe and _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref,
-                                                  -1, newx, newy, newz, 0.0, 0.0, 0.0):
+            if not _node_allowed(P, G, i, newx, newy, newz, guard, vf_off, vf_next, vf_prev,
+                                 vf_ref):
                 rejected[t] = 1
                 continue
             P[i, 0] = newx
@@ -175,28 +174,36 @@ def _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z, d2x, d
 
 
 @njit(cache=True, inline="always")
-def _shifted_pair(P, i, j, d1x, d1y, d1z, d2x, d2y, d2z, r1, r2, ia, ib, ja, jb, guard,
-                  vf_off, vf_next, vf_prev, vf_ref, moved, rejected, t):
+def _apply_pair(P, G, i, j, d1x, d1y, d1z, d2x, d2y, d2z, guard, vf_off, vf_next, vf_prev,
+                vf_ref, moved, rejected, t):
     """
-    Apply the exact pair move (d1, d2) of operation t through the guard: moves inside
-    both safe radii r1, r2 need only the two shared faces checked. Records ``moved``
-    and ``rejected``; a non-finite move is never written.
+    Apply the pair move (d1, d2) of operation t through the guard, recording
+    ``moved`` and ``rejected``; a non-finite move is never written.
     """
     if not np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z):
         return
-    shared = (d1x * d1x + d1y * d1y + d1z * d1z < _SAFE * r1
-              and d2x * d2x + d2y * d2y + d2z * d2z < _SAFE * r2)
-    if not _move_pair(P, i, j, P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z, P[j, 0] + d2x,
-                      P[j, 1] + d2y, P[j, 2] + d2z, shared, ia, ib, ja, jb, guard, vf_off,
-                      vf_next, vf_prev, vf_ref):
+    new1x = P[i, 0] + d1x
+    new1y = P[i, 1] + d1y
+    new1z = P[i, 2] + d1z
+    new2x = P[j, 0] + d2x
+    new2y = P[j, 1] + d2y
+    new2z = P[j, 2] + d2z
+    if not _pair_allowed(P, G, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard, vf_off,
+                         vf_next, vf_prev, vf_ref):
         rejected[t] = 1
         return
+    P[i, 0] = new1x
+    P[i, 1] = new1y
+    P[i, 2] = new1z
+    P[j, 0] = new2x
+    P[j, 1] = new2y
+    P[j, 2] = new2z
     moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
                    np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
 
 
 @njit(cache=True, parallel=True)
-def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                       relax, weighted, guard, moved, rejected):
     """
     Edge volume-conserving relaxation (thesis Alg 5), in exact form.
@@ -221,19 +228,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             j = edges[e, 1]
             deg1 = vf_off[i + 1] - vf_off[i]
             deg2 = vf_off[j + 1] - vf_off[j]
-            # the same ring-and-guard block as in sweep_tsur_edge: a shared helper
-            # (inlined, an 18-tuple) measured 3-24 % slower, so it stays written out
-            ia = ib = ja = jb = -1
-            if guard:
-                a1x, a1y, a1z, s1x, s1y, s1z, r1, ia, ib = _area_ring_radius(
-                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
-                a2x, a2y, a2z, s2x, s2y, s2z, r2, ja, jb = _area_ring_radius(
-                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
-            else:  # vf_ref is a placeholder then: do not read it
-                a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-                a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-                r1 = np.inf
-                r2 = np.inf
+            a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+            a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
             if weighted:  # inverse-edge-length weights
                 w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
                 w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
@@ -271,9 +267,9 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                                               a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
             if not ok:
                 continue
-            _shifted_pair(P, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
-                          d2y + h * uy, d2z + h * uz, r1, r2, ia, ib, ja, jb, guard, vf_off,
-                          vf_next, vf_prev, vf_ref, moved, rejected, t)
+            _apply_pair(P, G, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
+                        d2y + h * uy, d2z + h * uz, guard, vf_off, vf_next, vf_prev, vf_ref,
+                        moved, rejected, t)
 
 
 @njit(cache=True, inline="always")
@@ -316,7 +312,7 @@ def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
 
 
 @njit(cache=True, parallel=True)
-def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                     relax, guard, moved, rejected):
     """
     TSUR undulation removal on edges (thesis section 5.3), in exact form.
@@ -336,37 +332,18 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            ia = ib = ja = jb = -1
-            if guard:
-                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
-                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
-                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
-                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
-            else:  # vf_ref is a placeholder then: do not read it
-                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-                r1 = np.inf
-                r2 = np.inf
+            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
             ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax)
             if not ok:
                 continue
-            new1x = P[i, 0] + s1 * nx
-            new1y = P[i, 1] + s1 * ny
-            new1z = P[i, 2] + s1 * nz
-            new2x = P[j, 0] + s2 * nx
-            new2y = P[j, 1] + s2 * ny
-            new2z = P[j, 2] + s2 * nz
-            shared = s1 * s1 < _SAFE * r1 and s2 * s2 < _SAFE * r2
-            if not _move_pair(P, i, j, new1x, new1y, new1z, new2x, new2y, new2z, shared,
-                              ia, ib, ja, jb, guard, vf_off, vf_next, vf_prev, vf_ref):
-                rejected[t] = 1
-                continue
-            moved[t] = max(abs(s1), abs(s2))
+            _apply_pair(P, G, i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, guard,
+                        vf_off, vf_next, vf_prev, vf_ref, moved, rejected, t)
 
 
 @njit(cache=True, parallel=True)
 def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      relax, guard, moved, rejected):
+                      G, relax, guard, moved, rejected):
     """
     Edge operations toward given targets ``T`` (n, 3), in exact form: the pair move
     of ``sweep_volume_edge`` with ``d_i = relax (T_i - X_i)`` in place of the joint
@@ -383,17 +360,8 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            ia = ib = ja = jb = -1
-            if guard:
-                a1x, a1y, a1z, _, _, _, r1, ia, ib = _area_ring_radius(
-                    P, i, vf_off, vf_next, vf_prev, vf_ref, j)
-                a2x, a2y, a2z, _, _, _, r2, ja, jb = _area_ring_radius(
-                    P, j, vf_off, vf_next, vf_prev, vf_ref, i)
-            else:  # vf_ref is a placeholder then: do not read it
-                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-                r1 = np.inf
-                r2 = np.inf
+            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
             d1x = relax * (T[i, 0] - P[i, 0])
             d1y = relax * (T[i, 1] - P[i, 1])
             d1z = relax * (T[i, 2] - P[i, 2])
@@ -404,9 +372,9 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
                                               a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
             if not ok:
                 continue
-            _shifted_pair(P, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
-                          d2y + h * uy, d2z + h * uz, r1, r2, ia, ib, ja, jb, guard, vf_off,
-                          vf_next, vf_prev, vf_ref, moved, rejected, t)
+            _apply_pair(P, G, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
+                        d2y + h * uy, d2z + h * uz, guard, vf_off, vf_next, vf_prev, vf_ref,
+                        moved, rejected, t)
 
 
 @njit(cache=True, parallel=True)

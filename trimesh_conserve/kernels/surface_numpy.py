@@ -2,7 +2,9 @@
 numpy twins of the compiled surface sweeps in ``surface_numba.py``: same names,
 same signatures, same results up to round-off. Within a batch the operations are
 independent, so each batch is one set of vectorised array operations (run in
-pieces of ``CHUNK`` operations to bound the temporaries).
+pieces of ``CHUNK`` operations to bound the temporaries). They check every guarded
+move exactly and leave the guard state ``G`` (the compiled step budgets) alone: the
+budgets only spare checks that would pass, so the decisions are the same.
 """
 
 import numpy as np
@@ -31,8 +33,8 @@ def _weighted_ring(P, items, vf_off, vf_next, skip=None):
     return (total, np.add.reduceat(ws[:, None] * P[b], seg, axis=0),
             np.add.reduceat(np.where(hit, w, 0.0), seg))
 
-def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, cn0, cn1, relax,
-                      weighted, guard, moved, rejected):
+def sweep_volume_node(P, order, offsets, vf_off, vf_next, vf_prev, vf_ref, G, cn0, cn1,
+                      relax, weighted, guard, moved, rejected):
     for lo, hi, V in _batches(order, offsets):
         X = P[V]
         A, sums, deg = _area_and_ring(P, V, vf_off, vf_next, vf_prev)
@@ -102,7 +104,7 @@ def _exact_pair(P, wings, A1, A2, d1, d2):
     return ok, d1 + h[:, None] * u, d2 + h[:, None] * u
 
 
-def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                       relax, weighted, guard, moved, rejected):
     def propose(i, j, Es):
         A1, s1, n1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
@@ -131,7 +133,7 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
                  rejected, propose)
 
 
-def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
+def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                     relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
@@ -158,7 +160,7 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
                  rejected, propose)
 
 def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
-                      relax, guard, moved, rejected):
+                      G, relax, guard, moved, rejected):
     def propose(i, j, Es):
         A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
         A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]

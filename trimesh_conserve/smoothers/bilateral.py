@@ -131,5 +131,6 @@ class BilateralSmoother(_VolumeSmoother):
         s = p.schedule
         self.kernels.sweep_target_edge(
             g.positions, T, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-            t.vf_next, t.vf_prev, self.vf_ref, self.relax, self.guard, p.moved, p.rejected)
+            t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax, self.guard, p.moved,
+            p.rejected)
         return p.summary()

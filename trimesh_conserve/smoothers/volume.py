@@ -111,6 +111,11 @@ class _VolumeSmoother(Smoother):
         self._t = t
         # read by the kernels only when the guard is on
         self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
+        if self.guard:
+            self._face_ref = self.face_ref
+            self._G = np.zeros((t.n_vertices, 4))  # the guard's step budgets
+        else:
+            self._G = np.zeros((1, 4))
         self._plan()
         self._start()
 
@@ -158,6 +163,18 @@ class _VolumeSmoother(Smoother):
         out[t.vf_faces] = self.vf_ref
         return out
 
+    def _budgets(self):
+        """
+        Take the guard's step budgets (one pass over the faces) for the next kernel:
+        moves that keep their vertices inside them need no check (see
+        ``guard_numba.guard_budgets``). Returns the guard state the kernels take.
+        """
+        if self.guard:
+            t = self._t
+            self.kernels.guard_budgets(self.geometry.positions, t.faces, self._face_ref,
+                                       t.vf_offsets, t.vf_faces, self._G)
+        return self._G
+
     def _node_plan(self, vertices):
         return _Plan(schedule.node_schedule(self._t, vertices))
 
@@ -172,14 +189,14 @@ class _VolumeSmoother(Smoother):
         t, g, s = self._t, self.geometry, plan.schedule
         self.kernels.sweep_volume_node(
             g.positions, s.order, s.offsets, t.vf_offsets, t.vf_next, t.vf_prev,
-            self.vf_ref, g.crease_n0, g.crease_n1, self.relax, self._weighted, self.guard,
-            plan.moved, plan.rejected)
+            self.vf_ref, self._budgets(), g.crease_n0, g.crease_n1, self.relax, self._weighted,
+            self.guard, plan.moved, plan.rejected)
         return plan.summary()
 
     def _run_edge(self, plan, kernel, weighted=None):
         t, g, s = self._t, self.geometry, plan.schedule
         args = (g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-                t.vf_next, t.vf_prev, self.vf_ref, self.relax)
+                t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax)
         if weighted is not None:
             args = args + (weighted,)
         kernel(*args, self.guard, plan.moved, plan.rejected)
