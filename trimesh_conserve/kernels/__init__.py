@@ -25,7 +25,9 @@ functions with the same signatures and give the same results up to round-off.
 """
 
 import contextlib
+import hashlib
 import importlib
+import os
 
 from ..options import check_backend
 
@@ -68,6 +70,48 @@ def _resolve(backend):
     return backend
 
 
+_cache_checked = False
+
+
+def _refresh_compiled_cache(here=None):
+    """
+    Drop the compiled kernels cached next to these modules when any compiled module
+    changed. numba checks only the file of the function it caches, but the kernels
+    inline helpers from other modules (the guard into the surface sweeps): after an
+    upgrade or an edit of a helper alone, the cached kernel would still run the old
+    helper. A digest of all ``*_numba.py`` files, kept beside the cache, tells.
+    Nothing happens where the folder cannot be written (numba then caches elsewhere
+    or not at all).
+    """
+    if here is None:
+        here = os.path.dirname(os.path.abspath(__file__))
+    digest = hashlib.sha256()
+    for fname in sorted(os.listdir(here)):
+        if fname.endswith("_numba.py"):
+            with open(os.path.join(here, fname), "rb") as fh:
+                digest.update(fname.encode() + b"\0" + fh.read())
+    mark = digest.hexdigest()
+    cache = os.path.join(here, "__pycache__")
+    stamp = os.path.join(cache, "kernels.digest")
+    try:
+        with open(stamp) as fh:
+            if fh.read().strip() == mark:
+                return
+    except OSError:
+        pass
+    try:
+        os.makedirs(cache, exist_ok=True)
+        for fname in os.listdir(cache):
+            if fname.endswith((".nbi", ".nbc")):
+                os.remove(os.path.join(cache, fname))
+        tmp = f"{stamp}.{os.getpid()}"
+        with open(tmp, "w") as fh:
+            fh.write(mark)
+        os.replace(tmp, stamp)
+    except OSError:  # no cache folder yet, or not ours to write
+        pass
+
+
 def layer(name, backend="auto"):
     """
     The kernel module of one layer for a backend.
@@ -79,7 +123,12 @@ def layer(name, backend="auto"):
     """
     if name not in _LAYERS:
         raise ValueError(f"unknown kernel layer {name!r}: one of {', '.join(_LAYERS)}")
-    return importlib.import_module(f"{__name__}.{name}_{_resolve(backend)}")
+    resolved = _resolve(backend)
+    global _cache_checked
+    if resolved == "numba" and not _cache_checked:
+        _cache_checked = True
+        _refresh_compiled_cache()
+    return importlib.import_module(f"{__name__}.{name}_{resolved}")
 
 
 class Backend:

@@ -23,7 +23,7 @@ every move exactly and makes the same decisions.
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["slot_references", "guard_budgets"]
+__all__ = ["slot_references", "guard_budgets", "guard_state"]
 
 # step budget factor (see guard_budgets)
 _BUDGET = 0.49
@@ -257,3 +257,23 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
         for s in range(vf_off[i], vf_off[i + 1]):
             best = min(best, q[vf_faces[s]])
         G[i, 3] = best
+
+
+@njit(cache=True, parallel=True)
+def guard_state(P, G):
+    """
+    ``(fingerprint, spent)``: a hash of the bits of the positions ``P`` (C-contiguous
+    float64), which changes with any coordinate, and the number of spent budgets in
+    ``G``. The budgets stay valid from one kernel to the next while the positions are
+    changed by the kernels alone (each keeps every vertex inside its budget or spends
+    it), so a smoother takes them again only when the fingerprint has changed (the
+    positions were set from outside) or many are spent.
+    """
+    B = P.view(np.uint64)
+    acc = np.uint64(0)
+    spent = 0
+    for i in prange(B.shape[0]):
+        m = np.uint64(i) * np.uint64(0x9E3779B97F4A7C15) | np.uint64(1)  # odd: bijective
+        acc += (B[i, 0] ^ (B[i, 1] * np.uint64(3)) ^ (B[i, 2] * np.uint64(5))) * m
+        spent += G[i, 3] == 0.0
+    return acc, spent

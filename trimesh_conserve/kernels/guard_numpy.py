@@ -8,7 +8,7 @@ import numpy as np
 
 from ._batch import CHUNK, dot as _dot, gather as _gather
 
-__all__ = ["slot_references", "guard_budgets"]
+__all__ = ["slot_references", "guard_budgets", "guard_state"]
 
 # step budget factor (see guard_numba.guard_budgets)
 _BUDGET = 0.49
@@ -82,3 +82,13 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
     nz = counts > 0
     if nz.any():
         G[nz, 3] = np.minimum.reduceat(q[vf_faces], vf_off[:-1][nz])
+
+
+def guard_state(P, G):
+    """``(fingerprint, spent)`` as the numba twin: the same hash, the same count."""
+    B = np.ascontiguousarray(P).view(np.uint64)
+    m = np.arange(len(B), dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15) | np.uint64(1)
+    with np.errstate(over="ignore"):
+        mix = (B[:, 0] ^ (B[:, 1] * np.uint64(3)) ^ (B[:, 2] * np.uint64(5))) * m
+        acc = np.add.reduce(mix, dtype=np.uint64)
+    return np.uint64(acc), int((G[:, 3] == 0.0).sum())

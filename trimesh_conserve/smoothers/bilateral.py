@@ -133,4 +133,5 @@ class BilateralSmoother(_VolumeSmoother):
             g.positions, T, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
             t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax, self.guard, p.moved,
             p.rejected)
+        self._kernel_done()
         return p.summary()

@@ -38,6 +38,11 @@ from .base import Smoother
 __all__ = ["VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother"]
 
 
+#: the guard's step budgets are taken again when more than this fraction of them is
+#: spent (each spent vertex costs exact checks; a new pass costs about as much as
+#: exact checks on a few per cent of the vertices)
+RETAKE = 0.05
+
 _PARAMETERS = """\
     Parameters
     ----------
@@ -114,6 +119,8 @@ class _VolumeSmoother(Smoother):
         if self.guard:
             self._face_ref = self.face_ref
             self._G = np.zeros((t.n_vertices, 4))  # the guard's step budgets
+            self._mark = None  # fingerprint of the positions they are valid for
+            self._pending = False
         else:
             self._G = np.zeros((1, 4))
         self._plan()
@@ -165,15 +172,25 @@ class _VolumeSmoother(Smoother):
 
     def _budgets(self):
         """
-        Take the guard's step budgets (one pass over the faces) for the next kernel:
-        moves that keep their vertices inside them need no check (see
-        ``guard_numba.guard_budgets``). Returns the guard state the kernels take.
+        The guard state for the next kernel: the step budgets below which moves need
+        no check (see ``guard_numba.guard_budgets``). They stay valid while only the
+        kernels move the vertices, so they are taken again (one pass over the faces)
+        only when the positions changed since the last kernel (set from outside, or
+        a sweep undone) or more than ``RETAKE`` of them are spent.
         """
-        if self.guard:
-            t = self._t
-            self.kernels.guard_budgets(self.geometry.positions, t.faces, self._face_ref,
-                                       t.vf_offsets, t.vf_faces, self._G)
+        if self.guard and self.kernels.name == "numba":  # the numpy twins check exactly
+            k, t, P = self.kernels, self._t, self.geometry.positions
+            mark, spent = k.guard_state(P, self._G)
+            if mark != self._mark or spent > RETAKE * len(P):
+                k.guard_budgets(P, t.faces, self._face_ref, t.vf_offsets, t.vf_faces, self._G)
+            self._pending = True
         return self._G
+
+    def _kernel_done(self):
+        """Record the positions the budgets are valid for (after every guarded kernel)."""
+        if self.guard and self._pending:
+            self._mark = self.kernels.guard_state(self.geometry.positions, self._G)[0]
+            self._pending = False
 
     def _node_plan(self, vertices):
         return _Plan(schedule.node_schedule(self._t, vertices))
@@ -191,6 +208,7 @@ class _VolumeSmoother(Smoother):
             g.positions, s.order, s.offsets, t.vf_offsets, t.vf_next, t.vf_prev,
             self.vf_ref, self._budgets(), g.crease_n0, g.crease_n1, self.relax, self._weighted,
             self.guard, plan.moved, plan.rejected)
+        self._kernel_done()
         return plan.summary()
 
     def _run_edge(self, plan, kernel, weighted=None):
@@ -200,6 +218,7 @@ class _VolumeSmoother(Smoother):
         if weighted is not None:
             args = args + (weighted,)
         kernel(*args, self.guard, plan.moved, plan.rejected)
+        self._kernel_done()
         return plan.summary()
 
 

@@ -1,0 +1,221 @@
+"""
+The surface guard's step budgets: the bound they rest on, the decisions they give
+(the same as checking every move exactly) and when they are taken again.
+"""
+
+import numpy as np
+import pytest
+import trimesh
+
+from trimesh_conserve.api import make_smoother
+from trimesh_conserve.kernels import get_backend, have_numba
+from trimesh_conserve.samples import noisy_box
+
+from _helpers import noisy_sphere, open_hemisphere
+
+BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
+METHODS = ["volume-node", "volume-edge", "tsur", "bilateral"]
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _normals(P, faces):
+    return np.cross(P[faces[:, 1]] - P[faces[:, 0]], P[faces[:, 2]] - P[faces[:, 0]])
+
+
+def _budgets(mesh, backend):
+    s = make_smoother(mesh, "volume-edge", backend=backend)
+    t = s.geometry.table
+    P = s.geometry.positions.copy()
+    G = np.zeros((len(P), 4))
+    s.kernels.guard_budgets(P, t.faces, s.face_ref, t.vf_offsets, t.vf_faces, G)
+    return s, P, t.faces, s.face_ref.astype(np.float64), G
+
+
+def _meshes():
+    return {"noisy sphere": noisy_sphere(3, 0.5, seed=3),
+            "noisy box": noisy_box(),
+            "open hemisphere": open_hemisphere(3, 0.3)}
+
+
+@pytest.mark.parametrize("name", ["noisy sphere", "noisy box", "open hemisphere"])
+def test_budgets_agree_between_backends(name):
+    mesh = _meshes()[name]
+    G = [_budgets(mesh, b)[4] for b in BACKENDS]
+    for other in G[1:]:
+        np.testing.assert_array_equal(other[:, :3], G[0][:, :3])
+        finite = np.isfinite(G[0][:, 3])
+        np.testing.assert_array_equal(np.isfinite(other[:, 3]), finite)
+        np.testing.assert_allclose(other[finite, 3], G[0][finite, 3], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["noisy sphere", "noisy box", "open hemisphere"])
+def test_no_face_turns_while_every_vertex_stays_in_its_budget(name):
+    s, P, f, ref, G = _budgets(_meshes()[name], "auto")
+    rho = np.sqrt(G[:, 3])
+    rho = np.where(np.isfinite(rho), rho, 0.0)  # a vertex of folded faces only: keep it
+    o = _normals(P, f)
+    good = _dot(o, ref) > 0
+    assert good.mean() > 0.8 and (rho > 0).mean() > 0.8
+    rng = np.random.default_rng(1)
+    previous = o
+    for _ in range(30):  # random moves to the edge of every budget at once
+        d = rng.normal(size=P.shape)
+        d *= (0.999 * rho * rng.uniform(0.5, 1.0, len(P)) / np.linalg.norm(d, axis=1))[:, None]
+        new = _normals(P + d, f)
+        assert np.all(_dot(new, ref)[good] > 0)
+        assert np.all(_dot(new, o)[good] > 0)
+        assert np.all(_dot(new, previous)[good] > 0)  # between two such positions too
+        previous = new
+    # the worst moves for each face: every corner at the edge of its budget, against
+    # the gradient of o . r (d_a x (b - c) + d_b x (c - a) + d_c x (a - b))
+    a, b, c = P[f[:, 0]], P[f[:, 1]], P[f[:, 2]]
+    moved = []
+    for k, g in enumerate((np.cross(b - c, ref), np.cross(c - a, ref), np.cross(a - b, ref))):
+        unit = g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
+        moved.append(P[f[:, k]] - 0.999 * rho[f[:, k], None] * unit)
+    worst = np.cross(moved[1] - moved[0], moved[2] - moved[0])
+    assert np.all(_dot(worst, ref)[good] > 0)
+    assert np.all(_dot(worst, o)[good] > 0)
+    # and the bound is not loose by orders of magnitude: the worst case uses a good
+    # part of the margin somewhere
+    assert np.min((_dot(worst, ref) / _dot(o, ref))[good]) < 0.7
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_budgets_give_the_decisions_of_the_exact_check(method):
+    if not have_numba():
+        pytest.skip("numba is not installed: only the exact numpy check runs")
+    mesh = noisy_sphere(3, 0.5, seed=3)
+    runs = [make_smoother(mesh, method, backend=b) for b in ("numpy", "numba")]
+    for _ in range(6):
+        h = [r.sweep() for r in runs]
+        assert h[0]["rejected"] == h[1]["rejected"]
+        np.testing.assert_allclose(runs[1].geometry.positions, runs[0].geometry.positions,
+                                   rtol=0, atol=1e-12)
+    assert sum(x["rejected"] for x in runs[1].history) > 0  # the guard had work to do
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_fingerprint_sees_any_change(backend):
+    k = get_backend(backend)
+    P = np.random.default_rng(0).normal(size=(500, 3))
+    G = np.zeros((500, 4))
+    G[::7, 3] = 1.0
+    mark, spent = k.guard_state(P, G)
+    assert spent == 500 - len(range(0, 500, 7))
+    assert k.guard_state(P.copy(), G)[0] == mark
+    for i, c in [(0, 0), (17, 1), (499, 2)]:
+        Q = P.copy()
+        Q[i, c] = np.nextafter(Q[i, c], np.inf)  # one bit
+        assert k.guard_state(Q, G)[0] != mark
+    Q = P.copy()
+    Q[[3, 4]] = Q[[4, 3]]  # a swap keeps the sum of the coordinates
+    assert k.guard_state(Q, G)[0] != mark
+    if have_numba() and backend == "numba":
+        assert get_backend("numpy").guard_state(P, G) == (mark, spent)
+
+
+def test_budgets_are_taken_again_when_the_positions_change_outside(monkeypatch):
+    s = make_smoother(noisy_sphere(3, 0.3, seed=2), "volume-edge")
+    calls = []
+    take = s.kernels.guard_budgets
+
+    def counted(*args):
+        calls.append(1)
+        return take(*args)
+
+    monkeypatch.setattr(s.kernels, "guard_budgets", counted)
+    s.run(12)
+    assert 1 <= len(calls) < 12  # taken when many are spent, not before every sweep
+    n = len(calls)
+    s.sweep()
+    s.sweep()
+    steady = len(calls) - n
+    # a move from outside (a user, an undone sweep): the next sweep takes them again
+    s.geometry.positions[5] += 0.3 * s.geometry.mean_edge_length
+    before = len(calls)
+    s.sweep()
+    assert len(calls) == before + 1, (steady, calls)
+
+
+def test_an_outside_move_that_leaves_a_face_near_flipping_is_still_guarded():
+    # after some sweeps the budgets are valid; then a vertex is pushed almost onto its
+    # neighbours' plane from outside. The next sweeps must still invert no face.
+    mesh = noisy_sphere(3, 0.2, seed=4)
+    s = make_smoother(mesh, "volume-edge")
+    s.run(5)
+    P = s.geometry.positions
+    f = s.geometry.table.faces
+    ref = s.face_ref
+    i = 40
+    centre = P.mean(axis=0)
+    P[i] = centre + (P[i] - centre) * 0.93  # pushed in along the radius
+    good = _dot(_normals(P, f), ref) > 0
+    for _ in range(5):
+        s.sweep()
+        assert not np.any(good & (_dot(_normals(s.geometry.positions, f), ref) <= 0))
+
+
+def test_monotone_undo_keeps_the_guard_valid():
+    # an undone sweep restores positions behind the budgets' back
+    mesh = noisy_sphere(3, 0.5, seed=3)
+    s = make_smoother(mesh, "bilateral", monotone=True)
+    f = s.geometry.table.faces
+    ref = s.face_ref
+    good = _dot(_normals(s.geometry.positions, f), ref) > 0
+    s.run(15)
+    assert not np.any(good & (_dot(_normals(s.geometry.positions, f), ref) <= 0))
+    assert abs(trimesh.Trimesh(s.geometry.positions, f, process=False).volume
+               / trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).volume - 1) < 1e-11
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_vertex_outside_its_budget_has_spent_its_faces(method):
+    # the invariant the unchecked moves rest on, after every compiled kernel: a vertex
+    # that has left its budget has no budget, and neither has any of its neighbours
+    if not have_numba():
+        pytest.skip("the budgets are used by the compiled kernels only")
+    s = make_smoother(noisy_sphere(3, 0.5, seed=3), method, backend="numba")
+    t = s.geometry.table
+    nb = np.repeat(np.arange(t.n_vertices), np.diff(t.vv_offsets))
+    for sweep in range(8):
+        s.sweep()
+        G, P = s._G, s.geometry.positions
+        # the budgets as taken (spending zeroes them): they depend on the anchors only
+        G0 = np.zeros_like(G)
+        s.kernels.guard_budgets(np.ascontiguousarray(G[:, :3]), t.faces, s.face_ref,
+                                t.vf_offsets, t.vf_faces, G0)
+        outside = np.sum((P - G[:, :3]) ** 2, axis=1) >= G0[:, 3]
+        assert np.all(G[outside, 3] == 0)
+        assert np.all(G[t.vv_indices[outside[nb]], 3] == 0), sweep
+        if sweep == 0:
+            assert outside.sum() > 0.5 * t.n_vertices  # the first sweep leaves most
+
+
+def test_compiled_cache_is_dropped_when_a_helper_module_changes(tmp_path):
+    # numba checks only the file of the cached function; the sweeps inline helpers
+    # from other modules, so a changed helper must drop every cached kernel
+    from trimesh_conserve.kernels import _refresh_compiled_cache
+
+    (tmp_path / "guard_numba.py").write_text("x = 1\n")
+    (tmp_path / "surface_numba.py").write_text("y = 1\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def cached():
+        for name in ("surface_numba.sweep-1.py311.nbi", "surface_numba.sweep-1.py311.1.nbc"):
+            (cache / name).write_text("compiled")
+
+    cached()
+    _refresh_compiled_cache(str(tmp_path))  # first sight: no digest yet
+    assert not list(cache.glob("*.nb*"))
+    cached()
+    _refresh_compiled_cache(str(tmp_path))  # nothing changed: kept
+    assert len(list(cache.glob("*.nb*"))) == 2
+    (tmp_path / "guard_numba.py").write_text("x = 2\n")  # a helper changed
+    _refresh_compiled_cache(str(tmp_path))
+    assert not list(cache.glob("*.nb*"))
+    assert (cache / "kernels.digest").exists()
