@@ -102,7 +102,7 @@ def test_budgets_give_the_decisions_of_the_exact_check(method):
 def test_fingerprint_sees_any_change(backend):
     k = get_backend(backend)
     P = np.random.default_rng(0).normal(size=(500, 3))
-    G = np.zeros((500, 4))
+    G = np.full((500, 4), -1.0)
     G[::7, 3] = 1.0
     mark, spent = k.guard_state(P, G)
     assert spent == 500 - len(range(0, 500, 7))
@@ -175,7 +175,7 @@ def test_monotone_undo_keeps_the_guard_valid():
 @pytest.mark.parametrize("method", METHODS)
 def test_a_vertex_outside_its_budget_has_spent_its_faces(method):
     # the invariant the unchecked moves rest on, after every compiled kernel: a vertex
-    # that has left its budget has no budget, and neither has any of its neighbours
+    # that has left its budget has spent it, and so has every one of its neighbours
     if not have_numba():
         pytest.skip("the budgets are used by the compiled kernels only")
     s = make_smoother(noisy_sphere(3, 0.5, seed=3), method, backend="numba")
@@ -188,9 +188,14 @@ def test_a_vertex_outside_its_budget_has_spent_its_faces(method):
         G0 = np.zeros_like(G)
         s.kernels.guard_budgets(np.ascontiguousarray(G[:, :3]), t.faces, s.face_ref,
                                 t.vf_offsets, t.vf_faces, G0)
-        outside = np.sum((P - G[:, :3]) ** 2, axis=1) >= G0[:, 3]
-        assert np.all(G[outside, 3] == 0)
-        assert np.all(G[t.vv_indices[outside[nb]], 3] == 0), sweep
+        d2 = np.sum((P - G[:, :3]) ** 2, axis=1)
+        outside = (d2 >= G0[:, 3]) & (d2 > 0)  # moved out of its budget as taken
+        held = G0[:, 3] > 0  # a zero budget is never marked: every move spends it
+        assert np.all(G[outside & held, 3] < 0)  # spent
+        assert np.all(G[t.vv_indices[outside[nb]], 3][held[t.vv_indices[outside[nb]]]] < 0)
+        spent = G[:, 3] < 0  # a spent budget keeps its value, as -b
+        np.testing.assert_array_equal(-G[spent, 3], G0[spent, 3])
+        assert np.all((G[:, 3] == G0[:, 3]) | spent)
         if sweep == 0:
             assert outside.sum() > 0.5 * t.n_vertices  # the first sweep leaves most
 

@@ -12,9 +12,10 @@ a face folded against its reference may change freely, so that folds can unfold.
 Step budgets make the check cheap: ``guard_budgets`` (one pass over the faces
 before a kernel) gives every vertex a radius below which no face can turn, in the
 guard state ``G`` (n, 4): the anchor position (columns 0-2) and the squared budget
-(column 3). A move that keeps its vertices inside their budgets needs no check; any
-other move is checked exactly face by face and, if taken, spends the budgets of its
-vertices and their neighbours (``_spend``). Every helper used inside a kernel's
+(column 3; ``-b`` once spent). A move that keeps its vertices inside unspent
+budgets needs no check; any other move is checked exactly face by face and, if it
+takes a vertex out of its budget, spends the budgets of that vertex and its
+neighbours (``_spend``). Every helper used inside a kernel's
 parallel loop is inlined: an out-of-line call there, even one never taken, slows
 the whole loop about twofold. The numpy twin is ``guard_numpy.py``; it checks
 every move exactly and makes the same decisions.
@@ -121,7 +122,7 @@ def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
 
 @njit(cache=True, inline="always")
 def _within(G, i, newx, newy, newz):
-    """True if vertex i at (newx, newy, newz) is inside its step budget."""
+    """True if vertex i at (newx, newy, newz) is inside its step budget (never when spent)."""
     dx = newx - G[i, 0]
     dy = newy - G[i, 1]
     dz = newz - G[i, 2]
@@ -129,17 +130,37 @@ def _within(G, i, newx, newy, newz):
 
 
 @njit(cache=True, inline="always")
-def _spend(G, i, vf_off, vf_next):
+def _mark_spent(G, v):
     """
-    Vertex i is about to leave its budget (after an exact check): the faces around it
-    lose their bound, so i and its neighbours are checked exactly from now on, until
-    the budgets are taken again. Safe inside a parallel batch: the operations of a
-    batch share no face, so no other operation of the batch moves (or reads the
-    budget of) a neighbour of i, and the stores are all zeros.
+    Mark the budget of v spent, keeping its value: b > 0 becomes -b. A zero budget
+    needs no mark: no move stays inside it, so every move of v spends.
     """
-    G[i, 3] = 0.0
+    b = G[v, 3]
+    if b > 0.0:
+        G[v, 3] = -b
+
+
+@njit(cache=True, inline="always")
+def _spend(G, i, newx, newy, newz, vf_off, vf_next):
+    """
+    Vertex i is about to move to (newx, newy, newz) after an exact check. If that
+    leaves its budget as taken, the faces around it lose their bound: i and its
+    neighbours are marked spent, and their moves are checked exactly until the
+    budgets are taken again. A spent vertex that stays inside its budget as taken
+    spends nothing more: its faces with vertices still inside theirs keep the bound,
+    and the others already have spent corners. Safe inside a parallel batch: the
+    operations of a batch share no face, so no other operation of the batch moves
+    (or reads the budget of) a neighbour of i, and every store is the same value.
+    """
+    taken = abs(G[i, 3])
+    dx = newx - G[i, 0]
+    dy = newy - G[i, 1]
+    dz = newz - G[i, 2]
+    if dx * dx + dy * dy + dz * dz < taken:
+        return
+    _mark_spent(G, i)
     for s in range(vf_off[i], vf_off[i + 1]):
-        G[vf_next[s], 3] = 0.0
+        _mark_spent(G, vf_next[s])
 
 
 @njit(cache=True, inline="always")
@@ -150,7 +171,7 @@ def _node_allowed(P, G, i, newx, newy, newz, guard, vf_off, vf_next, vf_prev, vf
     if _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, -1, newx, newy, newz,
                    0.0, 0.0, 0.0):
         return False
-    _spend(G, i, vf_off, vf_next)
+    _spend(G, i, newx, newy, newz, vf_off, vf_next)
     return True
 
 
@@ -170,8 +191,8 @@ def _pair_allowed(P, G, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard, v
             or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
                            new2x, new2y, new2z, new1x, new1y, new1z)):
         return False
-    _spend(G, i, vf_off, vf_next)
-    _spend(G, j, vf_off, vf_next)
+    _spend(G, i, new1x, new1y, new1z, vf_off, vf_next)
+    _spend(G, j, new2x, new2y, new2z, vf_off, vf_next)
     return True
 
 
@@ -275,5 +296,5 @@ def guard_state(P, G):
     for i in prange(B.shape[0]):
         m = np.uint64(i) * np.uint64(0x9E3779B97F4A7C15) | np.uint64(1)  # odd: bijective
         acc += (B[i, 0] ^ (B[i, 1] * np.uint64(3)) ^ (B[i, 2] * np.uint64(5))) * m
-        spent += G[i, 3] == 0.0
+        spent += G[i, 3] < 0.0
     return acc, spent

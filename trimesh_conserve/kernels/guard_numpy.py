@@ -91,4 +91,4 @@ def guard_state(P, G):
     with np.errstate(over="ignore"):
         mix = (B[:, 0] ^ (B[:, 1] * np.uint64(3)) ^ (B[:, 2] * np.uint64(5))) * m
         acc = np.add.reduce(mix, dtype=np.uint64)
-    return np.uint64(acc), int((G[:, 3] == 0.0).sum())
+    return np.uint64(acc), int((G[:, 3] < 0.0).sum())
