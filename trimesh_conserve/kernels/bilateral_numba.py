@@ -8,6 +8,8 @@ round-off. See :mod:`trimesh_conserve.smoothers.bilateral` for the method.
 import numpy as np
 from numba import njit, prange
 
+from .guard_numba import _cross, _face_edges
+
 __all__ = ["face_neighbours", "neighbour_spacing", "bilateral_targets"]
 
 
@@ -67,18 +69,8 @@ def _centroids(P, faces, C):
 def _frames(P, faces, N, A, C):
     """Unit normals, areas and centroids of the faces, into N, A, C."""
     for f in prange(len(faces)):
-        a = faces[f, 0]
-        b = faces[f, 1]
-        c = faces[f, 2]
-        ux = P[b, 0] - P[a, 0]
-        uy = P[b, 1] - P[a, 1]
-        uz = P[b, 2] - P[a, 2]
-        wx = P[c, 0] - P[a, 0]
-        wy = P[c, 1] - P[a, 1]
-        wz = P[c, 2] - P[a, 2]
-        nx = uy * wz - uz * wy
-        ny = uz * wx - ux * wz
-        nz = ux * wy - uy * wx
+        ux, uy, uz, wx, wy, wz = _face_edges(P, faces, f)
+        nx, ny, nz = _cross(ux, uy, uz, wx, wy, wz)
         ln = np.sqrt(nx * nx + ny * ny + nz * nz)
         s = 1.0 / ln if ln > 0.0 else 1.0
         N[f, 0] = nx * s

@@ -36,6 +36,16 @@ def _cross(ax, ay, az, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
+def _face_edges(P, faces, f):
+    """The edge vectors ``b - a`` and ``c - a`` of face f = (a, b, c)."""
+    a = faces[f, 0]
+    b = faces[f, 1]
+    c = faces[f, 2]
+    return (P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2],
+            P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2])
+
+
+@njit(cache=True, inline="always")
 def _area_and_ring(P, i, vf_off, vf_next, vf_prev):
     """
     Area vector of vertex i and the sum of its ring, in one pass over its faces:
@@ -249,15 +259,7 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
     m = len(faces)
     q = np.zeros(m)
     for f in prange(m):
-        a = faces[f, 0]
-        b = faces[f, 1]
-        c = faces[f, 2]
-        ux = P[b, 0] - P[a, 0]
-        uy = P[b, 1] - P[a, 1]
-        uz = P[b, 2] - P[a, 2]
-        wx = P[c, 0] - P[a, 0]
-        wy = P[c, 1] - P[a, 1]
-        wz = P[c, 2] - P[a, 2]
+        ux, uy, uz, wx, wy, wz = _face_edges(P, faces, f)
         ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
         orr = ox * face_ref[f, 0] + oy * face_ref[f, 1] + oz * face_ref[f, 2]
         if orr <= 0.0:

@@ -13,6 +13,7 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 from numba import njit, prange
 
+from .guard_numba import _cross, _face_edges
 from .surface_numba import _weighted_ring, _tsur_lift
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep"]
@@ -23,14 +24,8 @@ _KMAX = 24  # labels around one vertex or edge (a voxel corner has at most 8)
 
 @njit(cache=True, inline="always")
 def _area(P, faces, f):
-    a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-    ux = P[b, 0] - P[a, 0]
-    uy = P[b, 1] - P[a, 1]
-    uz = P[b, 2] - P[a, 2]
-    vx = P[c, 0] - P[a, 0]
-    vy = P[c, 1] - P[a, 1]
-    vz = P[c, 2] - P[a, 2]
-    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
+    return _cross(ux, uy, uz, vx, vy, vz)
 
 
 @njit(cache=True)
