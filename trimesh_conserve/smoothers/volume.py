@@ -116,13 +116,14 @@ class _VolumeSmoother(Smoother):
         self._t = t
         # read by the kernels only when the guard is on
         self.vf_ref = self._references() if self.guard else np.zeros((1, 3), np.float32)
-        if self.guard:
+        # the guard's step budgets, for the compiled kernels (the numpy twins check
+        # every move exactly and take a placeholder)
+        self._budgeted = self.guard and self.kernels.name == "numba"
+        self._G = np.zeros((t.n_vertices if self._budgeted else 1, 4))
+        self._mark = None  # fingerprint of the positions they are valid for
+        self._pending = False
+        if self._budgeted:
             self._face_ref = self.face_ref
-            self._G = np.zeros((t.n_vertices, 4))  # the guard's step budgets
-            self._mark = None  # fingerprint of the positions they are valid for
-            self._pending = False
-        else:
-            self._G = np.zeros((1, 4))
         self._plan()
         self._start()
 
@@ -178,7 +179,7 @@ class _VolumeSmoother(Smoother):
         only when the positions changed since the last kernel (set from outside, or
         a sweep undone) or more than ``RETAKE`` of them are spent.
         """
-        if self.guard and self.kernels.name == "numba":  # the numpy twins check exactly
+        if self._budgeted:
             k, t, P = self.kernels, self._t, self.geometry.positions
             mark, spent = k.guard_state(P, self._G)
             if mark != self._mark or spent > RETAKE * len(P):
@@ -188,7 +189,7 @@ class _VolumeSmoother(Smoother):
 
     def _kernel_done(self):
         """Record the positions the budgets are valid for (after every guarded kernel)."""
-        if self.guard and self._pending:
+        if self._pending:
             self._mark = self.kernels.guard_state(self.geometry.positions, self._G)[0]
             self._pending = False
 
