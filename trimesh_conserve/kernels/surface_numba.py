@@ -17,9 +17,9 @@ vf_ref : (3m, 3) float32
 G : (n, 4) float64
   Guard state (``guard_budgets``; read and written only when ``guard``): the anchor
   of every vertex and its squared step budget. A move that keeps its vertices inside
-  their budgets is taken unchecked; any other is checked exactly face by face, and a
-  taken one spends the budgets of its vertices and their neighbours. The numpy twins
-  check every move exactly; both make the same decisions.
+  unspent budgets is taken unchecked; any other is checked exactly face by face, and
+  a taken one that leaves a budget spends that vertex's and its neighbours'. The
+  numpy twins check every move exactly; both make the same decisions.
 relax : float
   Under-relaxation factor omega in (0, 1] (thesis eq. 4.5).
 guard : bool
@@ -311,6 +311,16 @@ def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
     return True, nx, ny, nz, s1, s2
 
 
+@njit(cache=True, inline="always")
+def _end_areas(P, e, edges, vf_off, vf_next, vf_prev):
+    """The end points i, j of edge e and their area vectors A1, A2."""
+    i = edges[e, 0]
+    j = edges[e, 1]
+    a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+    a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+    return i, j, a1x, a1y, a1z, a2x, a2y, a2z
+
+
 @njit(cache=True, parallel=True)
 def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                     relax, guard, moved, rejected):
@@ -330,10 +340,8 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
             e = order[t]
             moved[t] = 0.0
             rejected[t] = 0
-            i = edges[e, 0]
-            j = edges[e, 1]
-            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+            i, j, a1x, a1y, a1z, a2x, a2y, a2z = _end_areas(P, e, edges, vf_off, vf_next,
+                                                             vf_prev)
             ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax)
             if not ok:
                 continue
@@ -358,10 +366,8 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             e = order[t]
             moved[t] = 0.0
             rejected[t] = 0
-            i = edges[e, 0]
-            j = edges[e, 1]
-            a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+            i, j, a1x, a1y, a1z, a2x, a2y, a2z = _end_areas(P, e, edges, vf_off, vf_next,
+                                                             vf_prev)
             d1x = relax * (T[i, 0] - P[i, 0])
             d1y = relax * (T[i, 1] - P[i, 1])
             d1z = relax * (T[i, 2] - P[i, 2])

@@ -126,12 +126,5 @@ class BilateralSmoother(_VolumeSmoother):
             *self._nb, self.sigma, self._sigma_s, NORMAL_ITERATIONS, VERTEX_ITERATIONS)
 
     def _sweep(self):
-        t, g, p = self._t, self.geometry, self._edges
-        T = self.targets()
-        s = p.schedule
-        self.kernels.sweep_target_edge(
-            g.positions, T, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-            t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax, self.guard, p.moved,
-            p.rejected)
-        self._kernel_done()
-        return p.summary()
+        return self._run_edge(self._edges, self.kernels.sweep_target_edge,
+                              targets=self.targets())

@@ -212,10 +212,12 @@ class _VolumeSmoother(Smoother):
         self._kernel_done()
         return plan.summary()
 
-    def _run_edge(self, plan, kernel, weighted=None):
+    def _run_edge(self, plan, kernel, weighted=None, targets=None):
+        """One edge kernel through the guard (``targets`` for ``sweep_target_edge``)."""
         t, g, s = self._t, self.geometry, plan.schedule
-        args = (g.positions, s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
-                t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax)
+        lead = (g.positions,) if targets is None else (g.positions, targets)
+        args = lead + (s.order, s.offsets, t.edges, t.edge_wings, t.vf_offsets,
+                       t.vf_next, t.vf_prev, self.vf_ref, self._budgets(), self.relax)
         if weighted is not None:
             args = args + (weighted,)
         kernel(*args, self.guard, plan.moved, plan.rejected)
