@@ -35,6 +35,16 @@ path = trimesh.load_path(np.vstack((ring, ring[:1])))
 smoothed = tc.smooth(path, method="area-edge", sweeps=10)
 assert abs(smoothed.area / path.area - 1) < 1e-12, smoothed.area / path.area - 1
 
+# a label volume: every region's volume kept
+lab = np.zeros((6, 6, 6), dtype=int)
+lab[2:, :, :] = 1
+lab[:, 3:, 2:] = 2
+grains, regions = tc.interfaces_from_labels(lab)
+grains_out = tc.smooth(grains, regions=regions, sweeps=5)
+before, after = tc.region_volumes(grains, regions), tc.region_volumes(grains_out, regions)
+assert max(abs(after[k] / before[k] - 1) for k in before) < 1e-12, (before, after)
+assert isinstance(tc.RegionEdgeSmoother, type) and "volume-edge" in tc.REGION_METHODS
+
 # optional extras that are not installed say which extra to install
 for module, call, extra in [
     ("matplotlib", lambda: __import__("trimesh_conserve.plots").plots._pyplot(), "[plot]"),

@@ -14,7 +14,7 @@ import numpy as np
 from _common import PeakRSS, print_table
 
 import trimesh_conserve as tc
-from trimesh_conserve.labels import label_counts
+from trimesh_conserve.regions import label_counts
 
 
 def timed(func):

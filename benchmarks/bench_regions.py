@@ -17,7 +17,7 @@ import trimesh
 from _common import PeakRSS, print_table
 
 import trimesh_conserve as tc
-from trimesh_conserve.regions import RegionEdgeSmoother, RegionLaplacianSmoother
+from trimesh_conserve.smoothers.regions import RegionEdgeSmoother, RegionLaplacianSmoother
 
 
 def turning(g, P):

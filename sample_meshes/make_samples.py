@@ -42,7 +42,7 @@ def main():
         if path.endswith(".npy"):
             import numpy as np
 
-            from trimesh_conserve.labels import interfaces_from_labels, junctions
+            from trimesh_conserve.regions import interfaces_from_labels, junctions
 
             lab = np.load(path)
             mesh, _ = interfaces_from_labels(lab)

@@ -1,4 +1,4 @@
-"""Helpers that tests import (test meshes, the shared mesh folder)."""
+"""Helpers that tests import (test meshes, the shared mesh folder, markers)."""
 
 import os
 
@@ -6,17 +6,29 @@ import numpy as np
 import pytest
 import trimesh
 
+import standins
+from trimesh_conserve.kernels import have_numba
+
+#: the one marker of tests that need the compiled kernels
+needs_numba = pytest.mark.skipif(not have_numba(), reason="numba is not installed")
+
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "meshes")
 #: the project's own bundled samples (always present)
 SAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "sample_meshes")
 
 
 def shared_mesh_path(name):
-    """Path of a mesh in ../shared/meshes, or skip the test when it is absent."""
+    """
+    Path of a mesh in ../shared/meshes; where that folder is absent (a user's
+    clone), the path of its stand-in built in code (:mod:`standins`), or a skip for
+    a mesh without one.
+    """
     path = os.path.join(SHARED, name)
-    if not os.path.exists(path):
-        pytest.skip(f"{name} not available (../shared/meshes is absent)")
-    return path
+    if os.path.exists(path):
+        return path
+    if name in standins.NAMES:
+        return standins.path(name)
+    pytest.skip(f"{name} not available (../shared/meshes is absent)")
 
 
 def load_shared(name, **kwargs):

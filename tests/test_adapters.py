@@ -5,7 +5,8 @@ from trimesh.path import Path2D
 from trimesh.path.entities import Arc, Line
 
 import trimesh_conserve as tc
-from trimesh_conserve.adapters import MeshAdapter, PathAdapter, from_plane, plane_basis, to_plane
+from trimesh_conserve.adapters import MeshAdapter, PathAdapter
+from trimesh_conserve.planar import from_plane, plane_basis, to_plane
 from reference import shoelace
 
 from _helpers import load_shared, shared_mesh_path

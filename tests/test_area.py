@@ -12,7 +12,7 @@ from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.samples import _path_from_loops, pixel_disk, pixel_outline
 from reference import area_node_loop, shoelace, tsur_2d_loop
 
-from _helpers import SHARED
+from _helpers import SHARED, needs_numba, shared_mesh_path
 
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
 
@@ -94,9 +94,8 @@ def test_through_path2d_and_trimesh_area(method):
 
 
 @pytest.mark.parametrize("method", ["area-node", "area-edge"])
+@needs_numba
 def test_numba_and_numpy_agree(method):
-    if not have_numba():
-        pytest.skip("numba not installed")
     loops, closed = many_loops()
     curves = table_of(loops, closed)
     cls = tc.AreaNodeSmoother if method == "area-node" else tc.AreaEdgeSmoother
@@ -268,14 +267,14 @@ def test_polygon_in_space_stays_planar_and_keeps_area(method):
     assert np.abs(out - pts).max() > 1e-3
 
 
-DXF = sorted(glob.glob(os.path.join(SHARED, "2D", "*.dxf")))
+# the real drawings, or (in a clone without ../shared) the stand-in built in code
+DXF = sorted(glob.glob(os.path.join(SHARED, "2D", "*.dxf"))) or ["2D/wrench.dxf"]
 
 
-@pytest.mark.skipif(not DXF, reason="../shared/meshes/2D is absent")
 @pytest.mark.parametrize("path", DXF, ids=os.path.basename)
 @pytest.mark.parametrize("method", ["area-node", "area-edge"])
 def test_shared_drawings(path, method):
-    drawing = trimesh.load(path)
+    drawing = trimesh.load(path if os.path.isabs(path) else shared_mesh_path(path))
     adapter = PathAdapter(drawing)
     before = adapter.curves.signed_areas()
     s = tc.smooth.__globals__["make_smoother"](drawing, method)

@@ -12,10 +12,9 @@ import pytest
 import trimesh
 
 import trimesh_conserve as tc
-from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.noise import AUTO_MAX_SWEEPS, noise_level
 
-from _helpers import load_shared
+from _helpers import load_shared, needs_numba
 
 COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
 
@@ -124,7 +123,7 @@ def test_bilateral_on_an_open_surface_keeps_boundary_and_cone_volume():
     assert np.abs(out.vertices - noisy.vertices).max() > 0
 
 
-@pytest.mark.skipif(not have_numba(), reason="numba is not installed")
+@needs_numba
 def test_bilateral_backends_agree():
     noisy = add_noise(crease_box())
     a = tc.BilateralSmoother(noisy, backend="numba").run(8).to_trimesh()

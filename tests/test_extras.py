@@ -25,7 +25,7 @@ def test_plot_without_matplotlib_names_the_plot_extra(monkeypatch):
 def test_dask_scheduler_without_dask_names_the_dask_extra(monkeypatch):
     _hide(monkeypatch, "dask", "distributed")
     with pytest.raises(ValueError, match=r"pip install 'trimesh-conserve\[dask\]'"):
-        batch._dask([], "tcp://127.0.0.1:1", lambda record: None)
+        batch.cluster.run_dask([], "tcp://127.0.0.1:1", lambda record: None)
 
 
 def test_command_line_plot_without_matplotlib_is_one_clear_message(monkeypatch, tmp_path,

@@ -11,7 +11,7 @@ from trimesh_conserve.api import make_smoother
 from trimesh_conserve.kernels import get_backend, have_numba
 from trimesh_conserve.samples import noisy_box
 
-from _helpers import noisy_sphere, open_hemisphere
+from _helpers import needs_numba, noisy_sphere, open_hemisphere
 
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
 METHODS = ["volume-node", "volume-edge", "tsur", "bilateral"]
@@ -85,9 +85,8 @@ def test_no_face_turns_while_every_vertex_stays_in_its_budget(name):
 
 
 @pytest.mark.parametrize("method", METHODS)
+@needs_numba
 def test_budgets_give_the_decisions_of_the_exact_check(method):
-    if not have_numba():
-        pytest.skip("numba is not installed: only the exact numpy check runs")
     mesh = noisy_sphere(3, 0.5, seed=3)
     runs = [make_smoother(mesh, method, backend=b) for b in ("numpy", "numba")]
     for _ in range(6):
@@ -173,11 +172,10 @@ def test_monotone_undo_keeps_the_guard_valid():
 
 
 @pytest.mark.parametrize("method", METHODS)
+@needs_numba
 def test_a_vertex_outside_its_budget_has_spent_its_faces(method):
     # the invariant the unchecked moves rest on, after every compiled kernel: a vertex
     # that has left its budget has spent it, and so has every one of its neighbours
-    if not have_numba():
-        pytest.skip("the budgets are used by the compiled kernels only")
     s = make_smoother(noisy_sphere(3, 0.5, seed=3), method, backend="numba")
     t = s.geometry.table
     nb = np.repeat(np.arange(t.n_vertices), np.diff(t.vv_offsets))

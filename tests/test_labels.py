@@ -14,8 +14,8 @@ import trimesh
 
 import trimesh_conserve as tc
 from trimesh_conserve import samples
-from trimesh_conserve.kernels import have_numba
-from trimesh_conserve.labels import check_regions, junctions, label_counts, load_labels
+from trimesh_conserve.regions import check_regions, junctions, label_counts, load_labels
+from _helpers import needs_numba
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
@@ -138,7 +138,7 @@ def test_junction_counts():
                                                   "quadruple_points": 0}
 
 
-@pytest.mark.skipif(not have_numba(), reason="numba not installed")
+@needs_numba
 def test_potts_backends_give_the_same_grains():
     a = tc.potts_grains((12, 10, 9), seeds=15, sweeps=6, seed=3, backend="numba")
     b = tc.potts_grains((12, 10, 9), seeds=15, sweeps=6, seed=3, backend="numpy")

@@ -80,8 +80,10 @@ def test_taubin_parameters():
     assert tc.TaubinSmoother(mesh, lamb=0.5, mu=-0.53).mu == -0.53
     with pytest.raises(ValueError, match="mu < -lamb"):
         tc.TaubinSmoother(mesh, lamb=0.5, mu=-0.4)
-    with pytest.raises(ValueError, match="mu < -lamb"):
+    with pytest.raises(ValueError, match="mu < -lamb.*below 1/lamb = 2, got 2.5"):
         tc.TaubinSmoother(mesh, lamb=0.5, pass_band=2.5)
+    with pytest.raises(ValueError, match="mu < -lamb.*below 1/lamb = 2, got 2.0"):
+        tc.TaubinSmoother(mesh, lamb=0.5, pass_band=2.0)  # was 1 / 0
     with pytest.raises(ValueError, match="pass_band"):
         tc.TaubinSmoother(mesh, lamb=0.5, pass_band=-1)
     with pytest.raises(ValueError, match="not both"):

@@ -9,7 +9,11 @@ import trimesh
 
 import trimesh_conserve as tc
 from trimesh_conserve import samples
-from trimesh_conserve.regions import RegionEdgeSmoother, RegionGeometry
+from trimesh_conserve.regions import RegionGeometry
+from trimesh_conserve.kernels import have_numba
+from trimesh_conserve.smoothers.regions import RegionEdgeSmoother
+
+from _helpers import needs_numba
 
 
 def self_touching():
@@ -162,7 +166,7 @@ def test_the_channels_facies_volume():
     import os
 
     from _helpers import SHARED
-    from trimesh_conserve.labels import label_counts, load_labels
+    from trimesh_conserve.regions import label_counts, load_labels
 
     path = os.path.join(SHARED, "..", "labels", "channels_facies.npz")
     if not os.path.exists(path):
@@ -188,11 +192,8 @@ def test_the_channels_facies_volume():
 
 @pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
 @pytest.mark.parametrize("case", ["t_junction", "ball", "potts-small", "potts-24"])
+@needs_numba
 def test_numba_and_numpy_agree(case, method):
-    from trimesh_conserve.kernels import have_numba
-
-    if not have_numba():
-        pytest.skip("numba not installed")
     mesh, regions = tc.interfaces_from_labels(CASES[case]())
     cls = tc.REGISTRY[(method, "regions")]
     outs = []
@@ -218,8 +219,6 @@ def test_history_has_the_worst_drift_and_region_volumes_on_request():
 
 @pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
 def test_edge_weights_with_regions(method):
-    from trimesh_conserve.kernels import have_numba
-
     lab = CASES["potts-small"]()
     mesh, regions = tc.interfaces_from_labels(lab, spacing=(1.0, 0.5, 2.0))
     counts = dict(zip(*np.unique(lab, return_counts=True)))

@@ -8,6 +8,8 @@ import trimesh
 
 import trimesh_conserve as tc
 
+from _helpers import needs_numba
+
 
 def noisy_sphere(sub=3, noise=0.02, seed=0):
     m = trimesh.creation.icosphere(sub)
@@ -101,11 +103,10 @@ def test_tol_stops_the_edge_relaxation(method, noise):
         assert abs(out.volume / m.volume - 1) < 1e-12 * len(s.history)
 
 
+@needs_numba
 def test_small_meshes_sweep_on_one_thread():
-    from trimesh_conserve.kernels import SERIAL_BELOW, have_numba
+    from trimesh_conserve.kernels import SERIAL_BELOW
 
-    if not have_numba():
-        pytest.skip("numba not installed")
     import numba
 
     from trimesh_conserve.api import make_smoother

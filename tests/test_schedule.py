@@ -5,7 +5,7 @@ import trimesh
 import trimesh_conserve as tc
 from trimesh_conserve import schedule
 
-from _helpers import open_hemisphere
+from _helpers import needs_numba, open_hemisphere
 
 
 def _adjacent(table):
@@ -101,11 +101,8 @@ def test_guard_neighbourhood_covers_a_short_loop_whole():
         assert all((b - a) % 5 == 1 for a, b in zip(row, row[1:]))
 
 
+@needs_numba
 def test_numpy_colouring_equals_greedy_in_priority_order():
-    from trimesh_conserve.kernels import have_numba
-
-    if not have_numba():
-        pytest.skip("numba not installed")
     from trimesh_conserve.kernels import colour_numba as k
     from trimesh_conserve.kernels import colour_numpy
     # a cone apex of valence 80 forces more than 64 edge colours (two mask words)
@@ -135,12 +132,8 @@ def test_numpy_colouring_equals_greedy_in_priority_order():
     assert greedy_e.max() >= 64
 
 
-@pytest.mark.parametrize("method", ["numba", "numpy"])
+@pytest.mark.parametrize("method", [pytest.param("numba", marks=needs_numba), "numpy"])
 def test_both_colourings_are_valid(method):
-    from trimesh_conserve.kernels import have_numba
-
-    if method == "numba" and not have_numba():
-        pytest.skip("numba not installed")
     mesh = open_hemisphere(2)
     t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
     adj = _adjacent(t)

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 import trimesh_conserve as tc
 from reference import shoelace, surface_tables
 
-from _helpers import open_hemisphere
+from _helpers import needs_numba, open_hemisphere
 
 
 def _meshes():
@@ -167,11 +167,8 @@ ARRAYS = ("faces", "twin", "halfedge_edge", "edges", "edge_wings", "edge_faces",
           "vf_offsets", "vf_faces", "vf_next", "vf_prev", "vv_offsets", "vv_indices")
 
 
+@needs_numba
 def test_compiled_and_numpy_tables_are_identical():
-    from trimesh_conserve.kernels import have_numba
-
-    if not have_numba():
-        pytest.skip("numba not installed")
     bowtie = trimesh.Trimesh(
         np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float),
         np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), process=False)

@@ -9,7 +9,7 @@ from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.samples import noisy_box, voxel_ball, voxel_torus
 from reference import volume_node_loop
 
-from _helpers import load_shared, noisy_sphere, open_hemisphere
+from _helpers import load_shared, needs_numba, noisy_sphere, open_hemisphere
 
 METHODS = ["volume-node", "volume-edge", "tsur"]
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
@@ -111,9 +111,8 @@ def test_rotation_gives_the_rotated_result(method):
 
 
 @pytest.mark.parametrize("method", METHODS)
+@needs_numba
 def test_numba_and_numpy_agree(method):
-    if not have_numba():
-        pytest.skip("numba not installed")
     mesh = noisy_sphere(3, 0.4, seed=2)
     a = make_smoother(mesh, method, backend="numba").run(10)
     b = make_smoother(mesh, method, backend="numpy").run(10)

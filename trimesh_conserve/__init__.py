@@ -3,41 +3,51 @@ trimesh_conserve: smooth meshes and curves without changing what they enclose.
 
 Volume-conserving smoothing of triangle surfaces and area-conserving smoothing of
 curves, exact to round-off and local by construction (Kuprat et al. 2001; TSUR),
-plus the Laplacian, Taubin and global least-squares baselines.
+plus the Laplacian, Taubin and global least-squares baselines; every region's
+volume of multi-region interface meshes from label volumes.
 
 >>> import trimesh, trimesh_conserve as tc
 >>> mesh = trimesh.creation.icosphere(3)
 >>> out = mesh.smooth_conserving(method="volume-edge", sweeps=10)
 """
 
+from . import registry, smoothers
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
 from .api import register, smooth, smooth_scene
-from .labels import (
-    interfaces_from_labels, load_labels, load_regions, region_meshes, region_volumes,
-    save_regions,
-)
 from .noise import noise_level
 from .potts import potts_grains
-from .registry import CONSERVING_METHODS, CURVE_METHODS, METHODS, REGISTRY, SURFACE_METHODS
-from .schedule import Schedule, edge_schedule, node_schedule
-from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother,
-    LaplacianSmoother,
-    Smoother, TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
-    smooth_polygon_3d,
+from .regions import (
+    RegionGeometry, interfaces_from_labels, load_labels, load_regions, region_meshes,
+    region_volumes, save_regions,
 )
+from .registry import REGISTRY
+from .schedule import Schedule, edge_schedule, node_schedule
+from .smoothers import Smoother, smooth_polygon_3d
 from .tables import CurveTable, SurfaceTable
 
+#: every method name (registry order)
+METHODS = registry.methods()
+#: methods that apply to meshes
+SURFACE_METHODS = registry.methods_for("surface")
+#: methods that apply to curves
+CURVE_METHODS = registry.methods_for("curve")
+#: methods that apply to multi-region interface meshes (``regions=``)
+REGION_METHODS = registry.methods_for("regions")
+#: methods that conserve the enclosed volume or area exactly on every kind they serve
+CONSERVING_METHODS = registry.conserving_methods()
+
+# every smoother class, by its name, as its module registered it
+# (tc.VolumeEdgeSmoother, tc.RegionEdgeSmoother, ...)
+globals().update(smoothers.CLASSES)
+
 __all__ = [
-    "__version__", "smooth", "smooth_scene", "smooth_polygon_3d", "METHODS", "SURFACE_METHODS",
-    "CURVE_METHODS", "CONSERVING_METHODS", "Smoother", "LaplacianSmoother",
-    "TaubinSmoother", "GlobalLaplacianSmoother", "AreaNodeSmoother", "AreaEdgeSmoother",
-    "VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother", "BilateralSmoother", "SurfaceTable",
-    "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
+    "__version__", "smooth", "smooth_scene", "smooth_polygon_3d", "METHODS",
+    "SURFACE_METHODS", "CURVE_METHODS", "REGION_METHODS", "CONSERVING_METHODS", "Smoother",
+    "SurfaceTable", "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
     "region_meshes", "load_labels", "save_regions", "load_regions", "potts_grains",
-    "noise_level",
+    "noise_level", "RegionGeometry", *smoothers.CLASSES,
 ]
 
 register()

@@ -14,8 +14,8 @@ Adapters between trimesh objects and the neighbourhood tables.
   Open entities that meet end to end (a DXF polyline drawn as separate LINEs) are
   joined into one open curve; vertices used by more than one curve (loops that touch,
   branch points) stay fixed.
-* :func:`plane_basis`, :func:`to_plane`, :func:`from_plane`: a planar polygon in 3-D
-  to 2-D coordinates in its plane and back (thesis section 3.3).
+
+Planar polygons in 3-D and their plane are in :mod:`trimesh_conserve.planar`.
 
 The input object is never modified.
 """
@@ -23,21 +23,14 @@ The input object is never modified.
 import numpy as np
 import trimesh
 from trimesh import grouping
+from trimesh.path import Path2D
+from trimesh.path.entities import Line
 
-from .options import check_indices
+from .options import check_finite, check_indices
 from .tables import CurveTable, SurfaceTable
 
-__all__ = ["MeshAdapter", "PathAdapter", "morton_order", "poor_locality", "plane_basis",
-           "to_plane", "from_plane"]
-
-
-def _finite(array, what):
-    if not np.isfinite(array).all():
-        bad = int(np.count_nonzero(~np.isfinite(array).all(axis=1)))
-        raise ValueError(
-            f"{what} contain NaN or inf in {bad} rows: remove or repair them first "
-            "(e.g. `mesh.remove_infinite_values()`)"
-        )
+__all__ = ["MeshAdapter", "PathAdapter", "morton_order", "poor_locality", "weld_digits",
+           "weld_groups", "WELD_RTOL"]
 
 
 def poor_locality(faces, window=1024, threshold=0.1):
@@ -157,7 +150,7 @@ class MeshAdapter:
             raise ValueError("the mesh has no faces: there is nothing to smooth")
         if original.ndim != 2 or original.shape[1] != 3:
             raise ValueError(f"mesh vertices must have shape (n, 3), got {original.shape}")
-        _finite(original, "mesh vertices")
+        check_finite(original, "mesh vertices")
         if faces.min() < 0 or faces.max() >= len(original):
             raise ValueError(
                 f"face indices must lie in [0, {len(original)}), got "
@@ -324,8 +317,6 @@ class PathAdapter:
     """
 
     def __init__(self, path):
-        from trimesh.path import Path2D
-
         if not isinstance(path, Path2D):
             raise ValueError(
                 f"expected a trimesh.path.Path2D, got {type(path).__name__}: load 2-D "
@@ -335,7 +326,7 @@ class PathAdapter:
         vertices = np.asarray(path.vertices, dtype=np.float64)
         if len(path.entities) == 0 or len(vertices) == 0:
             raise ValueError("the path has no entities: there is nothing to smooth")
-        _finite(vertices, "path vertices")
+        check_finite(vertices, "path vertices")
         # Path2D.paths reverses entities in place: work on a copy
         work = path.copy()
         scale = work.scale
@@ -422,8 +413,6 @@ class PathAdapter:
         entities through new vertices appended after the original ones. Other entities
         (e.g. Text) are kept as they are.
         """
-        from trimesh.path.entities import Line
-
         points = np.asarray(points, dtype=np.float64)
         out = self._work.copy()
         vi = self.vertex_index
@@ -453,71 +442,3 @@ class PathAdapter:
         out.entities = entities
         out.vertices = new_vertices
         return out
-
-
-# --------------------------------------------------------------- planar 3-D
-
-def plane_basis(points, rtol=1e-9):
-    """
-    Orthonormal basis (n, u, v) of the plane of a polygon in 3-D (thesis section 3.3).
-
-    ``n`` is the polygon's (Newell) normal, so the polygon runs counter-clockwise in
-    (u, v); ``u`` points from the first point to the second, ``v = n x u``.
-
-    Parameters
-    ----------
-    points : (p, 3) float
-    rtol : float
-      Largest distance from the plane allowed, relative to the polygon's size.
-
-    Returns
-    -------
-    origin : (3,) float64
-    basis : (3, 3) float64
-      Rows n, u, v.
-
-    Raises
-    ------
-    ValueError
-      If the points are not planar, or are collinear.
-    """
-    x = np.asarray(points, dtype=np.float64)
-    if x.ndim != 2 or x.shape[1] != 3:
-        raise ValueError(f"`points` must have shape (p, 3), got {x.shape}")
-    if len(x) < 3:
-        raise ValueError(f"a polygon needs at least 3 points, got {len(x)}")
-    _finite(x, "polygon points")
-    origin = x.mean(axis=0)
-    r = x - origin
-    normal = np.cross(r, np.roll(r, -1, axis=0)).sum(axis=0)  # Newell's normal
-    size = np.ptp(x, axis=0).max()
-    if np.linalg.norm(normal) <= 1e-14 * max(size, 1e-300) ** 2:
-        raise ValueError("the polygon's points are collinear or enclose no area: it has no plane")
-    n = normal / np.linalg.norm(normal)
-    off = np.abs(r @ n).max()
-    if off > rtol * size:
-        raise ValueError(
-            f"the polygon is not planar: a point lies {off:.3g} from its best plane "
-            f"(size {size:.3g}); project it onto a plane first"
-        )
-    u = x[1] - x[0]
-    u = u - (u @ n) * n
-    if np.linalg.norm(u) == 0:
-        u = np.cross(n, [1.0, 0.0, 0.0])
-        if np.linalg.norm(u) < 1e-6:
-            u = np.cross(n, [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    return origin, np.vstack((n, u, v))
-
-
-def to_plane(points, origin, basis):
-    """2-D coordinates ``((X - origin) . u, (X - origin) . v)`` of points in the plane."""
-    r = np.asarray(points, dtype=np.float64) - origin
-    return np.column_stack((r @ basis[1], r @ basis[2]))
-
-
-def from_plane(uv, origin, basis, height=0.0):
-    """Points ``origin + height n + x u + y v`` back in 3-D."""
-    uv = np.asarray(uv, dtype=np.float64)
-    return origin + height * basis[0] + uv[:, :1] * basis[1] + uv[:, 1:2] * basis[2]

@@ -7,15 +7,12 @@ business (:mod:`trimesh_conserve.registry`).
 import inspect
 
 import trimesh
+from trimesh.path import Path2D
 
 from .geometry import input_kind
-from .registry import (
-    CONSERVING_METHODS, CURVE_METHODS, METHODS, SURFACE_METHODS, default_method,
-    smoother_class,
-)
+from .registry import check_method, default_method, smoother_class
 
-__all__ = ["smooth", "smooth_scene", "make_smoother", "METHODS", "SURFACE_METHODS", "CURVE_METHODS",
-           "CONSERVING_METHODS", "register"]
+__all__ = ["smooth", "smooth_scene", "make_smoother", "register"]
 
 
 def make_smoother(obj, method=None, **options):
@@ -33,7 +30,7 @@ def make_smoother(obj, method=None, **options):
                          f"{type(obj).__name__}")
     if method is None:
         method = default_method(kind or input_kind(obj))
-    cls = smoother_class(method, obj, kind=kind)
+    cls = smoother_class(check_method(method), kind or input_kind(obj))
     given = {k: v for k, v in options.items() if v is not None}
     unknown = sorted(set(given) - set(cls.options))
     if unknown:
@@ -188,13 +185,8 @@ def register():
     attribute of that name, it is left alone.
     """
     done = []
-    targets = [(trimesh.Trimesh, _trimesh_smooth_conserving)]
-    try:
-        from trimesh.path import Path2D
-
-        targets.append((Path2D, _path_smooth_conserving))
-    except Exception:  # pragma: no cover - trimesh.path needs networkx
-        pass
+    targets = [(trimesh.Trimesh, _trimesh_smooth_conserving),
+               (Path2D, _path_smooth_conserving)]
     for cls, func in targets:
         current = getattr(cls, "smooth_conserving", None)
         if current is None or getattr(current, "__module__", None) == __name__:

@@ -9,6 +9,8 @@ values, dihedral-angle roughness and inverted faces. Option checks live in
 
 import numpy as np
 
+from .tables import SurfaceTable
+
 __all__ = [
     "signed_volume", "roughness", "inverted_faces", "body_volumes",
     "mean_edge_length", "turning_angles",
@@ -42,8 +44,6 @@ def roughness(mesh_or_table, vertices=None):
 
     0 for a flat surface; smaller is smoother.
     """
-    from .tables import SurfaceTable
-
     if isinstance(mesh_or_table, SurfaceTable):
         angles = mesh_or_table.dihedral_angles(vertices)
         return float(np.nanmean(angles))

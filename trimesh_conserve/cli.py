@@ -8,18 +8,31 @@ import os
 import sys
 
 import numpy as np
+import trimesh
 
-from . import __version__
+from ._version import __version__
+from .api import smooth
+from .atomic import check_output, check_writable, file_extension as _extension
+from .atomic import write_bytes_atomic
+from .batch import (
+    check_report_path, labels_file, load_previous_report, run_batch, smooth_file,
+)
+from .geometry import input_kind
+from .io import check_output_type, load_geometry
+from .options import BACKENDS, NON_MANIFOLD
+from .regions import (
+    LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
+)
+from .registry import default_method, methods
+from .report import describe, measure
+from .samples import SAMPLES, load_sample
+from .smoothers.laplacian import WEIGHTS
 
 __all__ = ["main"]
 
 
 def _add_smoothing_options(p):
-    from .options import BACKENDS, NON_MANIFOLD
-    from .registry import METHODS
-    from .smoothers.laplacian import WEIGHTS
-
-    p.add_argument("--method", choices=METHODS, default=None,
+    p.add_argument("--method", choices=methods(), default=None,
                    help="smoothing method (default: volume-edge for meshes, area-edge "
                         "for 2-D drawings)")
     p.add_argument("--sweeps", type=_sweeps_arg, default=10,
@@ -92,16 +105,11 @@ def _progress(args):
 
 def _write_json(data, path):
     """Write a report atomically; its path was checked before the work began."""
-    from .io import write_bytes_atomic
-
     write_bytes_atomic(json.dumps(data, indent=2, default=float) + "\n", path)
 
 
 def _check_paths(args, resume=False):
     """Check --report and --plot before any work: folders, existing files, matplotlib."""
-    from .batch import check_report_path
-    from .io import check_output, check_output_type
-
     check_report_path(args.report, overwrite=args.overwrite, resume=resume)
     if args.plot:
         if os.path.splitext(args.plot)[1].lower() != ".png":
@@ -128,7 +136,7 @@ def _print_warnings(rec):
 def _need_plot(args):
     """Fail before any work when --plot is asked for and matplotlib is missing."""
     if getattr(args, "plot", None):
-        from .plots import _pyplot
+        from .plots import _pyplot  # matplotlib is an extra: loaded only for --plot
 
         _pyplot()
 
@@ -146,15 +154,13 @@ def _finish(args, rec, plot):
     if args.report:
         _write_json({"version": __version__, "files": [rec]}, args.report)
     if args.plot:
-        from . import plots
+        from . import plots  # matplotlib is an extra: loaded only for --plot
 
         getattr(plots, plot)(rec, args.plot, overwrite=args.overwrite)
     return 0
 
 
 def _cmd_smooth(args):
-    from .batch import smooth_file
-
     _check_paths(args)
     task = {"input": args.input, "output": args.output, "method": args.method,
             "sweeps": args.sweeps, "tol": args.tol, "options": _options(args),
@@ -178,8 +184,6 @@ def _cmd_smooth(args):
 
 
 def _cmd_batch(args):
-    from .batch import load_previous_report, run_batch
-
     _check_paths(args, resume=args.resume)
     previous = load_previous_report(args.report) if args.resume else {}
     report = run_batch(args.inputs, args.out_dir, method=args.method,
@@ -210,21 +214,17 @@ def _cmd_batch(args):
               f"{len(report['files'])} files finished{where}", file=sys.stderr)
         return 130
     if args.plot:
-        from .plots import plot_batch
+        from .plots import plot_batch  # matplotlib is an extra: loaded only for --plot
 
         plot_batch(report, args.plot, overwrite=args.overwrite)
     return 1 if report["failed"] else 0
 
 
 def _cmd_labels(args):
-    from .batch import labels_file
-
     _check_paths(args)
     if args.split_dir:
         if not os.path.isdir(args.split_dir):
             raise ValueError(f"--split-dir {args.split_dir} does not exist")
-        from .io import check_writable
-
         check_writable(args.split_dir, "--split-dir")
     task = {"input": args.input, "output": args.output, "spacing": args.spacing,
             "outside": args.outside, "sweeps": args.sweeps, "split_dir": args.split_dir,
@@ -254,9 +254,6 @@ def _cmd_labels(args):
 
 
 def _cmd_info(args):
-    from .io import describe, load_geometry
-    from .labels import LABEL_EXTENSIONS, _extension
-
     try:
         if _extension(args.input) in LABEL_EXTENSIONS:
             info = _describe_labels(args.input)
@@ -279,8 +276,6 @@ def _cmd_info(args):
 
 
 def _describe_labels(path):
-    from .labels import check_labels, interfaces_from_labels, junctions, load_labels
-
     labels, spacing, origin = load_labels(path)
     lab = check_labels(labels)
     values, counts = np.unique(lab, return_counts=True)
@@ -301,14 +296,6 @@ def _describe_labels(path):
 
 def demo_table(sweeps=10):
     """Rows of the demo: every bundled sample smoothed with its conserving method."""
-    import trimesh
-
-    from .api import smooth
-    from .geometry import input_kind
-    from .io import measure
-    from .registry import default_method
-    from .samples import SAMPLES, load_sample
-
     rows = []
     for name in SAMPLES:
         geom = load_sample(name)

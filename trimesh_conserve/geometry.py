@@ -5,36 +5,31 @@ A *geometry* holds the working copy of the positions, the tables, and the masks
 that say which points may move: boundaries, ``fixed`` points, creases (with
 ``feature_angle``), pinned non-manifold edges. It validates the input once, here.
 
-Input kinds have one name everywhere (registry keys, reports, messages):
+Input kinds have one name everywhere (registry keys, reports, messages;
+:data:`trimesh_conserve.registry.KINDS`):
 
 * ``"surface"``: a ``trimesh.Trimesh`` (:class:`SurfaceGeometry`);
 * ``"curve"``: a ``trimesh.path.Path2D`` or a :class:`~trimesh_conserve.CurveTable`
-  (:class:`CurveGeometry`).
+  (:class:`CurveGeometry`);
+* ``"regions"``: a ``trimesh.Trimesh`` with ``regions``
+  (:class:`~trimesh_conserve.regions.RegionGeometry`, built by the region smoothers).
 """
 
 import numpy as np
+import scipy.sparse as sp
 import trimesh
+from scipy.sparse.csgraph import connected_components
+from trimesh.path import Path2D
 
 from . import checks
 from .adapters import MeshAdapter, PathAdapter
 from .kernels import get_backend
 from .options import check_feature_angle, check_indices
+from .registry import KINDS, wrong_kind
 from .tables import CurveTable
 
 __all__ = ["SurfaceGeometry", "CurveGeometry", "make_geometry", "input_kind",
            "not_a_geometry", "KINDS"]
-
-#: input kinds, with what the user passes for each
-KINDS = {"surface": "a trimesh.Trimesh", "curve": "a trimesh.path.Path2D",
-         "regions": "a trimesh.Trimesh with `regions`"}
-
-
-def _is_path2d(obj):
-    try:
-        from trimesh.path import Path2D
-    except Exception:  # pragma: no cover - trimesh.path needs networkx/shapely
-        return False
-    return isinstance(obj, Path2D)
 
 
 def not_a_geometry(obj):
@@ -52,7 +47,7 @@ def input_kind(obj):
         return "regions"
     if isinstance(obj, (trimesh.Trimesh, MeshAdapter, SurfaceGeometry)):
         return "surface"
-    if _is_path2d(obj) or isinstance(obj, (CurveTable, CurveGeometry)):
+    if isinstance(obj, Path2D) or isinstance(obj, (CurveTable, CurveGeometry)):
         return "curve"
     raise not_a_geometry(obj)
 
@@ -125,9 +120,6 @@ class SurfaceGeometry:
 
     def _inside_out(self, vol):
         """The ValueError for a closed mesh with a negative volume, naming the bodies."""
-        import scipy.sparse as sp
-        from scipy.sparse.csgraph import connected_components
-
         t = self.table
         n = t.n_vertices
         graph = sp.csr_matrix((np.ones(len(t.vv_indices)), t.vv_indices, t.vv_offsets),
@@ -277,8 +269,6 @@ def make_geometry(obj, smoother, fixed=None, feature_angle=None, weld=True,
     """
     kind = input_kind(obj)
     if kind not in smoother.kinds:
-        from .registry import wrong_kind
-
         raise wrong_kind(smoother, kind)
     if isinstance(obj, (SurfaceGeometry, CurveGeometry)) or kind == "regions":
         return obj

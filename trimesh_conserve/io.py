@@ -1,49 +1,46 @@
 """
-Loading, measuring and safely writing geometry for the command line and batches.
-
-Outputs are written to a temporary file in the destination folder and renamed into
-place, so an interrupted run never leaves a partial file; nothing is overwritten
-unless asked for. Temporary files are named ``.<name>.<random>.<pid>.tc-partial``:
-no loader picks them up, and :func:`remove_stale_partials` deletes those whose
-process has died.
+Loading and writing geometry files: meshes (any format trimesh reads), scenes and
+2-D drawings in; float64 PLY, 17-digit OBJ / OFF and every other format out, with
+what each format cannot keep, written atomically (:mod:`trimesh_conserve.atomic`).
 """
 
 import os
 import re
-import tempfile
 
 import numpy as np
 import trimesh
+from trimesh.path import Path2D, Path3D
 
-from . import checks
+from .adapters import weld_digits
+from .atomic import check_output, file_extension as _extension, write_bytes_atomic
 
-__all__ = ["PATH_EXTENSIONS", "MESH_EXTENSIONS", "SCENE_EXTENSIONS", "load_geometry",
-           "describe", "measure", "write_atomic", "write_bytes_atomic", "check_output",
-           "check_output_type", "check_writable", "format_losses", "ply_double",
-           "remove_stale_partials"]
+__all__ = ["PATH_EXTENSIONS", "MESH_EXTENSIONS", "SCENE_EXTENSIONS", "OUTPUTS", "FLOAT32",
+           "load_geometry", "write_atomic", "check_output_type", "format_losses",
+           "ply_double", "export_files", "geometry_kind"]
+
 
 #: file types loaded as 2-D drawings (Path2D)
 PATH_EXTENSIONS = (".dxf", ".svg")
+
 #: file types that hold a scene (named nodes with transforms), kept as one
 SCENE_EXTENSIONS = (".glb", ".gltf", ".3mf", ".dae")
+
 #: file types read as meshes (and picked up when a folder is given)
 MESH_EXTENSIONS = (".stl", ".ply", ".obj", ".off") + SCENE_EXTENSIONS
+
 #: what each kind can be written as
 OUTPUTS = {
     "surface": (".ply", ".obj", ".off", ".stl", ".glb", ".3mf"),
     "scene": (".glb", ".3mf"),
     "curve": (".dxf", ".svg"),
 }
+
 #: formats that store coordinates as float32
 FLOAT32 = (".stl", ".glb", ".gltf", ".3mf")
-_PARTIAL = ".tc-partial"
 
 
-def _extension(path):
-    return os.path.splitext(str(path))[1].lower()
-
-
-def _kind(geom):
+def geometry_kind(geom):
+    """``"scene"``, ``"surface"`` or ``"curve"`` for a loaded geometry."""
     if isinstance(geom, trimesh.Scene):
         return "scene"
     return "surface" if isinstance(geom, trimesh.Trimesh) else "curve"
@@ -75,8 +72,6 @@ def check_output_type(path, kind=None):
 
 def _merge(mesh):
     """trimesh's ``merge_vertices`` at a tolerance relative to the mesh's size."""
-    from .adapters import weld_digits
-
     v = mesh.vertices
     if len(v) == 0:
         return mesh
@@ -149,8 +144,6 @@ def load_geometry(path, weld=True):
         raise ValueError(
             f"cannot read {path}: the file is corrupt, truncated or not a {ext or 'known'} "
             f"file ({type(exc).__name__}: {exc})") from exc
-    from trimesh.path import Path2D, Path3D
-
     if isinstance(geom, Path3D):
         try:
             geom, _ = geom.to_2D()
@@ -181,239 +174,6 @@ def load_geometry(path, weld=True):
         return geom
     raise ValueError(f"{path} holds a {type(geom).__name__}, not a mesh or a 2-D drawing")
 
-
-def describe(geom):
-    """What a user needs to know before smoothing: a dict of plain values."""
-    from .registry import CONSERVING_METHODS, CURVE_METHODS, SURFACE_METHODS
-
-    if isinstance(geom, trimesh.Scene):
-        parts = {name: describe(g) for name, g in geom.geometry.items()}
-        return {
-            "kind": "scene",
-            "meshes": len(parts),
-            "names": list(parts),
-            "vertices": sum(p["vertices"] for p in parts.values()),
-            "faces": sum(p["faces"] for p in parts.values()),
-            "nodes": len(geom.graph.nodes_geometry),
-            "methods": list(SURFACE_METHODS),
-            "conserving_methods": [m for m in SURFACE_METHODS if m in CONSERVING_METHODS],
-            "note": "every mesh of the scene is smoothed on its own and written back "
-                    "into the scene (nodes, names and transforms kept)",
-        }
-    if isinstance(geom, trimesh.Trimesh):
-        info = {
-            "kind": "surface",
-            "vertices": int(len(geom.vertices)),
-            "faces": int(len(geom.faces)),
-        }
-        problem = None
-        try:
-            from .adapters import MeshAdapter
-
-            adapter = MeshAdapter(geom)
-            t = adapter.table
-            info["welded_vertices"] = int(t.n_vertices)
-            info["boundary_edges"] = int(t.boundary_edges.sum())
-            info["non_manifold_edges"] = 0
-            info["winding_consistent"] = True
-        except ValueError as exc:
-            problem = str(exc)
-            info["winding_consistent"] = bool(geom.is_winding_consistent)
-            edges = np.sort(geom.edges, axis=1)
-            _, counts = np.unique(edges, axis=0, return_counts=True)
-            info["non_manifold_edges"] = int(np.count_nonzero(counts > 2))
-            info["boundary_edges"] = int(np.count_nonzero(counts == 1))
-        info["bodies"] = int(geom.body_count)
-        info["watertight"] = bool(geom.is_watertight)
-        info["volume"] = float(geom.volume) if geom.is_watertight else None
-        info["area"] = float(geom.area)
-        if problem is None:
-            info["methods"] = list(SURFACE_METHODS)
-            info["conserving_methods"] = [m for m in SURFACE_METHODS if m in CONSERVING_METHODS]
-            if info["boundary_edges"]:
-                info["note"] = ("open surface: boundary vertices stay fixed and the signed "
-                                "cone volume is conserved")
-        else:
-            info["methods"] = []
-            info["conserving_methods"] = []
-            info["problem"] = problem
-        return info
-    from .adapters import PathAdapter
-
-    adapter = PathAdapter(geom)
-    c = adapter.curves
-    return {
-        "kind": "curve",
-        "vertices": int(len(geom.vertices)),
-        "entities": int(len(geom.entities)),
-        "closed_loops": int(c.closed.sum()),
-        "open_curves": int((~c.closed).sum()),
-        "points": int(c.n_points),
-        "discretised": bool(adapter.discretised),
-        "area": float(geom.area),
-        "methods": list(CURVE_METHODS),
-        "conserving_methods": [m for m in CURVE_METHODS if m in CONSERVING_METHODS],
-    }
-
-
-def _parts(geom):
-    """World-space meshes of a scene (or the mesh itself)."""
-    if isinstance(geom, trimesh.Scene):
-        return list(geom.dump())
-    return [geom]
-
-
-def _closed(mesh):
-    """Closed once coincident vertices (UV seams) are welded, as the smoothers see it."""
-    from .adapters import weld_groups
-
-    if len(mesh.faces) == 0:
-        return False
-    inverse = np.asarray(weld_groups(mesh.vertices)[1])
-    f = inverse[np.asarray(mesh.faces)]
-    edges = np.sort(np.concatenate((f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]])), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(np.all(counts == 2))
-
-
-def crossing_loops(curves, points=None):
-    """Indices of closed loops that cross or touch themselves (shapely's is_simple)."""
-    import shapely
-
-    P = curves.points if points is None else points
-    closed = np.flatnonzero(curves.closed)
-    if len(closed) == 0:
-        return np.zeros(0, dtype=np.int64)
-    sizes = curves.sizes[closed]
-    idx = np.concatenate([np.arange(curves.offsets[c], curves.offsets[c + 1]) for c in closed])
-    rings = shapely.linearrings(P[idx], indices=np.repeat(np.arange(len(closed)), sizes))
-    return closed[~shapely.is_simple(rings)]
-
-
-def measure(geom, like=None):
-    """
-    The conserved quantity and the roughness of a geometry.
-
-    * a closed mesh: ``"volume"``, trimesh's ``Trimesh.volume``;
-    * an open mesh (boundary fixed by the smoothers): ``"cone volume"``, the signed
-      volume of the cones from a fixed ``apex`` (the centroid of the input's
-      vertices) over the triangles, which the conserving methods keep.
-      trimesh's own volume is given as ``trimesh_volume``: for an open surface it
-      is taken about the centroid of the current triangles, which moves, so it is
-      not conserved;
-    * a scene: the same over its meshes in world coordinates;
-    * a drawing: ``"area"`` (``Path2D.area``); ``"chord area"`` for open curves
-      only; ``"signed area"`` (the sum of the loops' shoelace areas, which the
-      smoothers keep) when a loop crosses itself, since its enclosed area is then
-      not defined.
-
-    Parameters
-    ----------
-    like : dict, optional
-      The measure of the input: the same quantity and apex are used.
-
-    Returns
-    -------
-    measure : dict
-      ``quantity``, ``value``, ``roughness`` and, where they apply, ``apex``,
-      ``trimesh_volume``, ``note``.
-    """
-    if isinstance(geom, (trimesh.Trimesh, trimesh.Scene)):
-        parts = _parts(geom)
-        rough = float(np.mean([checks.roughness(m) for m in parts]))
-        closed = all(_closed(m) for m in parts)
-        quantity = like["quantity"] if like else ("volume" if closed else "cone volume")
-        out = {"quantity": quantity, "roughness": rough}
-        total = float(sum(m.volume for m in parts))
-        if quantity == "volume":
-            out["value"] = total
-            return out
-        apex = (np.asarray(like["apex"]) if like else
-                np.concatenate([m.vertices for m in parts]).mean(axis=0))
-        # not trimesh's volume: for an open surface it is taken about the centroid of
-        # the current triangles, an apex that moves with the vertices
-        value = float(sum(checks.signed_volume(m.vertices, m.faces, apex) for m in parts))
-        out.update({"value": value, "apex": [float(a) for a in apex],
-                    "trimesh_volume": total,
-                    "quantity_note": "open surface: the signed cone volume from `apex` is "
-                                     "conserved; trimesh_volume is not"})
-        return out
-    from .adapters import PathAdapter
-
-    curves = PathAdapter(geom).curves
-    angles = [checks.turning_angles(curves.points[a:b], closed=bool(c))
-              for a, b, c in zip(curves.offsets[:-1], curves.offsets[1:], curves.closed)]
-    a = np.concatenate(angles) if angles else np.zeros(1)
-    rough = float(np.degrees(a.mean())) if len(a) else 0.0
-    out = {"roughness": rough}
-    crossing = crossing_loops(curves)
-    if like is not None:
-        quantity = like["quantity"]
-    elif len(crossing):
-        quantity = "signed area"
-    elif curves.closed.any():
-        quantity = "area"
-    else:
-        quantity = "chord area"
-    out["quantity"] = quantity
-    if quantity == "signed area":
-        out["value"] = float(curves.signed_areas()[curves.closed].sum())
-    elif quantity == "area":
-        out["value"] = float(geom.area)
-    else:  # open curves only: the area between every curve and its chord
-        out["value"] = float(np.abs(curves.signed_areas()).sum())
-    if len(crossing):
-        out["note"] = (f"loop {int(crossing[0])} crosses itself ({len(crossing)} such "
-                       "loops): its enclosed area is not defined; the signed (shoelace) "
-                       "area is what the smoothers keep")
-    return out
-
-
-def check_output(path, overwrite=False, inputs=()):
-    """
-    Refuse to write ``path`` if it exists (unless ``overwrite``) or is an input, or
-    if its folder is missing or not writable.
-
-    Raises
-    ------
-    ValueError
-    """
-    path = os.fspath(path)
-    if os.path.exists(path):
-        for src in inputs:
-            if os.path.exists(src) and os.path.samefile(src, path) and not overwrite:
-                raise ValueError(
-                    f"refusing to overwrite the input {path}: choose another output or "
-                    "pass --overwrite")
-        if os.path.isdir(path):
-            raise ValueError(f"the output {path} is a folder: give a file name")
-        if not overwrite:
-            raise ValueError(f"refusing to overwrite {path}: it exists; pass --overwrite")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"the output folder {folder} does not exist")
-    check_writable(folder)
-
-
-def check_writable(folder, what="the output folder"):
-    """
-    Refuse a folder where no file can be created: try it (permissions alone do not
-    tell, e.g. for root on a read-only filesystem).
-
-    Raises
-    ------
-    ValueError
-    """
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".", suffix=f".{os.getpid()}{_PARTIAL}",
-                                     dir=folder)
-    except OSError as exc:
-        raise ValueError(f"{what} {folder} is not writable: {exc.strerror or exc}") from exc
-    os.close(fd)
-    os.unlink(probe)
-
-
-# ---------------------------------------------------------------- what a file keeps
 
 def _ply_raw(mesh):
     """The input PLY's extra vertex and face properties that still line up, or {}."""
@@ -567,38 +327,6 @@ def export_files(geom, path):
     return {path: geom.export(file_type=file_type)}
 
 
-def _file_mode(path):
-    """The mode a plain ``open(path, "w")`` would leave: the file's own, or 666 - umask."""
-    try:
-        return os.stat(path).st_mode & 0o7777
-    except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
-
-
-def write_bytes_atomic(data, path):
-    """Write ``data`` to ``path`` through a temporary file in its folder and a rename."""
-    path = os.fspath(path)
-    if isinstance(data, str):
-        data = data.encode("utf-8")
-    folder, base = os.path.split(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".{os.getpid()}{_PARTIAL}",
-                               dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _file_mode(path))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def write_atomic(geom, path, overwrite=True):
     """
     Export ``geom`` to ``path`` (and an OBJ's material and textures beside it)
@@ -621,34 +349,3 @@ def write_atomic(geom, path, overwrite=True):
     for name, data in files.items():
         write_bytes_atomic(data, name)
     return list(files)
-
-
-def remove_stale_partials(folder):
-    """
-    Delete this package's temporary files in ``folder`` whose writing process is
-    gone (killed mid-write). Returns the paths removed.
-    """
-    removed = []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return removed
-    for name in names:
-        if not (name.startswith(".") and name.endswith(_PARTIAL)):
-            continue
-        pid = name[: -len(_PARTIAL)].rsplit(".", 1)[-1]
-        if not pid.isdigit():
-            continue
-        try:
-            os.kill(int(pid), 0)
-            continue  # still running
-        except ProcessLookupError:
-            pass
-        except PermissionError:
-            continue  # another user's live process
-        try:
-            os.unlink(os.path.join(folder, name))
-            removed.append(os.path.join(folder, name))
-        except OSError:
-            pass
-    return removed

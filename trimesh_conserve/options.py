@@ -14,7 +14,8 @@ import numpy as np
 __all__ = [
     "BACKENDS", "NON_MANIFOLD", "check_backend", "check_feature_angle", "check_indices",
     "check_non_manifold", "check_positive", "check_relax", "check_sweeps", "check_tol",
-    "check_weights", "check_bool",
+    "check_weights", "check_bool", "check_spacing", "check_origin", "check_outside",
+    "check_taubin", "check_finite",
 ]
 
 #: kernel backends
@@ -125,6 +126,82 @@ def check_indices(indices, n, what="fixed"):
         raise ValueError(
             f"`{what}` vertex indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
     return np.unique(idx)
+
+
+def check_taubin(lamb, mu=None, pass_band=None, default_pass_band=0.1):
+    """
+    Taubin's two steps: ``mu`` from ``pass_band`` (``mu = 1 / (pass_band - 1 / lamb)``,
+    thesis Note 2.2) unless given; ``mu < -lamb < 0`` is required.
+
+    Returns
+    -------
+    lamb, mu : float
+    """
+    lamb = check_positive(lamb, "lamb")
+    if mu is not None and pass_band is not None:
+        raise ValueError("give `mu` or `pass_band`, not both")
+    if mu is None:
+        kpb = default_pass_band if pass_band is None else _number(pass_band, "pass_band")
+        if not (kpb > 0.0):
+            raise ValueError(f"`pass_band` must be > 0, got {pass_band!r}")
+        if kpb * lamb >= 1.0:
+            raise ValueError(
+                f"Taubin smoothing needs mu < -lamb < 0: `pass_band` must be below "
+                f"1/lamb = {1.0 / lamb:.6g}, got {pass_band!r} (the pass band is a small "
+                "number such as 0.1)")
+        mu = 1.0 / (kpb - 1.0 / lamb)
+    mu = _number(mu, "mu")
+    if not (mu < -lamb):
+        raise ValueError(
+            f"Taubin smoothing needs mu < -lamb < 0, got lamb={lamb}, mu={mu:.6g}; "
+            "choose a smaller `pass_band` (k_PB < 1/lamb - ... ) or a more negative `mu`")
+    return lamb, mu
+
+
+def check_finite(array, what):
+    """Coordinates without NaN or inf."""
+    if not np.isfinite(array).all():
+        bad = int(np.count_nonzero(~np.isfinite(array).all(axis=1)))
+        raise ValueError(
+            f"{what} contain NaN or inf in {bad} rows: remove or repair them first "
+            "(e.g. `mesh.remove_infinite_values()`)"
+        )
+    return array
+
+
+def check_spacing(spacing, name="spacing"):
+    """Three positive finite numbers: the voxel size along each axis."""
+    try:
+        s = np.asarray(spacing, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be three positive numbers, got {spacing!r}") from None
+    if s.shape != (3,) or not np.all(np.isfinite(s)) or not np.all(s > 0):
+        raise ValueError(f"`{name}` must be three positive finite numbers (the voxel size "
+                         f"along each axis), got {spacing!r}")
+    return s
+
+
+def check_origin(origin):
+    """Three finite numbers: the corner of voxel (0, 0, 0)."""
+    try:
+        o = np.asarray(origin, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`origin` must be three numbers, got {origin!r}") from None
+    if o.shape != (3,) or not np.all(np.isfinite(o)):
+        raise ValueError(f"`origin` must be three finite numbers, got {origin!r}")
+    return o
+
+
+def check_outside(outside):
+    """The label of what lies beyond a label grid: a whole number that fits in int64."""
+    if (isinstance(outside, (bool, np.bool_))
+            or not isinstance(outside, (numbers.Integral, np.integer))):
+        raise ValueError(f"`outside` must be an integer label, got {outside!r}")
+    value = int(outside)
+    info = np.iinfo(np.int64)
+    if not (info.min <= value <= info.max):
+        raise ValueError(f"`outside` must fit in a 64-bit integer, got {outside!r}")
+    return value
 
 
 def _number(value, name):

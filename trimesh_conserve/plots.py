@@ -7,16 +7,22 @@ Pictures for the command line (``--plot FILE.png``; needs matplotlib).
 * a batch: drift and time per file.
 """
 
+import io
 import os
 
 import numpy as np
 import trimesh
 
+from .adapters import PathAdapter
+from .atomic import check_output, write_bytes_atomic
+from .io import load_geometry
+from .regions import load_regions
+
 __all__ = ["plot_file", "plot_batch"]
 
 
 def _pyplot():
-    try:
+    try:  # matplotlib is an extra (plot): loaded on the first picture only
         import matplotlib
 
         matplotlib.use("Agg")
@@ -27,12 +33,8 @@ def _pyplot():
 
 
 def _save(fig, path, overwrite):
-    import io as _io
-
-    from .io import check_output, write_bytes_atomic
-
     check_output(path, overwrite=overwrite)
-    buf = _io.BytesIO()
+    buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     write_bytes_atomic(buf.getvalue(), path)
 
@@ -66,14 +68,10 @@ def _render(ax, mesh, title, max_faces=20000):
 
 def plot_file(record, path, overwrite=False):
     """Picture of one smoothed file, from its report record."""
-    from .io import load_geometry
-
     plt = _pyplot()
     before = load_geometry(record["input"])
     after = load_geometry(record["output"])
     if record.get("kind") == "curve":
-        from .adapters import PathAdapter
-
         fig, ax = plt.subplots(figsize=(7, 7))
         for geom, style, label in ((before, dict(color="0.6", lw=1.0), "before"),
                                    (after, dict(color="C0", lw=1.4), "after")):
@@ -144,8 +142,6 @@ def plot_batch(report, path, overwrite=False):
 
 def plot_regions(record, path, overwrite=False, max_faces=40000):
     """Picture of a mesh with regions (from a ``labels`` record), coloured by region."""
-    from .labels import load_regions
-
     plt = _pyplot()
     mesh, regions = load_regions(record["output"])
     outside = record.get("outside", -1)

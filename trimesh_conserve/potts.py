@@ -11,6 +11,7 @@ give the same lattice for the same seed.
 """
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .kernels import layer
 
@@ -39,8 +40,6 @@ def potts_grains(shape=(32, 32, 32), seeds=60, sweeps=40, kT=0.6, seed=0, backen
       Grain ids ``0 .. g - 1`` in order of first appearance (a grain id may own more
       than one piece, as in any Potts simulation).
     """
-    from scipy.spatial import cKDTree
-
     shape = tuple(int(s) for s in shape)
     if len(shape) != 3 or min(shape) < 1:
         raise ValueError(f"`shape` must be three positive sizes, got {shape}")

@@ -1,59 +1,65 @@
 """
-The method registry: the one place that knows which smoother class serves which
-method on which kind of input.
+The method registry: which smoother class serves which method on which kind of
+input. Ground floor: it imports nothing of the package, and the smoother classes
+register themselves with it, beside their definition::
 
-Keys are ``(method, kind)`` with ``kind`` one of the input kinds of
-:mod:`trimesh_conserve.geometry` (``"surface"``, ``"curve"``). Everything else is
-derived from it: :data:`METHODS`, :data:`SURFACE_METHODS`, :data:`CURVE_METHODS`,
-:data:`CONSERVING_METHODS`, the command line's ``--method`` choices, and the "use
-one of ..." advice in error messages. What a method conserves is asked of its
-class (``Smoother.conserves``).
+    @serves("volume-edge", "surface")
+    class VolumeEdgeSmoother(_VolumeSmoother):
+        ...
 
-To add a smoother: write its class (``method``, ``kinds``, ``conserves``,
-``options``), then add one row per input kind it serves to ``REGISTRY``.
+Keys are ``(method, kind)`` with ``kind`` one of :data:`KINDS`. Everything else is
+derived from it: ``tc.METHODS`` (:func:`methods`), :func:`methods_for`, the
+conserving methods (asked of each class's ``conserves``), the command line's
+``--method`` choices, the method table of the documentation
+(:func:`method_table`) and the "use one of ..." advice in error messages.
 """
 
-from .geometry import KINDS, input_kind
-from .regions import (
-    RegionEdgeSmoother, RegionLaplacianSmoother, RegionNodeSmoother, RegionTaubinSmoother,
-    RegionTsurSmoother,
-)
-from .smoothers import (
-    AreaEdgeSmoother, AreaNodeSmoother, BilateralSmoother, GlobalLaplacianSmoother,
-    LaplacianSmoother,
-    TaubinSmoother, TsurSmoother, VolumeEdgeSmoother, VolumeNodeSmoother,
-)
+__all__ = ["REGISTRY", "KINDS", "serves", "methods", "methods_for", "conserving_methods",
+           "smoother_class", "check_method", "conserved_quantity", "wrong_kind", "default_method",
+           "classes", "method_table"]
 
-__all__ = ["REGISTRY", "METHODS", "SURFACE_METHODS", "CURVE_METHODS", "CONSERVING_METHODS",
-           "smoother_class", "methods_for", "conserved_quantity", "wrong_kind",
-           "default_method"]
+#: input kinds, with what the user passes for each
+KINDS = {"surface": "a trimesh.Trimesh", "curve": "a trimesh.path.Path2D",
+         "regions": "a trimesh.Trimesh with `regions`"}
 
-#: (method, input kind) -> smoother class
-REGISTRY = {
-    ("laplacian", "surface"): LaplacianSmoother,
-    ("laplacian", "curve"): LaplacianSmoother,
-    ("taubin", "surface"): TaubinSmoother,
-    ("taubin", "curve"): TaubinSmoother,
-    ("global-laplacian", "surface"): GlobalLaplacianSmoother,
-    ("global-laplacian", "curve"): GlobalLaplacianSmoother,
-    ("area-node", "curve"): AreaNodeSmoother,
-    ("area-edge", "curve"): AreaEdgeSmoother,
-    ("volume-node", "surface"): VolumeNodeSmoother,
-    ("volume-edge", "surface"): VolumeEdgeSmoother,
-    ("tsur", "surface"): TsurSmoother,
-    ("bilateral", "surface"): BilateralSmoother,
-    # TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
-    ("tsur", "curve"): AreaEdgeSmoother,
-    # multi-region interface meshes (a Trimesh with `regions=`)
-    ("laplacian", "regions"): RegionLaplacianSmoother,
-    ("taubin", "regions"): RegionTaubinSmoother,
-    ("volume-node", "regions"): RegionNodeSmoother,
-    ("volume-edge", "regions"): RegionEdgeSmoother,
-    ("tsur", "regions"): RegionTsurSmoother,
-}
+#: (method, input kind) -> smoother class, in the order the classes registered
+REGISTRY = {}
 
 #: the default method for each input kind
 _DEFAULTS = {"surface": "volume-edge", "curve": "area-edge", "regions": "volume-edge"}
+
+
+def serves(method, *kinds):
+    """
+    Class decorator: register the class for ``method`` on every input kind of
+    ``kinds`` (default: the class's own ``kinds``).
+
+    Raises
+    ------
+    ValueError
+      For an unknown kind, or a ``(method, kind)`` that another class serves.
+    """
+    def register(cls):
+        for kind in kinds or cls.kinds:
+            if kind not in KINDS:
+                raise ValueError(f"unknown input kind {kind!r}: one of {', '.join(KINDS)}")
+            other = REGISTRY.get((method, kind))
+            if other is not None and other.__qualname__ != cls.__qualname__:
+                raise ValueError(f"method {method!r} on {kind} is served by "
+                                 f"{other.__name__} already, not {cls.__name__}")
+            REGISTRY[(method, kind)] = cls
+        return cls
+
+    return register
+
+
+def _unique(items):
+    return tuple(dict.fromkeys(items))
+
+
+def methods():
+    """Every method name, in registry order."""
+    return _unique(m for m, _ in REGISTRY)
 
 
 def methods_for(kind):
@@ -61,19 +67,15 @@ def methods_for(kind):
     return tuple(m for (m, k) in REGISTRY if k == kind)
 
 
-def _unique(items):
-    return tuple(dict.fromkeys(items))
+def conserving_methods():
+    """Methods that conserve the enclosed volume or area exactly on every kind they serve."""
+    return tuple(m for m in methods()
+                 if all(cls.conserves for (n, _), cls in REGISTRY.items() if n == m))
 
 
-#: every method name
-METHODS = _unique(m for m, _ in REGISTRY)
-#: methods that apply to meshes
-SURFACE_METHODS = methods_for("surface")
-#: methods that apply to curves
-CURVE_METHODS = methods_for("curve")
-#: methods that conserve the enclosed volume or area exactly on every kind they serve
-CONSERVING_METHODS = tuple(
-    m for m in METHODS if all(cls.conserves for (n, _), cls in REGISTRY.items() if n == m))
+def classes():
+    """``{class name: class}`` of every registered smoother, in registry order."""
+    return {cls.__name__: cls for cls in REGISTRY.values()}
 
 
 def default_method(kind):
@@ -118,19 +120,48 @@ def _kinds_text(kinds):
     return " or ".join(f"{KINDS[k]}" for k in kinds)
 
 
-def smoother_class(method, obj, kind=None):
+def check_method(method):
+    """``method`` is a registered method name.
+
+    Raises
+    ------
+    ValueError
     """
-    The smoother class that runs ``method`` on ``obj``.
+    if not isinstance(method, str) or method not in methods():
+        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(methods())}")
+    return method
+
+
+def smoother_class(method, kind):
+    """
+    The smoother class that runs ``method`` on an input of ``kind``.
 
     Raises
     ------
     ValueError
       For an unknown method, or one that does not serve this kind of input.
     """
-    if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
-    kind = kind or input_kind(obj)
+    check_method(method)
     cls = REGISTRY.get((method, kind))
     if cls is None:
         raise wrong_kind(method, kind)
     return cls
+
+
+def method_table():
+    """
+    The method table of the documentation, as reStructuredText lines: one row per
+    method and input kind, with its class, what it conserves and the first line of
+    the class's docstring.
+    """
+    rows = [("method", "input", "class", "conserves", "what it does")]
+    for (method, kind), cls in REGISTRY.items():
+        doc = (cls.__doc__ or "").strip().split("\n\n")[0]
+        summary = " ".join(doc.split())
+        rows.append((f"``{method}``", kind, f":class:`{cls.__name__}`",
+                     cls.conserves or "nothing", summary))
+    out = [".. list-table::", "   :header-rows: 1", "   :widths: 12 8 20 8 52", ""]
+    for row in rows:
+        out.append(f"   * - {row[0]}")
+        out.extend(f"     - {cell}" for cell in row[1:])
+    return out

@@ -26,6 +26,10 @@ import os
 
 import numpy as np
 import trimesh
+from trimesh.path import Path2D
+from trimesh.path.entities import Line
+
+from .potts import potts_grains
 
 __all__ = ["LABEL_SAMPLES", "potts_sample", "label_ball", "t_junction", "checkerboard",
            "voxel_surface", "pixel_outline", "noisy_icosphere", "voxel_ball",
@@ -199,9 +203,6 @@ def pixel_outline(mask):
 
 
 def _path_from_loops(loops, closed):
-    from trimesh.path import Path2D
-    from trimesh.path.entities import Line
-
     vertices, entities, start = [], [], 0
     for pts, c in zip(loops, closed):
         idx = np.arange(start, start + len(pts))
@@ -243,8 +244,6 @@ SAMPLES = {
 
 
 def potts_sample():
-    from .potts import potts_grains
-
     return potts_grains((32, 32, 32), seeds=24, sweeps=40, seed=0, backend="numpy")
 
 

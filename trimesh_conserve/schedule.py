@@ -27,8 +27,8 @@ along each loop, with the remainder of a closed loop in phases of its own.
 
 import numpy as np
 
+from .arrays import segment_reduce
 from .kernels import layer
-from .kernels.colour_numpy import segment_reduce
 from .tables import GUARD_REACH
 
 __all__ = ["Schedule", "node_schedule", "edge_schedule", "curve_node_schedule",

@@ -32,8 +32,8 @@ A closed curve does not repeat its first point; ``closed[c]`` tells which.
 
 import numpy as np
 
+from .arrays import csr_offsets
 from .kernels import have_numba, layer, tables_numpy
-from .kernels.tables_numpy import csr_offsets
 from .options import check_backend, check_non_manifold
 
 __all__ = ["SurfaceTable", "CurveTable"]
@@ -138,13 +138,14 @@ class SurfaceTable:
         # "pin", whatever the construction counts for such an edge
         self._misoriented = np.column_stack((twice // n, twice % n))
         backend = check_backend(backend)
+        pin = non_manifold == "pin"
         built = None
         if backend == "numba" or (backend == "auto" and have_numba()):
-            built = layer("tables", "numba").build_surface_tables(faces, n)
-            if built[0] == 2 or (built[0] == 1 and non_manifold == "raise"):
+            built = layer("tables", "numba").build_surface_tables(faces, n, pin)
+            if built[0] != 0:
                 built = None  # the numpy construction names the problem
         if built is None:
-            built = tables_numpy.build_surface_tables(faces, n, non_manifold)
+            built = tables_numpy.build_surface_tables(faces, n, pin)
         self._finish(n, *built[1:])
 
     def _finish(self, n, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices,

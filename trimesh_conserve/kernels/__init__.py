@@ -11,13 +11,17 @@ surface    ``surface_numba``       ``surface_numpy``       volume-conserving smo
 curve      ``curve_numba``         ``curve_numpy``         area-conserving smoothers
 potts      ``potts_numba``         ``potts_numpy``         :mod:`trimesh_conserve.potts`
 bilateral  ``bilateral_numba``     ``bilateral_numpy``     the bilateral denoiser
+regions    ``regions_numba``       ``regions_numpy``       the multi-region smoothers
 =========  ======================  ======================  ==============================
 
-Imports run one way: tables -> schedule -> kernels -> smoothers. Nothing here
-imports the tables, the schedules or the smoothers.
+``tolerances`` holds the tolerances both twins share, ``_batch`` the batching of
+the numpy twins.
+
+Nothing here imports the tables, the schedules, the geometries or the smoothers:
+only the ground floor (``options``, ``arrays``).
 
 ``get_backend(name)`` returns the sweep functions of one backend (surface sweeps,
-curve sweeps, guard references, bilateral targets and measures) as one
+curve sweeps, guard references, bilateral targets and measures, region sweeps) as one
 :class:`Backend`:
 ``"numba"`` (compiled, each independent batch in parallel), ``"numpy"`` (vectorised
 per batch) or ``"auto"`` (numba when it imports, else numpy). Both have the same
@@ -39,9 +43,9 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 #: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
 SERIAL_BELOW = 16384
 
-_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral")
+_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "regions")
 #: the layers whose functions a Backend carries
-_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral")
+_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral", "regions")
 
 _numba_error = None
 _checked = False
@@ -53,7 +57,7 @@ def have_numba():
     if not _checked:
         _checked = True
         try:
-            import numba  # noqa: F401
+            import numba  # noqa: F401  (optional: the numpy twins run without it)
         except Exception as exc:  # numba missing or broken on this platform
             _numba_error = exc
     return _numba_error is None
@@ -79,7 +83,8 @@ def _refresh_compiled_cache(here=None):
     changed. numba checks only the file of the function it caches, but the kernels
     inline helpers from other modules (the guard into the surface sweeps): after an
     upgrade or an edit of a helper alone, the cached kernel would still run the old
-    helper. A digest of all ``*_numba.py`` files, kept beside the cache, tells.
+    helper. A digest of all ``*_numba.py`` files and of the shared ``tolerances.py``
+    (compile-time constants of the kernels), kept beside the cache, tells.
     Nothing happens where the folder cannot be written (numba then caches elsewhere
     or not at all).
     """
@@ -87,7 +92,7 @@ def _refresh_compiled_cache(here=None):
         here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256()
     for fname in sorted(os.listdir(here)):
-        if fname.endswith("_numba.py"):
+        if fname.endswith("_numba.py") or fname == "tolerances.py":
             with open(os.path.join(here, fname), "rb") as fh:
                 digest.update(fname.encode() + b"\0" + fh.read())
     mark = digest.hexdigest()
@@ -118,7 +123,7 @@ def layer(name, backend="auto"):
 
     Parameters
     ----------
-    name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral"}
+    name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "regions"}
     backend : {"auto", "numba", "numpy"}
     """
     if name not in _LAYERS:
@@ -134,7 +139,7 @@ def layer(name, backend="auto"):
 class Backend:
     """
     The sweep functions of one backend: every name in the ``__all__`` of its guard,
-    surface, curve and bilateral modules, as attributes.
+    surface, curve, bilateral and regions modules, as attributes.
 
     Attributes
     ----------
@@ -157,7 +162,7 @@ class Backend:
         if self.name != "numba" or n_points >= SERIAL_BELOW:
             yield
             return
-        import numba
+        import numba  # only the compiled backend gets here
 
         before = numba.get_num_threads()
         numba.set_num_threads(1)

@@ -7,7 +7,7 @@ rounds, which equals greedy colouring in decreasing pseudo-random priority order
 import numpy as np
 from numba import njit
 
-__all__ = ["color_nodes", "color_edges", "greedy_color_nodes", "greedy_color_edges"]
+__all__ = ["color_nodes", "color_edges"]
 
 
 @njit(cache=True)

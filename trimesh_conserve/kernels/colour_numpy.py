@@ -8,22 +8,11 @@ compiled counterpart, ``colour_numba.py``, colours greedily in index order.
 
 import numpy as np
 
-__all__ = ["color_nodes", "color_edges", "segment_reduce"]
+from ..arrays import segment_reduce
+
+__all__ = ["color_nodes", "color_edges"]
 
 _SEED = 20010301
-
-
-def segment_reduce(ufunc, values, offsets, empty):
-    """``ufunc.reduceat`` over CSR segments, with ``empty`` for empty segments."""
-    n = len(offsets) - 1
-    out = np.zeros((n,) + values.shape[1:], dtype=values.dtype)
-    out[...] = empty
-    if len(values) == 0:
-        return out
-    nonempty = offsets[1:] > offsets[:-1]
-    starts = offsets[:-1][nonempty]
-    out[nonempty] = ufunc.reduceat(values, starts, axis=0)
-    return out
 
 
 def _lowest_zero_bit(mask):

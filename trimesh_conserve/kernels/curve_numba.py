@@ -10,9 +10,9 @@ those of the surface sweeps (``surface_numba``).
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["sweep_area_node", "sweep_area_edge", "curve_signed_areas"]
+from .tolerances import TINY
 
-_TINY = 1e-13
+__all__ = ["sweep_area_node", "sweep_area_edge", "curve_signed_areas"]
 
 
 @njit(cache=True, inline="always")
@@ -200,7 +200,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, cols, whole, relax, guard, mov
             # common normal shift c restoring the area exactly (linear in c)
             dq = (q1x * q2y - q1y * q2x) + (q2x * y3 - q2y * x3)
             slope = (q1x - q2x - x3) * ny - (q1y - q2y - y3) * nx
-            if abs(slope) <= _TINY * ll:
+            if abs(slope) <= TINY * ll:
                 continue
             c = (d0 - dq) / slope
             q1x += c * nx

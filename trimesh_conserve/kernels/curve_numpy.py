@@ -5,10 +5,9 @@ numpy twins of the compiled curve sweeps in ``curve_numba.py``.
 import numpy as np
 
 from ._batch import batches as _batches, dot as _dot
+from .tolerances import TINY
 
 __all__ = ["sweep_area_node", "sweep_area_edge", "curve_signed_areas"]
-
-_TINY = 1e-13
 
 
 def _orient(a, b, c):
@@ -129,7 +128,7 @@ def sweep_area_edge(P, order, offsets, prev, nxt, cols, whole, relax, guard, mov
         q2 = x2 + relax * (t2 - x2)
         dq = cr(q1, q2) + cr(q2, x3)
         slope = cr(q1 - q2 - x3, n)
-        ok &= np.abs(slope) > _TINY * ll
+        ok &= np.abs(slope) > TINY * ll
         c = (d0 - dq) / np.where(ok, slope, 1.0)
         q1 = q1 + c[:, None] * n
         q2 = q2 + c[:, None] * n

@@ -1,7 +1,6 @@
 """
-Compiled sweeps of the multi-region smoothers (:mod:`trimesh_conserve.regions`),
-one operation per thread within a batch. The numpy twin is the vectorised code in
-``regions.py`` (``RegionNodeSmoother._moves`` and ``RegionEdgeSmoother._pair_moves``);
+Compiled sweeps of the multi-region smoothers (:mod:`trimesh_conserve.smoothers.regions`),
+one operation per thread within a batch. The numpy twin is ``regions_numpy.py``:
 both take the same batches and solve the same small systems (singular value
 decompositions of the constraint rows), so they agree to round-off.
 
@@ -15,11 +14,10 @@ from numba import njit, prange
 
 from .guard_numba import _cross, _face_edges
 from .surface_numba import _weighted_ring, _tsur_lift
+from .tolerances import KMAX, RESIDUAL_RTOL, TINY
 
-__all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep"]
-
-_TINY = 1e-13
-_KMAX = 24  # labels around one vertex or edge (a voxel corner has at most 8)
+__all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
+           "region_laplacian_sweep"]
 
 
 @njit(cache=True, inline="always")
@@ -64,7 +62,7 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ni, j, nj):
         ay = uz * vx - ux * vz
         az = ux * vy - uy * vx
         norm = np.sqrt(ox * ox + oy * oy + oz * oz)
-        if ax * rx + ay * ry + az * rz <= _TINY * norm:
+        if ax * rx + ay * ry + az * rz <= TINY * norm:
             return True
     return False
 
@@ -123,8 +121,8 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
             moved[t] = 0.0
             rejected[t] = 0
             skipped[t] = 0
-            labs = np.full(_KMAX, -1, dtype=np.int64)
-            N = np.zeros((_KMAX, 3))
+            labs = np.full(KMAX, -1, dtype=np.int64)
+            N = np.zeros((KMAX, 3))
             count = 0
             for s in range(vf_off[v], vf_off[v + 1]):
                 f = vf_faces[s]
@@ -181,6 +179,29 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
 
 
 @njit(cache=True, parallel=True)
+def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
+                           lamb_line, moved):
+    """Laplacian steps (conserving nothing): interface vertices toward the centroid of
+    their neighbours by ``lamb``, line vertices toward the midpoint of their line
+    neighbours by ``lamb_line``, box vertices within their box planes."""
+    for bt in range(len(offsets) - 1):
+        for t in prange(offsets[bt], offsets[bt + 1]):
+            v = order[t]
+            moved[t] = 0.0
+            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, False)
+            w = lamb_line if rank[v] == 2 else lamb
+            dx = 0.0 if box[v, 0] else w * (tx - P[v, 0])
+            dy = 0.0 if box[v, 1] else w * (ty - P[v, 1])
+            dz = 0.0 if box[v, 2] else w * (tz - P[v, 2])
+            if not np.isfinite(dx + dy + dz):
+                continue
+            P[v, 0] += dx
+            P[v, 1] += dy
+            P[v, 2] += dz
+            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, line_nb, face_ref, relax, weighted, rtol, guard,
                       moved, rejected, skipped):
@@ -206,7 +227,7 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 S1 = np.array([a1, b1, c1])
                 S2 = np.array([a2, b2, c2])
                 den = W1 * W2 - w * w
-                if den > 1e-13 * W1 * W2:  # else an almost collapsed edge: no target
+                if den > TINY * W1 * W2:  # else an almost collapsed edge: no target
                     for c in range(3):
                         x1 = (W2 * S1[c] + w * S2[c]) / den
                         x2 = (S2[c] + w * x1) / W2
@@ -215,10 +236,10 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             for c in range(3):
                 s1[c] = 0.0 if box[i, c] else relax * s1[c]
                 s2[c] = 0.0 if box[j, c] else relax * s2[c]
-            labs = np.full(_KMAX, -1, dtype=np.int64)
-            N1 = np.zeros((_KMAX, 3))
-            N2 = np.zeros((_KMAX, 3))
-            W = np.zeros((_KMAX, 3))
+            labs = np.full(KMAX, -1, dtype=np.int64)
+            N1 = np.zeros((KMAX, 3))
+            N2 = np.zeros((KMAX, 3))
+            W = np.zeros((KMAX, 3))
             count = 0
             for end in range(2):
                 v = i if end == 0 else j
@@ -287,7 +308,7 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             size = (np.sqrt((s1 * s1).sum()) + np.sqrt((s2 * s2).sum())
                     + np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2))
             scale = gmax + cmax * size
-            if r > 2 or resid > 1e-9 * max(scale, 1e-300):
+            if r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300):
                 skipped[t] = 1
                 continue
             d1 = s1 + cvec

@@ -34,11 +34,10 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import _area_and_ring, _cross, _node_allowed, _pair_allowed
+from .tolerances import TINY
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
-
-_TINY = 1e-13
 
 
 @njit(cache=True, inline="always")
@@ -164,7 +163,7 @@ def _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z, d2x, d
     norm_a = np.sqrt(Ax * Ax + Ay * Ay + Az * Az)
     scale = (np.sqrt(a1x * a1x + a1y * a1y + a1z * a1z)
              + np.sqrt(a2x * a2x + a2y * a2y + a2z * a2z))
-    if norm_a <= _TINY * scale or norm_a == 0.0:
+    if norm_a <= TINY * scale or norm_a == 0.0:
         return False, 0.0, 0.0, 0.0, 0.0
     wx, wy, wz = _cross(vx, vy, vz, d1x, d1y, d1z)
     h = -(d1x * a1x + d1y * a1y + d1z * a1z
@@ -248,7 +247,7 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             den = w1 * w2 - w * w
             # a very short edge dominates both weight totals: the 2x2 system is then
             # singular to round-off, and its solution is noise (or not finite)
-            if not den > _TINY * w1 * w2:
+            if not den > TINY * w1 * w2:
                 continue
             x1x = (w2 * s1x + w * s2x) / den
             x1y = (w2 * s1y + w * s2y) / den
@@ -290,7 +289,7 @@ def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
     ny = a1y / l1 + a2y / l2
     nz = a1z / l1 + a2z / l2
     ln = np.sqrt(nx * nx + ny * ny + nz * nz)
-    if ln <= _TINY:
+    if ln <= TINY:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     nx /= ln
     ny /= ln
@@ -301,7 +300,7 @@ def _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z, relax):
     g1 = nx * a1x + ny * a1y + nz * a1z
     g2 = nx * a2x + ny * a2y + nz * a2z
     den = g1 + g2
-    if abs(den) <= _TINY * (l1 + l2):
+    if abs(den) <= TINY * (l1 + l2):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
     h = (h1 * g1 + h2 * g2) / den
     s1 = relax * (h - h1)

@@ -11,11 +11,10 @@ import numpy as np
 
 from ._batch import CHUNK, batches as _batches, dot as _dot, gather as _gather
 from .guard_numpy import _area_and_ring, _faces_flip
+from .tolerances import TINY
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
-
-_TINY = 1e-13
 
 
 def _weighted_ring(P, items, vf_off, vf_next, skip=None):
@@ -97,7 +96,7 @@ def _exact_pair(P, wings, A1, A2, d1, d2):
     A = A1 + A2 + np.cross(v, d1 - d2)
     norm_a = np.sqrt(_dot(A, A))
     scale = np.sqrt(_dot(A1, A1)) + np.sqrt(_dot(A2, A2))
-    ok = (norm_a > _TINY * scale) & (norm_a != 0.0)
+    ok = (norm_a > TINY * scale) & (norm_a != 0.0)
     safe = np.where(ok, norm_a, 1.0)
     h = -(_dot(d1, A1) + _dot(d2, A2) + _dot(d2, np.cross(v, d1))) / safe
     u = A / safe[:, None]
@@ -121,8 +120,8 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             w = 1.0
         den = w1 * w2 - w * w
         # a very short edge makes the 2x2 system singular to round-off: skip it
-        regular = (den > _TINY * w1 * w2)[:, 0] if weighted else np.ones(len(i), bool)
-        x1 = (w2 * s1 + w * s2) / np.where(den > _TINY * w1 * w2, den, 1.0)  # eq. 4.3
+        regular = (den > TINY * w1 * w2)[:, 0] if weighted else np.ones(len(i), bool)
+        x1 = (w2 * s1 + w * s2) / np.where(den > TINY * w1 * w2, den, 1.0)  # eq. 4.3
         x2 = (s2 + w * x1) / w2  # thesis eq. 4.4
         d1 = relax * (x1 - P[i])  # thesis eq. 4.5
         d2 = relax * (x2 - P[j])
@@ -143,14 +142,14 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
         ok = (l1 != 0.0) & (l2 != 0.0)
         n = A1 / np.where(ok, l1, 1.0)[:, None] + A2 / np.where(ok, l2, 1.0)[:, None]
         ln = np.sqrt(_dot(n, n))
-        ok &= ln > _TINY
+        ok &= ln > TINY
         n = n / np.where(ok, ln, 1.0)[:, None]
         h1 = _dot(0.5 * (P[i] - P[j]), n)
         h2 = -h1
         g1 = _dot(n, A1)
         g2 = _dot(n, A2)
         den = g1 + g2
-        ok &= np.abs(den) > _TINY * (l1 + l2)
+        ok &= np.abs(den) > TINY * (l1 + l2)
         h = (h1 * g1 + h2 * g2) / np.where(ok, den, 1.0)
         s1 = relax * (h - h1)
         s2 = relax * (h - h2)

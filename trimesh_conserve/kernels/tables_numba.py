@@ -44,12 +44,13 @@ def _find(arr, lo, hi, x):
 
 
 @njit(cache=True)
-def build_surface_tables(faces, n):
+def build_surface_tables(faces, n, pin=False):
     """
     The arrays of a SurfaceTable in one compiled pass (counting sorts and per-vertex
     lists), equal to the numpy construction. ``status`` is 0 when the surface is a
-    consistently wound manifold, 1 when an edge has more than two faces, 2 when two
-    faces traverse an edge in the same direction.
+    consistently wound manifold, 1 when an edge has more than two faces (unless
+    ``pin``: then those edges are recorded, their twins, wings and faces -1), 2 when
+    two faces traverse an edge in the same direction.
     """
     m = faces.shape[0]
     it = faces.dtype
@@ -135,16 +136,19 @@ def build_surface_tables(faces, n):
                 twin[h] = first[eid]
                 twin[first[eid]] = h
     status = 0
+    nonmanifold = False
     for eid in range(n_edges):
         if count[eid] > 2:
-            status = 1
+            nonmanifold = True
             wings[eid, 0] = -1
             wings[eid, 1] = -1
             edge_faces[eid, 0] = -1
             edge_faces[eid, 1] = -1
         elif count[eid] == 2 and forward[eid] != 1 and status == 0:
             status = 2
-    if status == 1:
+    if nonmanifold and status == 0 and not pin:
+        status = 1
+    if nonmanifold:
         # twins only on manifold edges
         for h in range(3 * m):
             if count[halfedge_edge[h]] > 2:

@@ -7,18 +7,12 @@ compiled pass.
 
 import numpy as np
 
-__all__ = ["build_surface_tables", "csr_offsets"]
+from ..arrays import csr_offsets
+
+__all__ = ["build_surface_tables"]
 
 
-def csr_offsets(keys, n):
-    """Offsets of a CSR layout for sorted integer keys in ``[0, n)``."""
-    counts = np.bincount(keys, minlength=n)
-    offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    return offsets
-
-
-def build_surface_tables(faces, n, non_manifold="raise"):
+def build_surface_tables(faces, n, pin=False):
     """
     The arrays of a SurfaceTable, in the order of the compiled
     ``tables_numba.build_surface_tables`` (its first item, the status, is always 0
@@ -47,7 +41,7 @@ def build_surface_tables(faces, n, non_manifold="raise"):
     del skey
     group = (np.cumsum(start) - 1).astype(it)
     counts = np.bincount(group)
-    if counts.max() > 2 and non_manifold == "raise":
+    if counts.max() > 2 and not pin:
         bad = int(np.count_nonzero(counts > 2))
         e = order[np.flatnonzero(start)[np.argmax(counts > 2)]]
         sorted_faces = np.sort(faces, axis=1)

@@ -27,7 +27,8 @@ import numpy as np
 
 from .. import schedule
 from ..options import check_bool, check_relax, check_sweeps
-from ..adapters import from_plane, plane_basis, to_plane  # noqa: F401
+from ..planar import from_plane, plane_basis, to_plane
+from ..registry import serves
 from ..tables import CurveTable
 from .base import Smoother
 
@@ -63,6 +64,7 @@ class _AreaSmoother(Smoother):
         return (self._moved.max() if len(self._moved) else 0.0), int(self._rejected.sum())
 
 
+@serves("area-node")
 class AreaNodeSmoother(_AreaSmoother):
     """
     Single-node area-conserving smoothing of curves (thesis Alg 2).
@@ -102,6 +104,9 @@ class AreaNodeSmoother(_AreaSmoother):
         return self.kernels.sweep_area_node
 
 
+# TSUR 2-D is the curve edge relaxation (thesis Alg 6 = Alg 3): one class
+@serves("tsur", "curve")
+@serves("area-edge")
 class AreaEdgeSmoother(_AreaSmoother):
     """
     Edge-relaxation area-conserving smoothing of curves (thesis Alg 3 =

@@ -184,7 +184,7 @@ class Smoother:
         limit = None if tol is None else tol * self.geometry.mean_edge_length
         bar = None
         if progress and sweeps > 1:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # imported only when a bar is shown: start-up time
 
             bar = tqdm(total=sweeps, desc=self.method, unit="sweep", leave=False)
         rough = self.roughness() if tol is not None else None

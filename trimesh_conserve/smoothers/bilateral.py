@@ -37,6 +37,7 @@ References
 import numpy as np
 
 from ..options import check_positive
+from ..registry import serves
 from .volume import _VolumeSmoother
 
 __all__ = ["BilateralSmoother", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
@@ -47,6 +48,7 @@ NORMAL_ITERATIONS = 2
 VERTEX_ITERATIONS = 3
 
 
+@serves("bilateral")
 class BilateralSmoother(_VolumeSmoother):
     """
     Bilateral normal filtering followed exactly: feature-preserving denoising that

@@ -21,7 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import factorized
 
-from ..options import check_positive, check_weights
+from ..options import check_positive, check_taubin, check_weights
+from ..registry import serves
 from .base import Smoother
 
 __all__ = ["LaplacianSmoother", "TaubinSmoother", "GlobalLaplacianSmoother",
@@ -119,6 +120,7 @@ class _Linear(Smoother):
         return np.sqrt(np.einsum("ij,ij->i", d, d)).max() if len(d) else 0.0
 
 
+@serves("laplacian")
 class LaplacianSmoother(_Linear):
     """
     Explicit Laplacian smoothing, X <- X + lamb L(X), all vertices at once.
@@ -153,6 +155,7 @@ class LaplacianSmoother(_Linear):
         return self._step(self.lamb), 0
 
 
+@serves("taubin")
 class TaubinSmoother(_Linear):
     """
     Taubin lambda|mu smoothing (thesis Alg 1): a step lamb > 0, then a step mu < -lamb.
@@ -172,19 +175,7 @@ class TaubinSmoother(_Linear):
         self._setup_linear(geometry, lamb=lamb, weights=weights, fixed=fixed,
                            feature_angle=feature_angle, backend=backend, weld=weld,
                            non_manifold=non_manifold)
-        if mu is not None and pass_band is not None:
-            raise ValueError("give `mu` or `pass_band`, not both")
-        if mu is None:
-            kpb = 0.1 if pass_band is None else float(pass_band)
-            if not (kpb > 0.0):
-                raise ValueError(f"`pass_band` must be > 0, got {pass_band!r}")
-            mu = 1.0 / (kpb - 1.0 / self.lamb)
-        mu = float(mu)
-        if not (mu < -self.lamb):
-            raise ValueError(
-                f"Taubin smoothing needs mu < -lamb < 0, got lamb={self.lamb}, mu={mu:.6g}; "
-                "choose a smaller `pass_band` (k_PB < 1/lamb - ... ) or a more negative `mu`")
-        self.mu = mu
+        _, self.mu = check_taubin(self.lamb, mu, pass_band)
         self._start()
 
     def transfer(self, k):
@@ -200,6 +191,7 @@ class TaubinSmoother(_Linear):
         return max(m1, m2), 0
 
 
+@serves("global-laplacian")
 class GlobalLaplacianSmoother(_Linear):
     """
     Global least-squares Laplacian smoothing (thesis section 2.3).

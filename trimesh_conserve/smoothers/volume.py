@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import noise, schedule
 from ..options import check_bool, check_relax, check_weights
+from ..registry import serves
 from .base import Smoother
 
 __all__ = ["VolumeNodeSmoother", "VolumeEdgeSmoother", "TsurSmoother"]
@@ -225,6 +226,7 @@ class _VolumeSmoother(Smoother):
         return plan.summary()
 
 
+@serves("volume-node")
 class VolumeNodeSmoother(_VolumeSmoother):
     """
     Single-node volume-conserving smoothing (thesis Alg 4; Kuprat et al. 2001).
@@ -255,6 +257,7 @@ class VolumeNodeSmoother(_VolumeSmoother):
         return self._run_node(self._nodes)
 
 
+@serves("volume-edge")
 class VolumeEdgeSmoother(_VolumeSmoother):
     """
     Edge-relaxation volume-conserving smoothing (thesis Alg 5; Kuprat et al. 2001).
@@ -290,6 +293,7 @@ class VolumeEdgeSmoother(_VolumeSmoother):
         return m, r
 
 
+@serves("tsur")
 class TsurSmoother(_VolumeSmoother):
     """
     TSUR mass-conserving smoothing of surfaces (thesis section 5.3).

@@ -1,0 +1,244 @@
+"""
+One batch task: smooth one file (a mesh, a scene, a drawing) or extract and smooth
+the interfaces of one label image, write the result atomically and measure the
+file as written. A task never raises an Exception: a failure is its record.
+"""
+
+import os
+import time
+
+import numpy as np
+import trimesh
+
+from ..api import make_smoother, smooth_scene
+from ..atomic import check_output
+from ..io import (
+    FLOAT32, check_output_type, format_losses, geometry_kind, load_geometry, write_atomic,
+)
+from ..regions import (
+    check_regions, interfaces_from_labels, junctions, label_counts, load_labels,
+    load_regions, region_meshes, region_volumes, save_regions,
+)
+from ..report import measure
+from .inputs import is_labels
+
+__all__ = ["smooth_file", "labels_file", "set_threads"]
+
+
+def _relative_drift(before, after):
+    return abs(after - before) / abs(before) if before else abs(after - before)
+
+
+def _run_one(geom, task):
+    """Smooth a mesh, a scene or a drawing; returns (result, method, backend, kind, parts)."""
+    opts = dict(task.get("options") or {})
+    if not isinstance(geom, (trimesh.Trimesh, trimesh.Scene)):
+        opts.pop("weld", None)  # curves are never welded
+    track = None
+    if task.get("roughness_history"):
+        def track(entry, smoother):  # costs one pass over the faces per sweep
+            entry["roughness"] = smoother.geometry.roughness()
+    if isinstance(geom, trimesh.Scene):
+        out, smoothers = smooth_scene(geom, task.get("method"), sweeps=task.get("sweeps", 10),
+                                      tol=task.get("tol"), **opts)
+        parts = {name: {"vertices": int(len(s.geometry.positions)),
+                        "sweeps_done": len(s.history),
+                        "rejected": int(sum(h["rejected"] for h in s.history)),
+                        "drift_in_memory": s.history[-1]["drift"] if s.history else 0.0}
+                 for name, s in smoothers.items()}
+        first = next(iter(smoothers.values()))
+        history = first.history if len(smoothers) == 1 else []
+        return out, first, "scene", parts, history
+    s = make_smoother(geom, task.get("method"), **opts)
+    s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
+          progress=task.get("progress", False), callback=track)
+    return s.result(), s, s.geometry.kind, None, s.history
+
+
+def smooth_file(task):
+    """
+    Smooth one file; never raises an Exception (Ctrl-C still stops it). ``task``
+    holds ``input``, ``output``, ``method``, ``sweeps``, ``tol``, ``options``,
+    ``overwrite`` and optionally ``weld``.
+
+    Returns
+    -------
+    record : dict
+      The report entry of this file.
+    """
+    if task.get("threads"):
+        set_threads(task["threads"])
+    if is_labels(task["input"]):
+        return labels_file(task)
+    t0 = time.perf_counter()
+    rec = {
+        "input": task["input"], "output": task["output"], "status": "failed",
+        "error": None, "method": task.get("method"), "sweeps": task.get("sweeps"),
+        "options": dict(task.get("options") or {}), "warnings": [],
+    }
+    try:
+        output = task["output"]
+        check_output_type(output)
+        folder = os.path.dirname(os.path.abspath(output))
+        if task.get("make_dirs") and not os.path.isdir(folder):
+            os.makedirs(folder, exist_ok=True)
+        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        weld = (task.get("options") or {}).get("weld", True)
+        geom = load_geometry(task["input"], weld=weld)
+        check_output_type(output, geometry_kind(geom))
+        before = measure(geom)
+        out, s, kind, parts, history = _run_one(geom, task)
+        in_memory = measure(out, like=before)
+        lost = format_losses(out, output)
+        written = write_atomic(out, output, overwrite=task.get("overwrite", False))
+        # measure what was written: the file is what the user keeps
+        after = measure(load_geometry(output, weld=weld), like=before)
+        drift = _relative_drift(before["value"], after["value"])
+        drift_mem = _relative_drift(before["value"], in_memory["value"])
+        ext = os.path.splitext(output)[1].lower()
+        warnings = [f"{ext} cannot keep {what}" for what in lost]
+        if ext in FLOAT32 and drift > 1e-12 and drift > 100 * max(drift_mem, 1e-16):
+            warnings.append(
+                f"{ext} stores coordinates as float32: the drift {drift:.1e} is their "
+                f"rounding when the file was written (in memory it is {drift_mem:.1e}); "
+                + ("write .ply (float64) to keep the volume" if kind != "scene" else
+                   "every scene format stores float32: write the meshes as .ply files "
+                   "(float64) to keep the volume"))
+        if before.get("note"):
+            warnings.append(before["note"])
+        n_vertices = (sum(p["vertices"] for p in parts.values()) if parts
+                      else int(len(s.geometry.positions)))
+        rec.update({
+            "status": "ok",
+            "method": s.method,
+            "backend": s.backend,
+            "kind": kind,
+            "vertices": n_vertices,
+            "faces": int(len(geom.faces)) if hasattr(geom, "faces") else None,
+            "quantity": before["quantity"],
+            "before": before["value"],
+            "after": after["value"],
+            "drift": drift,
+            "drift_in_memory": drift_mem,
+            "roughness_before": before["roughness"],
+            "roughness_after": after["roughness"],
+            "rejected": (sum(p["rejected"] for p in parts.values()) if parts
+                         else int(sum(h["rejected"] for h in history))),
+            "sweeps_done": (max(p["sweeps_done"] for p in parts.values()) if parts
+                            else len(history)),
+            "history": history,
+            "written": written,
+            "lost": lost,
+            "warnings": warnings,
+        })
+        for key in ("apex", "quantity_note"):
+            if key in before:
+                rec[key] = before[key]
+        if "trimesh_volume" in before:
+            rec["trimesh_volume_before"] = before["trimesh_volume"]
+        if "trimesh_volume" in after:
+            rec["trimesh_volume_after"] = after["trimesh_volume"]
+            rec["trimesh_volume_note"] = "not conserved for open surfaces"
+        if parts:
+            rec["parts"] = parts
+    except Exception as exc:  # recorded, the batch goes on
+        rec["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, ValueError) \
+            else str(exc)
+    rec["seconds"] = time.perf_counter() - t0
+    return rec
+
+
+def set_threads(n):
+    """Run numba's kernels of this process on ``n`` threads (where numba is there)."""
+    # numba's thread count is per calling thread; busy-waiting OpenMP threads of
+    # several workers on the same cores would slow every one of them down
+    try:
+        import numba  # optional at run time: without it there is nothing to set
+
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    except Exception:
+        pass
+
+
+def labels_file(task):
+    """
+    Extract the interfaces of one label image and write them with their regions;
+    never raises an Exception. ``task`` holds ``input``, ``output`` and optionally
+    ``spacing``, ``outside``, ``sweeps``, ``split_dir``, ``overwrite``.
+
+    Returns
+    -------
+    record : dict
+      Every region's voxel count, staircase volume in the written file and drift.
+    """
+    t0 = time.perf_counter()
+    rec = {"input": task["input"], "output": task["output"], "status": "failed",
+           "error": None, "kind": "labels", "method": None, "sweeps": 0, "warnings": []}
+    try:
+        output = task["output"]
+        ext = os.path.splitext(output)[1].lower()
+        if ext not in (".ply", ".vtu", ".vtk"):
+            raise ValueError(f"interfaces with regions are written as .ply (or .vtu / .vtk "
+                             f"with meshio), not {ext or 'a file without an extension'}")
+        folder = os.path.dirname(os.path.abspath(output))
+        if task.get("make_dirs") and not os.path.isdir(folder):
+            os.makedirs(folder, exist_ok=True)
+        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        labels, file_spacing, file_origin = load_labels(task["input"])
+        spacing = task.get("spacing")
+        if spacing is None:
+            spacing = file_spacing if file_spacing is not None else (1.0, 1.0, 1.0)
+        origin = file_origin if file_origin is not None else (0.0, 0.0, 0.0)
+        outside = task.get("outside", -1)
+        mesh, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
+                                               outside=outside)
+        counts = label_counts(labels)
+        voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
+        before = region_volumes(mesh, regions, outside=outside)
+        sweeps = task.get("sweeps") or 0
+        smoothed, history, s = mesh, [], None
+        if sweeps:
+            opts = {k: v for k, v in (task.get("options") or {}).items()
+                    if k in ("relax", "guard", "backend", "lamb", "weights")}
+            s = make_smoother(mesh, task.get("method"), regions=regions, outside=outside,
+                              **opts)
+            s.run(sweeps=sweeps, tol=task.get("tol"), progress=task.get("progress", False))
+            smoothed, history = s.to_trimesh(), s.history
+            rec.update({"method": s.method, "backend": s.backend,
+                        "rejected": int(sum(h["rejected"] for h in history)),
+                        "skipped": int(sum(h.get("skipped", 0) for h in history)),
+                        "roughness_before": float(s._rough0),
+                        "roughness_after": float(s.geometry.roughness())})
+        written = [save_regions(smoothed, regions, output)]
+        back_mesh, back_regions = load_regions(output)
+        check_regions(back_mesh, back_regions)
+        after = region_volumes(back_mesh, back_regions, outside=outside)
+        split = task.get("split_dir")
+        if split:
+            stem = os.path.splitext(os.path.basename(output))[0]
+            for lab, m in region_meshes(smoothed, regions, outside=outside).items():
+                written += write_atomic(m, os.path.join(split, f"{stem}_region_{lab}.ply"),
+                                        overwrite=task.get("overwrite", False))
+        per = {}
+        for lab, n in counts.items():
+            exact = n * voxel
+            per[str(lab)] = {"voxels": n, "voxel_volume": exact, "before": before[lab],
+                             "after": after[lab],
+                             "drift": abs(after[lab] - exact) / exact}
+        j = junctions(labels, outside=outside)
+        rec.update({
+            "status": "ok", "quantity": "region volumes", "vertices": int(len(mesh.vertices)),
+            "faces": int(len(mesh.faces)), "shape": list(labels.shape),
+            "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
+            "outside": int(outside), "n_regions": len(counts), "regions": per,
+            "drift": max(r["drift"] for r in per.values()),
+            "before": float(sum(before.values())), "after": float(sum(after.values())),
+            "triple_line_edges": j["triple_line_edges"],
+            "quadruple_points": j["quadruple_points"], "written": written,
+            "sweeps_done": len(history), "history": history,
+        })
+    except Exception as exc:
+        rec["error"] = str(exc) if isinstance(exc, ValueError) else \
+            f"{type(exc).__name__}: {exc}"
+    rec["seconds"] = time.perf_counter() - t0
+    return rec

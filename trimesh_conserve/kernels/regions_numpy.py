@@ -1,0 +1,346 @@
+"""
+The numpy twin of ``regions_numba.py``: the sweeps of the multi-region smoothers,
+vectorised per batch, with the same functions and signatures.
+
+Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
+(``ridx[f] = (front, back)``). Every function writes ``moved``, ``rejected`` and
+``skipped`` per operation (``moved`` only for ``region_laplacian_sweep``).
+"""
+
+import numpy as np
+
+from ..arrays import gather
+from .tolerances import RESIDUAL_RTOL, TINY
+
+__all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
+           "region_laplacian_sweep"]
+
+
+def _area_vectors(P, faces):
+    a = P[faces[:, 0]]
+    return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+
+
+def _batches(order, offsets):
+    for b in range(len(offsets) - 1):
+        yield b, order[offsets[b]:offsets[b + 1]]
+
+
+def _max_labels(faces, ridx, L):
+    """The largest number of real regions around one vertex."""
+    corner = faces.reshape(-1)
+    v = np.concatenate((corner, corner))
+    lab = np.concatenate((np.repeat(ridx[:, 0], 3), np.repeat(ridx[:, 1], 3)))
+    keep = lab != L
+    key = np.unique(v[keep].astype(np.int64) * (L + 1) + lab[keep])
+    return int(np.bincount(key // (L + 1)).max(initial=0))
+
+
+def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
+    """(B, k + 3, 3) unit constraint rows of every vertex: its regions' N_R (in label
+    order), then the normals of its box planes; zero rows as padding."""
+    flat, seg, counts = gather(vf_off, V)
+    f = vf_faces[flat]
+    A = _area_vectors(P, faces[f])
+    owner = np.repeat(V.astype(np.int64), counts)
+    # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
+    ids = np.concatenate((owner * (L + 1) + ridx[f, 1], owner * (L + 1) + ridx[f, 0]))
+    real = np.concatenate((ridx[f, 1] != L, ridx[f, 0] != L))
+    vals = np.concatenate((A, -A))
+    uniq, local = np.unique(ids[real], return_inverse=True)
+    local = local.reshape(-1)
+    N = np.column_stack([np.bincount(local, weights=vals[real, c], minlength=len(uniq))
+                         for c in range(3)])
+    vert = uniq // (L + 1)
+    row = np.searchsorted(np.sort(V), vert)
+    pos = np.argsort(V)[row]
+    rank_in = np.arange(len(uniq)) - np.searchsorted(vert, vert, side="left")
+    M = np.zeros((len(V), k + 3, 3))
+    norm = np.linalg.norm(N, axis=1)
+    M[pos, rank_in] = N / np.where(norm > 0, norm, 1.0)[:, None]
+    b = box[V]
+    for a in range(3):
+        M[b[:, a], k + a, a] = 1.0
+    return M
+
+
+def _ring_sums(P, V, vv_off, vv_idx, weighted, skip=None):
+    """
+    Weights and weighted sums of every vertex's neighbours: unit weights, or inverse
+    edge lengths when ``weighted``. With ``skip`` (one vertex per row) that
+    neighbour's weight is returned apart and left out of the sums.
+    """
+    flat, seg, counts = gather(vv_off, V)
+    nb = vv_idx[flat]
+    owner = np.repeat(np.arange(len(V)), counts)
+    if weighted:
+        w = 1.0 / np.maximum(np.linalg.norm(P[nb] - P[V[owner]], axis=1), 1e-300)
+    else:
+        w = np.ones(len(nb))
+    hit = nb == skip[owner] if skip is not None else np.zeros(len(nb), dtype=bool)
+    total = np.bincount(owner, weights=w, minlength=len(V))
+    ws = np.where(hit, 0.0, w)
+    sums = np.column_stack([np.bincount(owner, weights=ws * P[nb, c], minlength=len(V))
+                            for c in range(3)])
+    return total, sums, np.bincount(owner, weights=np.where(hit, w, 0.0), minlength=len(V))
+
+
+def _targets(P, V, vv_off, vv_idx, rank, line_nb, weighted=False):
+    """Weighted centroid of the neighbours (rank 1) or midpoint of the line neighbours
+    (rank 2)."""
+    total, sums, _ = _ring_sums(P, V, vv_off, vv_idx, weighted)
+    target = sums / np.maximum(total, 1e-300)[:, None]
+    line = rank[V] == 2
+    ln = line_nb[V[line]]
+    target[line] = 0.5 * (P[ln[:, 0]] + P[ln[:, 1]])
+    return target
+
+
+def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
+    """
+    True where a face around V turns past its reference orientation (or collapses)
+    once every ``(vertices, new positions)`` of ``moves`` is applied; faces already
+    turned may unfold.
+    """
+    flat, seg, counts = gather(vf_off, V)
+    f = vf_faces[flat]
+    tri = faces[f]
+    owner = np.repeat(np.arange(len(V)), counts)
+    X = P[tri]
+    old = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+    for W, new in moves:
+        X = np.where((tri == W[owner][:, None])[..., None], new[owner][:, None, :], X)
+    A = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+    ref = face_ref[f]
+    was_ok = np.einsum("ij,ij->i", old, ref) > 0
+    bad = was_ok & (np.einsum("ij,ij->i", A, ref) <= TINY * np.linalg.norm(old, axis=1))
+    out = np.zeros(len(V), dtype=bool)
+    np.logical_or.at(out, owner[bad], True)
+    return out
+
+
+def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                      box, rank, line_nb, face_ref, relax, weighted, rtol, guard, moved,
+                      rejected, skipped):
+    """Node operations: every move in the null space of the vertex's constraints."""
+    k = _max_labels(faces, ridx, L)
+    for b, V in _batches(order, offsets):
+        lo = offsets[b]
+        rows = slice(lo, lo + len(V))
+        M = _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k)
+        _, s, vt = np.linalg.svd(M)
+        r = rank[V].astype(np.int64)
+        # the constraints must not have gained rank since the set-up (exactness)
+        nxt = np.take_along_axis(s, np.minimum(r, 2)[:, None], axis=1)[:, 0]
+        ok = (r < 3) & (nxt <= rtol * np.maximum(s[:, 0], 1e-300))
+        step = relax * (_targets(P, V, vv_off, vv_idx, rank, line_nb, weighted) - P[V])
+        d = np.zeros_like(step)
+        for j in (1, 2):  # the null space: right singular vectors r .. 2
+            keep = (j >= r)[:, None]
+            v = vt[:, j, :]
+            d += np.where(keep, np.einsum("ij,ij->i", step, v)[:, None] * v, 0.0)
+        # on a box plane the move is in it to round-off: make it exactly so
+        d = np.where(box[V], 0.0, d)
+        new = P[V] + d
+        ok &= np.isfinite(new).all(axis=1)
+        bad = np.zeros(len(V), dtype=bool)
+        if guard and ok.any():
+            bad[ok] = _turned(P, V[ok], [(V[ok], new[ok])], faces, vf_off, vf_faces,
+                              face_ref)
+        apply = ok & ~bad
+        P[V[apply]] = new[apply]
+        moved[rows] = np.where(apply, np.linalg.norm(d, axis=1), 0.0)
+        rejected[rows] = bad
+        skipped[rows] = ~ok
+
+
+def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
+                           lamb_line, moved):
+    """Laplacian steps (conserving nothing): interface vertices toward the centroid of
+    their neighbours by ``lamb``, line vertices toward the midpoint of their line
+    neighbours by ``lamb_line``, box vertices within their box planes."""
+    for b, V in _batches(order, offsets):
+        lo = offsets[b]
+        w = np.where(rank[V] == 2, lamb_line, lamb)[:, None]
+        d = w * (_targets(P, V, vv_off, vv_idx, rank, line_nb) - P[V])
+        d = np.where(box[V], 0.0, d)  # stay in the box planes
+        new = P[V] + d
+        ok = np.isfinite(new).all(axis=1)
+        P[V[ok]] = new[ok]
+        moved[lo:lo + len(V)] = np.where(ok, np.linalg.norm(d, axis=1), 0.0)
+
+
+def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard, rows,
+                 moved, rejected, skipped):
+    n1, n2 = P[VI] + d1, P[VJ] + d2
+    ok = ok & np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
+    bad = np.zeros(len(E), dtype=bool)
+    if guard and ok.any():
+        mv = [(VI[ok], n1[ok]), (VJ[ok], n2[ok])]
+        bad[ok] = (_turned(P, VI[ok], mv, faces, vf_off, vf_faces, face_ref)
+                   | _turned(P, VJ[ok], mv, faces, vf_off, vf_faces, face_ref))
+    apply = ok & ~bad
+    P[VI[apply]] = n1[apply]
+    P[VJ[apply]] = n2[apply]
+    moved[rows] = np.where(apply, np.maximum(np.linalg.norm(d1, axis=1),
+                                             np.linalg.norm(d2, axis=1)), 0.0)
+    rejected[rows] = bad
+    skipped[rows] = ~ok
+
+
+def _pair_targets(P, VI, VJ, line, box, vv_off, vv_idx, line_nb, relax, weighted):
+    """Joint Laplacian targets (interface edges) or the 1/3, 2/3 targets along a line."""
+    s1 = np.zeros((len(VI), 3))
+    s2 = np.zeros((len(VI), 3))
+    iface = ~line
+    singular = np.zeros(len(VI), dtype=bool)
+    if iface.any():  # joint Laplacian targets, thesis eq. 4.3-4.4
+        a, b = VI[iface], VJ[iface]
+        W1, S1, w = _ring_sums(P, a, vv_off, vv_idx, weighted, skip=b)
+        W2, S2, _ = _ring_sums(P, b, vv_off, vv_idx, weighted, skip=a)
+        den = W1 * W2 - w * w
+        bad = ~(den > TINY * W1 * W2)  # an almost collapsed edge, weighted
+        x1 = (W2[:, None] * S1 + w[:, None] * S2) / np.where(bad, 1.0, den)[:, None]
+        x2 = (S2 + w[:, None] * x1) / W2[:, None]
+        s1[iface] = x1 - P[a]
+        s2[iface] = x2 - P[b]
+        singular[iface] = bad
+    if line.any():  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
+        a, b = VI[line], VJ[line]
+        na, nb = line_nb[a], line_nb[b]
+        x0 = np.where(na[:, :1] == b[:, None], na[:, 1:], na[:, :1])[:, 0]
+        x3 = np.where(nb[:, :1] == a[:, None], nb[:, 1:], nb[:, :1])[:, 0]
+        s1[line] = (2 * P[x0] + P[x3]) / 3.0 - P[a]
+        s2[line] = (P[x0] + 2 * P[x3]) / 3.0 - P[b]
+    s1 *= relax
+    s2 *= relax
+    # stay in the box planes an end lies on
+    s1 = np.where(box[VI] | singular[:, None], 0.0, s1)
+    s2 = np.where(box[VJ] | singular[:, None], 0.0, s2)
+    return s1, s2
+
+
+def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+                line_nb, relax, weighted, rtol):
+    B = len(E)
+    s1, s2 = _pair_targets(P, VI, VJ, triple[E], box, vv_off, vv_idx, line_nb, relax,
+                           weighted)
+    Lb = L + 1  # the last bucket collects `outside`
+    rows = np.arange(B)
+    contrib_key, contrib_n1, contrib_n2, contrib_w = [], [], [], []
+    for which, V in ((0, VI), (1, VJ)):
+        flat, seg, counts = gather(vf_off, V)
+        owner = np.repeat(rows, counts)
+        f = vf_faces[flat]
+        tri = faces[f]
+        A = _area_vectors(P, tri)
+        other = VJ if which == 0 else VI
+        for side, sign in ((1, 1.0), (0, -1.0)):
+            contrib_key.append(owner * Lb + ridx[f, side])
+            val = sign * A
+            contrib_n1.append(val if which == 0 else np.zeros_like(val))
+            contrib_n2.append(val if which == 1 else np.zeros_like(val))
+            w = np.zeros_like(val)
+            if which == 0:  # faces holding both ends, counted once (from x1)
+                pos_i = np.argmax(tri == V[owner][:, None], axis=1)
+                has = (tri == other[owner][:, None]).any(axis=1)
+                nxt = tri[np.arange(len(tri)), (pos_i + 1) % 3]
+                s_f = np.where(nxt == other[owner], 1.0, -1.0)
+                third = np.where(has, tri.sum(axis=1) - V[owner] - other[owner], 0)
+                w = np.where(has[:, None], sign * s_f[:, None] * P[third], 0.0)
+            contrib_w.append(w)
+    key = np.concatenate(contrib_key)
+    uniq, local = np.unique(key, return_inverse=True)
+    local = local.reshape(-1)
+
+    def total(parts):
+        v = np.concatenate(parts)
+        return np.column_stack([np.bincount(local, weights=v[:, c], minlength=len(uniq))
+                                for c in range(3)])
+
+    N1, N2, W = total(contrib_n1), total(contrib_n2), total(contrib_w)
+    owner = uniq // Lb
+    real = (uniq % Lb) != Lb - 1
+    owner, N1, N2, W = owner[real], N1[real], N2[real], W[real]
+    a1, a2 = s1[owner], s2[owner]
+    A = N1 + N2 + np.cross(W, a1 - a2)
+    gR = -(np.einsum("ij,ij->i", a1, N1) + np.einsum("ij,ij->i", a2, N2)
+           + np.einsum("ij,ij->i", np.cross(a1, a2), W))
+    slot = np.arange(len(owner)) - np.searchsorted(owner, owner, side="left")
+    K = int(slot.max(initial=-1)) + 1
+    C = np.zeros((B, K + 6, 3))
+    G = np.zeros((B, K + 6))
+    C[owner, slot] = A
+    G[owner, slot] = gR
+    for a in range(3):  # box planes: (s_i + c) . e = 0, with s_i . e = 0 already
+        C[box[VI][:, a], K + a, a] = 1.0
+        C[box[VJ][:, a], K + 3 + a, a] = 1.0
+    U, S, Vt = np.linalg.svd(C, full_matrices=False)
+    keep = S > rtol * np.maximum(S[:, :1], 1e-300)
+    rank = keep.sum(axis=1)
+    coef = np.einsum("bmk,bm->bk", U, G) / np.where(keep, S, 1.0)
+    coef = np.where(keep, coef, 0.0)
+    c = np.einsum("bk,bkj->bj", coef, Vt)
+    resid = np.abs(np.einsum("bmj,bj->bm", C, c) - G).max(axis=1)
+    # the size of the terms of the constraints: g_R sums products of the targets
+    # with N_R, and may cancel to round-off (targets that already conserve)
+    size = (np.linalg.norm(s1, axis=1) + np.linalg.norm(s2, axis=1)
+            + np.linalg.norm(c, axis=1))
+    scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
+    ok = (rank <= 2) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300))
+    # in a box plane to round-off: exactly so
+    d1 = np.where(box[VI], 0.0, s1 + c)
+    d2 = np.where(box[VJ], 0.0, s2 + c)
+    return d1, d2, ok
+
+
+def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
+                      vv_off, vv_idx, box, line_nb, face_ref, relax, weighted, rtol, guard,
+                      moved, rejected, skipped):
+    """Pair operations on interface and triple-line edges, every region exact."""
+    for b, E in _batches(order, offsets):
+        lo = offsets[b]
+        VI, VJ = edges[E, 0], edges[E, 1]
+        d1, d2, ok = _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces,
+                                 vv_off, vv_idx, box, line_nb, relax, weighted, rtol)
+        _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,
+                     slice(lo, lo + len(E)), moved, rejected, skipped)
+
+
+def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
+    """N_A at the vertices V for the region ``lab`` (label indices), per row."""
+    flat, seg, counts = gather(vf_off, V)
+    f = vf_faces[flat]
+    A = _area_vectors(P, faces[f])
+    sign = np.where(ridx[f, 1] == np.repeat(lab, counts), 1.0, -1.0)
+    return np.add.reduceat(sign[:, None] * A, seg, axis=0)
+
+
+def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
+                      face_ref, relax, guard, moved, rejected, skipped):
+    """TSUR undulation removal on interface edges between two regions."""
+    for b, E in _batches(order, offsets):
+        lo = offsets[b]
+        VI, VJ = edges[E, 0], edges[E, 1]
+        lab = tsur_label[E]
+        N1 = _side_normal(P, VI, lab, faces, ridx, vf_off, vf_faces)
+        N2 = _side_normal(P, VJ, lab, faces, ridx, vf_off, vf_faces)
+        l1 = np.linalg.norm(N1, axis=1)
+        l2 = np.linalg.norm(N2, axis=1)
+        ok = (l1 > 0) & (l2 > 0)
+        n = N1 / np.where(ok, l1, 1.0)[:, None] + N2 / np.where(ok, l2, 1.0)[:, None]
+        ln = np.linalg.norm(n, axis=1)
+        ok &= ln > TINY
+        n = n / np.where(ok, ln, 1.0)[:, None]
+        h1 = np.einsum("ij,ij->i", 0.5 * (P[VI] - P[VJ]), n)
+        h2 = -h1
+        g1 = np.einsum("ij,ij->i", n, N1)
+        g2 = np.einsum("ij,ij->i", n, N2)
+        den = g1 + g2
+        ok &= np.abs(den) > TINY * (l1 + l2)
+        h = (h1 * g1 + h2 * g2) / np.where(ok, den, 1.0)
+        s1 = relax * (h - h1)
+        s2 = relax * (h - h2)
+        _apply_pairs(P, E, VI, VJ, s1[:, None] * n, s2[:, None] * n, ok, faces, vf_off,
+                     vf_faces, face_ref, guard, slice(lo, lo + len(E)), moved, rejected,
+                     skipped)

@@ -1,0 +1,21 @@
+"""
+Tolerances shared by the compiled kernels and their numpy twins, defined once.
+
+The compiled kernels read them as compile-time constants (a change here drops the
+cached kernels: :func:`trimesh_conserve.kernels._refresh_compiled_cache` digests
+this file too).
+"""
+
+__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL"]
+
+#: relative size below which a length, an area vector or a denominator is taken as
+#: zero (an operation is skipped, a face counts as collapsed)
+TINY = 1e-13
+#: relative tolerance on singular values for the numerical rank of a vertex's (or an
+#: edge's) region constraints
+RANK_RTOL = 1e-6
+#: a region edge move is taken only if its constraints solve to this relative residual
+RESIDUAL_RTOL = 1e-9
+#: labels around one vertex or edge that the compiled region kernels hold (a voxel
+#: corner has at most 8)
+KMAX = 24

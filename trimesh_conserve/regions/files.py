@@ -1,0 +1,225 @@
+"""
+Files of the region wing: label images in (NumPy, TIFF, NIfTI, NRRD, VTK image
+data), interface meshes with regions out and back in (PLY with ``front`` / ``back``
+face properties; ``.vtu`` / ``.vtk`` through meshio).
+"""
+
+import importlib
+import os
+import tempfile
+
+import numpy as np
+import trimesh
+
+from ..atomic import file_extension as _extension, write_bytes_atomic
+from .measure import check_regions
+
+__all__ = ["LABEL_EXTENSIONS", "load_labels", "save_regions", "load_regions"]
+
+
+#: file types read as label images
+LABEL_EXTENSIONS = (".npy", ".npz", ".tif", ".tiff", ".nii", ".nii.gz", ".nrrd", ".nhdr",
+                    ".vti")
+
+
+def _need(module, extra, what):
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"reading {what} needs {module.split('.')[0]}: "
+                         f"pip install 'trimesh-conserve[{extra}]'") from exc
+
+
+def load_labels(path):
+    """
+    A label image from a file.
+
+    ``.npy``; ``.npz`` (the array ``labels``, or its only array, with optional
+    ``spacing`` and ``origin``); TIFF stacks (``tifffile``), NIfTI ``.nii`` /
+    ``.nii.gz`` (``nibabel``; spacing and origin from the header) and NRRD
+    (``pynrrd``) with the ``images`` extra; VTK ``.vti`` (``vtk``) with the ``vti``
+    extra. Arrays keep the axis order of the file.
+
+    Returns
+    -------
+    labels : (nx, ny, nz) array
+    spacing : (3,) float or None
+      The voxel size the file states, if any.
+    origin : (3,) float or None
+
+    Raises
+    ------
+    ValueError
+      For a missing file, an unknown type, a missing optional reader (naming the
+      extra to install) or an unreadable file.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"no such file: {path}")
+    ext = _extension(path)
+    if ext not in LABEL_EXTENSIONS:
+        raise ValueError(f"{path}: not a label image ({', '.join(LABEL_EXTENSIONS)})")
+    spacing = origin = None
+    try:
+        if ext == ".npy":
+            labels = np.load(path, allow_pickle=False)
+        elif ext == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                names = list(z.files)
+                key = "labels" if "labels" in names else (names[0] if len(names) == 1
+                                                          else None)
+                if key is None:
+                    raise ValueError(f"{path} holds several arrays ({', '.join(names)}) and "
+                                     "none is called `labels`")
+                labels = z[key]
+                spacing = z["spacing"] if "spacing" in names else None
+                origin = z["origin"] if "origin" in names else None
+        elif ext in (".tif", ".tiff"):
+            tifffile = _need("tifffile", "images", "TIFF stacks")
+            labels = tifffile.imread(path)
+        elif ext in (".nii", ".nii.gz"):
+            nib = _need("nibabel", "images", "NIfTI images")
+            img = nib.load(path)
+            labels = np.asanyarray(img.dataobj)
+            spacing = np.asarray(img.header.get_zooms()[:3], dtype=np.float64)
+            origin = np.asarray(img.affine[:3, 3], dtype=np.float64)
+        elif ext in (".nrrd", ".nhdr"):
+            nrrd = _need("nrrd", "images", "NRRD images")
+            labels, header = nrrd.read(path)
+            if "spacings" in header:
+                spacing = np.asarray(header["spacings"], dtype=np.float64)
+            elif "space directions" in header:
+                d = np.asarray(header["space directions"], dtype=np.float64)
+                spacing = np.linalg.norm(d, axis=1)
+            if "space origin" in header:
+                origin = np.asarray(header["space origin"], dtype=np.float64)
+        else:  # .vti
+            _need("vtkmodules.vtkIOXML", "vti", "VTK image data")
+            labels, spacing, origin = _read_vti(path)
+    except ValueError:
+        raise
+    except Exception as exc:
+        raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
+    return np.asarray(labels), spacing, origin
+
+
+def _read_vti(path):
+    # optional: VTK is the vti extra, checked by `_need` before this is called
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkIOXML import vtkXMLImageDataReader
+
+    reader = vtkXMLImageDataReader()
+    reader.SetFileName(path)
+    reader.Update()
+    image = reader.GetOutput()
+    dims = image.GetDimensions()
+    data = image.GetCellData()
+    arrays = data if data.GetNumberOfArrays() else image.GetPointData()
+    if arrays.GetNumberOfArrays() == 0:
+        raise ValueError(f"{path} holds no data arrays")
+    values = vtk_to_numpy(arrays.GetArray(0))
+    shape = [max(d - 1, 1) for d in dims] if data.GetNumberOfArrays() else list(dims)
+    # VTK orders x fastest
+    labels = values.reshape(shape[::-1]).transpose(2, 1, 0)
+    return labels, np.asarray(image.GetSpacing()), np.asarray(image.GetOrigin())
+
+
+def save_regions(mesh, regions, path):
+    """
+    Write a mesh with regions, losslessly.
+
+    ``.ply``: binary, double coordinates and int32 ``front`` / ``back`` face
+    properties (:func:`load_regions` reads it back). ``.vtu`` / ``.vtk``: through
+    ``meshio`` (the ``fem`` extra), with ``front`` and ``back`` cell arrays, for
+    ParaView and Gmsh. The file is written atomically.
+    """
+    r = check_regions(mesh, regions, closed=False)
+    path = os.fspath(path)
+    ext = _extension(path)
+    if ext == ".ply":
+        write_bytes_atomic(_ply_bytes(mesh, r), path)
+        return path
+    if ext in (".vtu", ".vtk"):
+        meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".", suffix=ext, dir=folder)
+        os.close(fd)
+        try:
+            meshio.write(tmp, meshio.Mesh(
+                np.asarray(mesh.vertices, dtype=np.float64),
+                [("triangle", np.asarray(mesh.faces, dtype=np.int64))],
+                cell_data={"front": [r[:, 0].astype(np.int32)],
+                           "back": [r[:, 1].astype(np.int32)]}))
+            with open(tmp, "rb") as fh:
+                data = fh.read()
+        finally:
+            os.unlink(tmp)
+        write_bytes_atomic(data, path)
+        return path
+    what = ext or "a file without an extension"
+    raise ValueError(f"cannot write a mesh with regions as {what} ({path}): use .ply "
+                     "(or .vtu / .vtk with meshio)")
+
+
+def _ply_bytes(mesh, regions):
+    v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
+    f = np.asarray(mesh.faces, dtype="<i4")
+    face = np.zeros(len(f), dtype=[("n", "u1"), ("idx", "<i4", (3,)), ("front", "<i4"),
+                                   ("back", "<i4")])
+    face["n"] = 3
+    face["idx"] = f
+    face["front"] = regions[:, 0]
+    face["back"] = regions[:, 1]
+    header = "\n".join([
+        "ply", "format binary_little_endian 1.0",
+        "comment regions: the face normal points into `front`, out of `back`",
+        f"element vertex {len(v)}", "property double x", "property double y",
+        "property double z", f"element face {len(f)}",
+        "property list uchar int vertex_indices", "property int front", "property int back",
+        "end_header"]) + "\n"
+    return header.encode("ascii") + v.tobytes() + face.tobytes()
+
+
+def load_regions(path):
+    """
+    Read a mesh with regions written by :func:`save_regions` (or any PLY with
+    integer ``front`` / ``back`` face properties).
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+    regions : (F, 2) int64
+
+    Raises
+    ------
+    ValueError
+      When the file has no regions, or they disagree with its faces.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"no such file: {path}")
+    ext = _extension(path)
+    if ext in (".vtu", ".vtk"):
+        meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+        m = meshio.read(path)
+        tri = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
+        if not tri or "front" not in m.cell_data or "back" not in m.cell_data:
+            raise ValueError(f"{path} holds no triangles with `front` and `back` cell data")
+        i = tri[0]
+        mesh = trimesh.Trimesh(m.points.astype(np.float64), m.cells[i].data, process=False)
+        regions = np.column_stack((m.cell_data["front"][i], m.cell_data["back"][i]))
+        return mesh, check_regions(mesh, regions)
+    if ext != ".ply":
+        raise ValueError(f"{path}: meshes with regions are read from .ply (or .vtu / .vtk)")
+    try:
+        mesh = trimesh.load(path, process=False, force="mesh")
+    except Exception as exc:
+        raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
+    raw = (mesh.metadata or {}).get("_ply_raw", {}).get("face", {})
+    data = raw.get("data") if raw else None
+    names = (data.dtype.names if isinstance(data, np.ndarray) else list(data or ()))
+    if not names or "front" not in names or "back" not in names:
+        raise ValueError(f"{path} has no `front` and `back` face properties: it is not a "
+                         "mesh with regions (write one with `tc.save_regions`)")
+    regions = np.column_stack((np.asarray(data["front"]), np.asarray(data["back"])))
+    return mesh, check_regions(mesh, regions)

@@ -1,0 +1,283 @@
+"""
+An interface mesh with regions, ready for smoothing: the working positions, the
+vertex and edge tables, every vertex's class (the numerical rank of its region
+constraints) and what may move.
+
+For a vertex x and a region R, ``N_R(x) = sum over the faces f at x of
+sigma(f, R) A_f`` with ``A_f`` the face's area vector (twice its area along its
+normal) and sigma = +1 when R is the face's back, -1 when it is its front. Moving x
+by d changes the volume of every region R by exactly ``d . N_R / 6``. A vertex's
+class is the numerical rank of its constraints, the ``N_R`` of its regions (not
+``outside``) and the normals of the grid's outer box planes it lies on:
+
+* rank 1, an *interface* vertex (two regions, or one region on a box face);
+* rank 2, a *line* vertex (a triple line, an interface meeting the box, a box edge);
+* rank 3 (quadruple points, box corners): fixed.
+"""
+
+import numpy as np
+import trimesh
+
+from ..arrays import csr_from_pairs as _csr, csr_offsets, gather, unique_rows
+from ..kernels.tolerances import RANK_RTOL
+from ..options import check_indices, check_outside
+from .measure import check_regions
+
+__all__ = ["RegionGeometry"]
+
+
+def _area_vectors(P, faces):
+    a = P[faces[:, 0]]
+    return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+
+
+class RegionGeometry:
+    """
+    An interface mesh with regions, ready for smoothing.
+
+    Attributes
+    ----------
+    positions : (n, 3) float64
+      Working positions relative to ``origin`` (the vertex centroid).
+    faces : (F, 3) int64
+    regions : (F, 2) int64
+    labels : (k,) int64
+      The real regions (not ``outside``), in increasing order.
+    rank : (n,) int8
+      Numerical rank of every vertex's constraints at the input.
+    movable : (n,) bool
+      Rank 1 or 2 (with two line neighbours), not ``fixed``.
+    line_nb : (n, 2) int64
+      The two line neighbours of a line vertex, else -1.
+    box_axes : (n, 3) bool
+      The outer box planes (by axis) that a vertex lies on.
+    """
+
+    kind = "regions"
+    quantity_name = "volume"
+
+    def __init__(self, mesh, regions, outside=-1, fixed=None):
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise ValueError(f"expected a trimesh.Trimesh with `regions`, got "
+                             f"{type(mesh).__name__}")
+        self.mesh = mesh
+        self.outside = check_outside(outside)
+        r = check_regions(mesh, regions)
+        P0 = np.asarray(mesh.vertices, dtype=np.float64)
+        if not np.isfinite(P0).all():
+            raise ValueError("mesh vertices contain NaN or inf: repair them first")
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        n = len(P0)
+        self.faces, self.regions = faces, r
+        self.origin = P0.mean(axis=0)
+        self._source = P0
+        self._initial = P0 - self.origin
+        self.positions = self._initial.copy()
+        self.labels = np.unique(r[r != self.outside])
+        # label indices for the compiled sweeps: 0 .. L - 1, and L for `outside`
+        self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
+                                                  np.searchsorted(self.labels, r)))
+        # vertex -> face slots (every corner of every face)
+        corner_v = faces.reshape(-1)
+        corner_f = np.repeat(np.arange(len(faces)), 3)
+        self.vf_offsets, self.vf_faces = _csr(corner_v, corner_f, n)
+        # vertex adjacency from the unique edges
+        e = np.sort(np.concatenate((faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]])),
+                    axis=1)
+        edges, edge_of = unique_rows(e, return_inverse=True)
+        edge_of = edge_of.reshape(-1)
+        self.edges = edges
+        src = np.concatenate((edges[:, 0], edges[:, 1]))
+        dst = np.concatenate((edges[:, 1], edges[:, 0]))
+        self.vv_offsets, self.vv_indices = _csr(src, dst, n)
+        self.degree = np.diff(self.vv_offsets)
+        # (vertex, region) pairs, regions without `outside`
+        slot_face = self.vf_faces
+        slot_vertex = np.repeat(np.arange(n), np.diff(self.vf_offsets))
+        pv = np.concatenate((slot_vertex, slot_vertex))
+        pr = np.concatenate((r[slot_face, 1], r[slot_face, 0]))
+        keep = pr != self.outside
+        pairs = unique_rows(np.column_stack((pv[keep], pr[keep])))
+        self.pair_vertex, self.pair_label = pairs[:, 0], pairs[:, 1]
+        self.vr_offsets = csr_offsets(self.pair_vertex, n)
+        key = pairs[:, 0] * (len(self.labels) + 1) + np.searchsorted(self.labels, pairs[:, 1])
+
+        def pair_of(vertex, label):
+            out = np.full(len(vertex), -1, dtype=np.int64)
+            ok = label != self.outside
+            k = vertex[ok] * (len(self.labels) + 1) + np.searchsorted(self.labels, label[ok])
+            out[ok] = np.searchsorted(key, k)
+            return out
+
+        # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
+        self.slot_back = pair_of(slot_vertex, r[slot_face, 1])
+        self.slot_front = pair_of(slot_vertex, r[slot_face, 0])
+        # outer box planes: the axes of the vertex's faces that border `outside`
+        A0 = _area_vectors(self.positions, faces)
+        on_box = (r == self.outside).any(axis=1)
+        axis = np.argmax(np.abs(A0), axis=1)
+        box = np.zeros((n, 3), dtype=bool)
+        bf = np.flatnonzero(on_box)
+        for c in range(3):
+            box[faces[bf, c], axis[bf]] = True
+        self.box_axes = box
+        self.face_ref = A0 / np.maximum(np.linalg.norm(A0, axis=1), 1e-300)[:, None]
+        # labels around every edge: line edges have three or more
+        fe = edge_of.reshape(3, -1).T  # (F, 3): the edges 01, 12, 20 of every face
+        edge_slot_e = fe.reshape(-1)
+        edge_slot_f = np.repeat(np.arange(len(faces)), 3)
+        lab_e = np.concatenate((edge_slot_e, edge_slot_e))
+        lab_l = np.concatenate((r[edge_slot_f, 0], r[edge_slot_f, 1]))
+        el = unique_rows(np.column_stack((lab_e, lab_l)))
+        n_labels = np.bincount(el[:, 0], minlength=len(edges))
+        shared_box = (box[edges[:, 0]] & box[edges[:, 1]]).sum(axis=1) >= 2
+        line_edge = (n_labels >= 3) | shared_box
+        self.line_edges = line_edge
+        self.rank = self._ranks(self.positions)
+        # line neighbours: the ends of a line vertex's line edges
+        lv = np.concatenate((edges[line_edge, 0], edges[line_edge, 1]))
+        lw = np.concatenate((edges[line_edge, 1], edges[line_edge, 0]))
+        count = np.bincount(lv, minlength=n)
+        line_nb = np.full((n, 2), -1, dtype=np.int64)
+        two = count == 2
+        order = np.argsort(lv, kind="stable")
+        lv, lw = lv[order], lw[order]
+        first = csr_offsets(lv, n)[:-1]
+        sel = np.flatnonzero(two)
+        line_nb[sel, 0] = lw[first[sel]]
+        line_nb[sel, 1] = lw[first[sel] + 1]
+        self.line_nb = line_nb
+        movable = (self.rank == 1) | ((self.rank == 2) & two)
+        # where a sheet (faces of one label pair) is non-manifold, a region touches
+        # itself across an edge: the two sides are not one surface, so those vertices
+        # stay (as single surfaces pin their non-manifold edges)
+        lo = np.minimum(r[:, 0], r[:, 1])[edge_slot_f]
+        hi = np.maximum(r[:, 0], r[:, 1])[edge_slot_f]
+        _, grp, cnt = unique_rows(np.column_stack((edge_slot_e, lo, hi)),
+                                  return_inverse=True, return_counts=True)
+        contact = np.zeros(len(edges), dtype=bool)
+        contact[edge_slot_e[cnt[grp.reshape(-1)] > 2]] = True
+        self.contact_vertices = np.zeros(n, dtype=bool)
+        self.contact_vertices[edges[contact].ravel()] = True
+        movable &= ~self.contact_vertices
+        if fixed is not None:
+            movable[check_indices(fixed, n)] = False
+        self.movable = movable
+        # pair operations: both ends movable and of one class, along a line or not
+        a, b = edges[:, 0], edges[:, 1]
+        both = movable[a] & movable[b]
+        self.interface_edges = both & (self.rank[a] == 1) & (self.rank[b] == 1) & ~line_edge
+        mutual = ((line_nb[a] == b[:, None]).any(axis=1)
+                  & (line_nb[b] == a[:, None]).any(axis=1))
+        self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
+        # TSUR undulation removal: interface edges inside the box between two regions
+        two_regions = np.diff(self.vr_offsets) == 2
+        self.tsur_edges = (self.interface_edges & ~box[a].any(axis=1) & ~box[b].any(axis=1)
+                           & two_regions[a] & two_regions[b])
+        first_face = self.vf_faces[self.vf_offsets[a]]
+        self.tsur_label = np.ascontiguousarray(self.ridx[first_face].min(axis=1))
+        self.quadruple_points = int(np.count_nonzero(
+            np.diff(self.vr_offsets) + (box.any(axis=1)) >= 4))
+        self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
+        el = np.linalg.norm(self.positions[edges[:, 0]] - self.positions[edges[:, 1]], axis=1)
+        self.mean_edge_length = float(el.mean()) if len(el) else 0.0
+
+    # -- constraints
+    def region_normals(self, P, vertices):
+        """N_R of the given vertices at positions P: (pairs, 3) and their pair ids."""
+        flat, seg, counts = gather(self.vf_offsets, vertices)
+        A = _area_vectors(P, self.faces[self.vf_faces[flat]])
+        b, f = self.slot_back[flat], self.slot_front[flat]
+        ids = np.concatenate((b, f))
+        vals = np.concatenate((A, -A))
+        ok = ids >= 0
+        uniq, local = np.unique(ids[ok], return_inverse=True)
+        N = np.column_stack([np.bincount(local, weights=vals[ok, c], minlength=len(uniq))
+                             for c in range(3)])
+        return uniq, N
+
+    def constraints(self, P, vertices):
+        """(B, K, 3) unit constraint rows of every vertex (zero rows as padding)."""
+        uniq, N = self.region_normals(P, vertices)
+        owner = self.pair_vertex[uniq]
+        row = np.full(self.n_points, -1, dtype=np.int64)
+        row[vertices] = np.arange(len(vertices))
+        pos = row[owner]
+        k = int(np.diff(self.vr_offsets).max(initial=0))
+        B = len(vertices)
+        M = np.zeros((B, k + 3, 3))
+        # uniq is sorted by pair id, so by vertex: the place of each pair in its vertex
+        rank_in = np.arange(len(uniq)) - np.searchsorted(owner, owner, side="left")
+        norm = np.linalg.norm(N, axis=1)
+        M[pos, rank_in] = N / np.where(norm > 0, norm, 1.0)[:, None]
+        box = self.box_axes[vertices]
+        for a in range(3):
+            M[box[:, a], k + a, a] = 1.0
+        return M
+
+    def _ranks(self, P):
+        v = np.arange(len(P))
+        M = self.constraints(P, v)
+        s = np.linalg.svd(M, compute_uv=False)
+        return np.count_nonzero(s > RANK_RTOL * np.maximum(s[:, :1], 1e-300), axis=1).astype(
+            np.int8)
+
+    # -- what the smoothers measure
+    @property
+    def n_points(self):
+        return len(self.positions)
+
+    def quantity(self, kernels=None, positions=None):
+        """Every real region's volume, by the sigma-sum, in ``labels`` order."""
+        P = self.positions if positions is None else positions
+        f, r = self.faces, self.regions
+        p = P[f[:, 0]]
+        cone6 = np.einsum("ij,ij->i", p, np.cross(P[f[:, 1]] - p, P[f[:, 2]] - p))
+        idx = np.searchsorted(self.labels, r)
+        vol = np.zeros(len(self.labels) + 1)
+        real = r != self.outside
+        idx = np.where(real, idx, len(self.labels))
+        vol += np.bincount(idx[:, 1], weights=cone6, minlength=len(vol))
+        vol -= np.bincount(idx[:, 0], weights=cone6, minlength=len(vol))
+        return vol[:-1] / 6.0
+
+    def region_volumes(self):
+        return dict(zip(self.labels.tolist(), self.quantity().tolist()))
+
+    def _sheet_pairs(self):
+        """Pairs of faces of one sheet (the same two labels) that share an edge."""
+        if getattr(self, "_pairs", None) is None:
+            f, r = self.faces, self.regions
+            e = np.sort(np.concatenate((f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]])), axis=1)
+            face = np.tile(np.arange(len(f)), 3)
+            lo, hi = r.min(axis=1)[face], r.max(axis=1)[face]
+            keys = np.column_stack((e, lo, hi))
+            _, group, counts = unique_rows(keys, return_inverse=True, return_counts=True)
+            group = group.reshape(-1)
+            two = counts[group] == 2
+            order = np.argsort(group[two], kind="stable")
+            faces2 = face[two][order].reshape(-1, 2)
+            same = (r[faces2[:, 0], 0] == r[faces2[:, 1], 0])
+            self._pairs = (faces2, np.where(same, 1.0, -1.0))
+        return self._pairs
+
+    def roughness(self):
+        """Mean dihedral angle (degrees) between neighbouring faces of one sheet."""
+        pairs, sign = self._sheet_pairs()
+        if len(pairs) == 0:
+            return 0.0
+        n = _area_vectors(self.positions, self.faces)
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        c = np.einsum("ij,ij->i", n[pairs[:, 0]], n[pairs[:, 1]]) * sign
+        return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).mean())
+
+    def absolute(self):
+        return self._source + (self.positions - self._initial)
+
+    def output(self):
+        out = self.mesh.copy()
+        out.vertices = self.absolute()
+        return out
+
+    def neighbors_csr(self):
+        return self.vv_offsets, self.vv_indices

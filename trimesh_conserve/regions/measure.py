@@ -1,0 +1,131 @@
+"""
+Measures of interface meshes with regions: the check of ``regions`` against the
+faces, every region's volume (the sigma-sum), every region's closed mesh.
+"""
+
+import numpy as np
+import trimesh
+
+from ..arrays import unique_rows
+
+__all__ = ["check_regions", "region_volumes", "region_meshes"]
+
+
+def check_regions(mesh, regions, closed=True):
+    """
+    ``regions`` as an (F, 2) int64 array for ``mesh``, checked.
+
+    Parameters
+    ----------
+    closed : bool
+      Also check that every region's faces close up with consistent orientation:
+      each directed edge of a region's boundary is met once in each direction.
+
+    Raises
+    ------
+    ValueError
+      For a shape that does not match the faces, non-integer labels, a face with the
+      same label on both sides, or regions whose faces do not close.
+    """
+    r = np.asarray(regions)
+    n_faces = len(mesh.faces)
+    if r.ndim != 2 or r.shape != (n_faces, 2):
+        raise ValueError(f"`regions` must have shape ({n_faces}, 2), one (front, back) pair "
+                         f"per face, got {r.shape}")
+    if r.size and not np.issubdtype(r.dtype, np.integer):
+        raise ValueError(f"`regions` must hold integer labels, got dtype {r.dtype}")
+    r = r.astype(np.int64, copy=False)
+    same = np.flatnonzero(r[:, 0] == r[:, 1])
+    if len(same):
+        raise ValueError(f"{len(same)} faces have the same region on both sides (e.g. face "
+                         f"{int(same[0])}, region {int(r[same[0], 0])}): an interface face "
+                         "separates two different regions")
+    if closed and n_faces:
+        f = np.asarray(mesh.faces, dtype=np.int64)
+        a = f.reshape(-1)
+        b = np.roll(f, -1, axis=1).reshape(-1)
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        sign = np.where(a < b, 1, -1)
+        # back: the face's own orientation, front: reversed
+        label = np.concatenate((np.repeat(r[:, 1], 3), np.repeat(r[:, 0], 3)))
+        s = np.concatenate((sign, -sign))
+        keys = np.column_stack((label, np.tile(lo, 2), np.tile(hi, 2)))
+        _, inverse = unique_rows(keys, return_inverse=True)
+        total = np.bincount(inverse.reshape(-1), weights=s)
+        if np.any(total != 0):
+            bad = keys[np.flatnonzero(total[inverse.reshape(-1)] != 0)[0]]
+            raise ValueError(
+                f"the regions disagree with the faces: region {int(bad[0])} is not closed "
+                f"with consistent orientation at the edge {int(bad[1])}-{int(bad[2])} (a "
+                "face's front and back swapped, or faces missing)")
+    return r
+
+
+_CHUNK = 1 << 20
+
+
+def region_volumes(mesh, regions, outside=-1):
+    """
+    The volume of every region, by the sigma-sum (see the module notes).
+
+    Each region's cones are taken from its own apex (one of its vertices), which
+    changes nothing for a closed region and keeps a small grain's volume exact in a
+    large volume; each cone is ``p . ((q - p) x (r - p)) / 6`` with p relative to the
+    apex. Faces are summed in pieces, to bound the memory.
+
+    Returns
+    -------
+    volumes : dict
+      ``{label: volume}`` for every label but ``outside``, in increasing order.
+    """
+    r = check_regions(mesh, regions, closed=False)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces)
+    labels, inverse = np.unique(r, return_inverse=True)
+    inverse = inverse.reshape(r.shape)
+    # apex of every region: the first vertex of one of its faces
+    apex = np.zeros((len(labels), 3))
+    for side in (0, 1):
+        apex[inverse[:, side]] = v[f[:, 0]]
+    vol = np.zeros(len(labels))
+    for lo in range(0, len(f), _CHUNK):
+        ff = f[lo:lo + _CHUNK]
+        p, q, s = v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]]
+        area = np.cross(q - p, s - p)
+        for side, sign in ((1, 1.0), (0, -1.0)):  # back: +, front: -
+            lab = inverse[lo:lo + _CHUNK, side]
+            cone6 = np.einsum("ij,ij->i", p - apex[lab], area)  # 6 x the cone
+            vol += sign * np.bincount(lab, weights=cone6, minlength=len(labels))
+    # divided once: sums of grid-exact terms stay exact (a staircase on a unit grid)
+    vol /= 6.0
+    return {int(k): float(x) for k, x in zip(labels, vol) if k != outside}
+
+
+def region_meshes(mesh, regions, outside=-1):
+    """
+    Every region's closed boundary as its own mesh, normals pointing out of it.
+
+    Returns
+    -------
+    meshes : dict
+      ``{label: trimesh.Trimesh}``. A region that touches itself only along a voxel
+      edge or at a corner has non-manifold edges there, so trimesh does not judge it
+      watertight, although it is closed; every other region is watertight.
+    """
+    r = check_regions(mesh, regions, closed=False)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    # a face belongs to its back region as it is, to its front region reversed
+    label = np.concatenate((r[:, 1], r[:, 0]))
+    tri = np.concatenate((f, f[:, ::-1]))
+    keep = label != outside
+    label, tri = label[keep], tri[keep]
+    order = np.argsort(label, kind="stable")
+    label, tri = label[order], tri[order]
+    cuts = np.flatnonzero(np.diff(label)) + 1
+    starts = np.concatenate(([0], cuts))
+    out = {}
+    v = np.asarray(mesh.vertices)
+    for lab, faces in zip(label[starts], np.split(tri, cuts)):
+        used, inverse = np.unique(faces, return_inverse=True)
+        out[int(lab)] = trimesh.Trimesh(v[used], inverse.reshape(-1, 3), process=False)
+    return out

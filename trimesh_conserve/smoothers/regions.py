@@ -1,0 +1,291 @@
+"""
+Smoothers of multi-region interface meshes (:mod:`trimesh_conserve.regions`:
+``regions[f] = (front, back)``, the normal pointing into ``front``).
+
+Thin classes on :class:`_RegionSmoother`: the geometry
+(:class:`~trimesh_conserve.regions.RegionGeometry`) classifies every vertex by the
+numerical rank of its region constraints, the schedules give independent batches,
+and the sweeps are kernels (``kernels/regions_numba.py`` and its numpy twin
+``kernels/regions_numpy.py``, the same batches for both):
+
+* rank 1, an *interface* vertex: moves in the plane orthogonal to its constraints,
+  toward the centroid of its neighbours;
+* rank 2, a *line* vertex (a triple line, an interface meeting the box, a box edge):
+  moves along the line, toward the midpoint of its two line neighbours (Kuprat et
+  al. 2001, Alg 5);
+* rank 3 (quadruple points, box corners) and line vertices without exactly two line
+  neighbours stay fixed, and are counted.
+
+Every move is orthogonal to every constraint at the current positions, so every
+region keeps its volume to round-off and the outer box stays a box. A move whose
+current constraints have gained rank since the set-up is skipped (counted in
+``history`` as ``skipped``), and the guard refuses a move that would turn any
+incident face (of any label pair) past its input orientation.
+"""
+
+import numpy as np
+
+from ..kernels.tolerances import RANK_RTOL
+from ..options import check_bool, check_outside, check_positive, check_relax, check_taubin
+from ..options import check_weights
+from ..regions.geometry import RegionGeometry
+from ..registry import serves
+from ..schedule import edge_schedule, node_schedule
+from .base import Smoother
+
+__all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
+           "RegionLaplacianSmoother", "RegionTaubinSmoother"]
+
+
+def _outputs(n):
+    """The per-operation arrays every region kernel writes."""
+    return np.zeros(n), np.zeros(n, np.int8), np.zeros(n, np.int8)
+
+
+class _RegionSmoother(Smoother):
+    """What the region smoothers share: the geometry, the node schedule, the sweep."""
+
+    kinds = ("regions",)
+    conserves = None
+
+    def _prepare(self, mesh, regions, outside, fixed, relax, guard, backend):
+        if regions is None and not isinstance(mesh, RegionGeometry):
+            raise ValueError("`regions` is needed: the (front, back) label pair of every face")
+        geom = mesh if isinstance(mesh, RegionGeometry) else RegionGeometry(
+            mesh, regions, outside=check_outside(outside), fixed=fixed)
+        self._setup(geom, fixed=None, feature_angle=None, backend=backend)
+        self.relax = check_relax(relax)
+        self.guard = check_bool(guard, "guard")
+        g = self.geometry
+        # one schedule for both backends
+        self.schedule = node_schedule(g, g.movable, backend="auto")
+        self.skipped = 0
+        self._last_skipped = 0
+        self._rough0 = g.roughness()
+
+    def _node_sweep(self):
+        """The node operations; returns (max move, rejected, skipped)."""
+        g, sch = self.geometry, self.schedule
+        moved, rej, skip = _outputs(len(sch.order))
+        self.kernels.region_node_sweep(
+            g.positions, sch.order, sch.offsets, g.faces, g.ridx, len(g.labels),
+            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
+            g.line_nb, g.face_ref, self.relax, self._weighted, RANK_RTOL, self.guard, moved,
+            rej, skip)
+        return _summary(moved, rej, skip)
+
+    def _sweep(self):
+        moved_max, rejected, skipped = self._node_sweep()
+        self.skipped += skipped
+        self._last_skipped = skipped
+        return moved_max, rejected
+
+    def sweep(self):
+        entry = super().sweep()
+        entry["skipped"] = self._last_skipped
+        return entry
+
+    def region_volumes(self):
+        """
+        ``{label: volume}`` of the current positions (the sigma-sum). For every
+        region's volume in the history, ask for it after each sweep:
+        ``s.run(sweeps, callback=lambda entry, s: entry.update(regions=s.region_volumes()))``.
+        """
+        return self.geometry.region_volumes()
+
+    def to_trimesh(self):
+        return self.geometry.output()
+
+
+def _summary(moved, rej, skip):
+    return (float(moved.max()) if len(moved) else 0.0), int(rej.sum()), int(skip.sum())
+
+
+@serves("laplacian")
+class RegionLaplacianSmoother(_RegionSmoother):
+    """
+    Laplacian smoothing of a multi-region interface mesh as DREAM.3D does it, for
+    comparison: interface vertices move toward the centroid of their neighbours,
+    triple-line vertices toward the midpoint of their line neighbours (only along the
+    line's own points), quadruple points and box corners stay, box vertices stay in
+    their box planes. Conserves nothing, and has no guard.
+
+    Parameters
+    ----------
+    lamb : float
+      Step toward the target, > 0; ``lamb_line`` for line vertices (default ``lamb``).
+    Others as :class:`RegionNodeSmoother`.
+    """
+
+    method = "laplacian"
+    options = ("regions", "outside", "fixed", "lamb", "lamb_line", "backend")
+
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, lamb=0.5,
+                 lamb_line=None, backend="auto"):
+        self._prepare(geometry, regions, outside, fixed, 1.0, False, backend)
+        self.lamb = check_positive(lamb, "lamb")
+        self.lamb_line = self.lamb if lamb_line is None else check_positive(lamb_line,
+                                                                            "lamb_line")
+        self._start()
+
+    def _step(self, lamb, lamb_line):
+        g, sch = self.geometry, self.schedule
+        moved = np.zeros(len(sch.order))
+        self.kernels.region_laplacian_sweep(
+            g.positions, sch.order, sch.offsets, g.vv_offsets, g.vv_indices, g.box_axes,
+            g.rank, g.line_nb, lamb, lamb_line, moved)
+        return float(moved.max()) if len(moved) else 0.0
+
+    def _sweep(self):
+        self._last_skipped = 0
+        return self._step(self.lamb, self.lamb_line), 0
+
+
+@serves("taubin")
+class RegionTaubinSmoother(RegionLaplacianSmoother):
+    """
+    Taubin's two-step smoothing of a multi-region interface mesh, conserving nothing.
+
+    The same vertex classes as :class:`RegionLaplacianSmoother`; a sweep is a lambda
+    step then a mu step, ``mu = 1 / (pass_band - 1 / lamb)`` with ``mu < -lamb < 0``.
+    """
+
+    method = "taubin"
+    options = ("regions", "outside", "fixed", "lamb", "mu", "pass_band", "backend")
+
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, lamb=0.5, mu=None,
+                 pass_band=None, backend="auto"):
+        super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, lamb=lamb,
+                         backend=backend)
+        _, self.mu = check_taubin(self.lamb, mu, pass_band)
+
+    def _sweep(self):
+        self._last_skipped = 0
+        m1 = self._step(self.lamb, self.lamb_line)
+        m2 = self._step(self.mu, self.mu)
+        return max(m1, m2), 0
+
+
+@serves("volume-node")
+class RegionNodeSmoother(_RegionSmoother):
+    """
+    Single-node volume-conserving smoothing of a multi-region interface mesh: every
+    region keeps its volume exactly (see the module notes).
+
+    Interface vertices move toward the centroid of their neighbours within the plane
+    orthogonal to their constraints (the single-surface node operation, thesis Alg
+    4); triple-line vertices move along their line toward the midpoint of their two
+    line neighbours (Kuprat et al. 2001, Alg 5); quadruple points and box corners stay.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    regions : (F, 2) int
+      ``(front, back)`` of every face (:func:`trimesh_conserve.interfaces_from_labels`).
+    outside : int
+      The label beyond the grid: not a region; its faces are the outer box.
+    fixed : (k,) int or (n,) bool, optional
+    relax : float in (0, 1]
+    weights : {"umbrella", "edge"}
+      Targets of interface vertices: the centroid of the neighbours, or their
+      inverse-edge-length weighted mean (line vertices always take the midpoint).
+    guard : bool
+      Refuse a move that would turn an incident face past its input orientation.
+    backend : {"auto", "numba", "numpy"}
+      Compiled sweeps (``kernels/regions_numba.py``) or their numpy twin; the same
+      batches for both.
+    """
+
+    method = "volume-node"
+    conserves = "volume"
+    options = ("regions", "outside", "fixed", "relax", "weights", "guard", "backend")
+
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
+                 weights="umbrella", guard=True, backend="auto"):
+        self._prepare(geometry, regions, outside, fixed, relax, guard, backend)
+        self.weights = check_weights(weights, ("umbrella", "edge"))
+        self._weighted = weights == "edge"
+        self._plan()
+        self._start()
+
+    def _plan(self):
+        """The schedules beyond the node batches (the pair operations of subclasses)."""
+
+
+@serves("volume-edge")
+class RegionEdgeSmoother(RegionNodeSmoother):
+    """
+    Edge volume-conserving smoothing of a multi-region interface mesh: every region
+    keeps its volume exactly.
+
+    Two adjacent vertices x1, x2 of one class move together by ``d_i = s_i + c``. On an
+    interface edge the targets ``s_i`` are the joint Laplacian targets of the
+    single-surface edge relaxation (thesis eq. 4.3-4.4); on a triple-line edge with
+    line neighbours x0 (of x1) and x3 (of x2) they are ``2/3 x0 + 1/3 x3`` and
+    ``1/3 x0 + 2/3 x3`` (Kuprat et al. 2001, Alg 6). Moving both changes the volume of
+    every region R by exactly
+    ``(d1 . N_R(x1) + d2 . N_R(x2) + (d1 x d2) . w_R) / 6``, with
+    ``w_R = sum over the faces f holding both of sigma(f, R) s_f y_f`` (y_f the third
+    vertex, s_f = +1 when the face runs x1 -> x2 -> y_f); the square of c drops out,
+    so every region gives one linear constraint ``c . A_R = g_R``, and so does every
+    box plane the ends lie on. c is the least-norm solution of these constraints;
+    an edge whose system has rank 3, or does not solve to round-off, is skipped and
+    counted. Line vertices at the ends of lines (and every vertex without an edge
+    operation) are relaxed by the node operation of :class:`RegionNodeSmoother` in
+    the same sweep. Parameters as :class:`RegionNodeSmoother`.
+    """
+
+    method = "volume-edge"
+
+    def _plan(self):
+        g = self.geometry
+        active = g.interface_edges | g.triple_edges
+        self.edge_plan = edge_schedule(g, active, backend="auto")
+        covered = np.zeros(g.n_points, dtype=bool)
+        covered[g.edges[active].ravel()] = True
+        self.schedule = node_schedule(g, g.movable & ~covered, backend="auto")
+
+    def _sweep(self):
+        m1, r1, s1 = self._node_sweep()  # node operations of the uncovered vertices
+        g, sch = self.geometry, self.edge_plan
+        moved, rej, skip = _outputs(len(sch.order))
+        self.kernels.region_edge_sweep(
+            g.positions, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces, g.ridx,
+            len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
+            g.line_nb, g.face_ref, self.relax, self._weighted, RANK_RTOL, self.guard, moved,
+            rej, skip)
+        m2, r2, s2 = _summary(moved, rej, skip)
+        self.skipped += s1 + s2
+        self._last_skipped = s1 + s2
+        return max(m1, m2), r1 + r2
+
+
+@serves("tsur")
+class RegionTsurSmoother(RegionNodeSmoother):
+    """
+    TSUR mass-conserving smoothing of a multi-region interface mesh (thesis section
+    5.3): the vertex balance of every movable vertex (the node operation of
+    :class:`RegionNodeSmoother`), then undulation removal on every interface edge
+    inside the box between two regions A, B: both ends go to the same height along
+    ``n`` (the normalised sum of their unit ``N_A``) above the plane through the
+    edge's midpoint, at ``h = (h1 g1 + h2 g2) / (g1 + g2)`` with ``g_i = dot(n, N_A(x_i))``.
+    The two moves are parallel, so their cross term vanishes and both regions keep
+    their volumes exactly. Parameters as :class:`RegionNodeSmoother`.
+    """
+
+    method = "tsur"
+
+    def _plan(self):
+        self.edge_plan = edge_schedule(self.geometry, self.geometry.tsur_edges, backend="auto")
+
+    def _sweep(self):
+        m1, r1, s1 = self._node_sweep()  # vertex balance
+        g, sch = self.geometry, self.edge_plan
+        moved, rej, skip = _outputs(len(sch.order))
+        self.kernels.region_tsur_sweep(
+            g.positions, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces, g.ridx,
+            g.vf_offsets, g.vf_faces, g.face_ref, self.relax, self.guard, moved, rej, skip)
+        m2, r2, s2 = _summary(moved, rej, skip)
+        self.skipped += s1 + s2
+        self._last_skipped = s1 + s2
+        return max(m1, m2), r1 + r2
