@@ -129,15 +129,16 @@ def test_function_local_imports_are_of_optional_things_only_and_say_why():
     modules = _modules()
     bad = []
     for m, path in modules.items():
-        for target, line, in_func, text in _imports(m, path, modules):
-            if in_func and not (m == "trimesh_conserve.cli" and "plots" in target):
+        for _, line, in_func, text in _imports(m, path, modules):
+            if in_func:
                 bad.append(f"{path}:{line}: {text.strip()}")
         tree = ast.parse(open(path).read())
         lines = open(path).read().splitlines()
         for node in ast.walk(tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 for sub in ast.walk(node):
-                    if isinstance(sub, (ast.Import, ast.ImportFrom)) and sub.level == 0:
+                    if (isinstance(sub, (ast.Import, ast.ImportFrom))
+                            and getattr(sub, "level", 0) == 0):
                         here = lines[sub.lineno - 1]
                         before = lines[sub.lineno - 2] if sub.lineno > 1 else ""
                         if "#" not in here and not before.strip().startswith(("#", "try:")):
@@ -201,9 +202,9 @@ def test_a_new_smoother_is_one_file(tmp_path):
         parser = cli.build_parser()
         sub = next(a for a in parser._actions if a.dest == "command")
         choices = next(a for a in sub.choices["smooth"]._actions if a.dest == "method").choices
-        mesh = trimesh.creation.icosphere(2)
+        trimesh.creation.icosphere(2).export(sys.argv[1])
+        mesh = trimesh.load(sys.argv[1])
         out = tc.smooth(mesh, "shrink-wrap", sweeps=2)
-        mesh.export(sys.argv[1])
         code = cli.main(["smooth", sys.argv[1], sys.argv[2], "--method", "shrink-wrap",
                          "--sweeps", "2", "--quiet"])
         print(json.dumps({

@@ -172,7 +172,16 @@ def test_compiled_and_numpy_tables_are_identical():
     bowtie = trimesh.Trimesh(
         np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], float),
         np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), process=False)
-    cases = [(m, "raise") for m in _meshes().values()] + [(bowtie, "pin")]
+    # an edge run twice in one direction beside an edge with three faces: with "pin"
+    # both backends accept it (whatever comes first in edge order) and hold it
+    folded = trimesh.Trimesh(
+        np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [2, 2, 2]], float),
+        np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4], [2, 1, 5], [2, 1, 5]]),  # 2-1: twice
+        process=False)
+    misoriented = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 4], [2, 0, 4], [1, 3, 4],
+                            [3, 0, 4]])
+    cases = ([(m, "raise") for m in _meshes().values()] + [(bowtie, "pin"), (folded, "pin")]
+             + [(trimesh.Trimesh(np.eye(5, 3), misoriented, process=False), "pin")])
     for mesh, mode in cases:
         a = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, backend="numba")
         b = tc.SurfaceTable(mesh.faces, len(mesh.vertices), non_manifold=mode, backend="numpy")

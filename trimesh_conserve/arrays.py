@@ -6,7 +6,8 @@ package.
 
 import numpy as np
 
-__all__ = ["unique_rows", "csr_offsets", "csr_from_pairs", "gather", "segment_reduce", "dot"]
+__all__ = ["unique_rows", "csr_offsets", "csr_from_pairs", "gather", "segment_reduce", "dot",
+           "triangle_edges", "vertex_faces", "vertex_neighbours"]
 
 
 def unique_rows(rows, return_inverse=False, return_counts=False):
@@ -82,6 +83,79 @@ def segment_reduce(ufunc, values, offsets, empty):
     starts = offsets[:-1][nonempty]
     out[nonempty] = ufunc.reduceat(values, starts, axis=0)
     return out
+
+
+def triangle_edges(faces, n):
+    """
+    The unique undirected edges of triangles over ``n`` vertices, from their
+    half-edges ``h = 3 f + k`` (``faces[f, k] -> faces[f, (k + 1) % 3]``): the table
+    code shared by single surfaces (:class:`~trimesh_conserve.SurfaceTable`) and
+    interface meshes with regions.
+
+    Returns
+    -------
+    edges : (e, 2) int
+      ``edges[:, 0] < edges[:, 1]``, in increasing ``(lo, hi)`` order.
+    halfedge_edge : (3m,) int
+      The edge of every half-edge.
+    counts : (e,) int
+      Half-edges (faces) around every edge.
+    order : (3m,) int64
+      The half-edges sorted by their edge, in a stable order.
+    """
+    faces = np.ascontiguousarray(faces)
+    it = faces.dtype
+    src = faces.ravel()
+    dst = faces[:, [1, 2, 0]].ravel()
+    lo = np.minimum(src, dst)
+    hi = np.maximum(src, dst)
+    key = lo.astype(np.int64) * n + hi
+    order = np.argsort(key, kind="stable")
+    skey = key[order]
+    del key
+    start = np.ones(len(skey), dtype=bool)
+    start[1:] = skey[1:] != skey[:-1]
+    del skey
+    group = (np.cumsum(start) - 1).astype(it)
+    counts = np.bincount(group)
+    halfedge_edge = np.zeros(len(src), dtype=it)
+    halfedge_edge[order] = group
+    first = order[np.flatnonzero(start)]
+    edges = np.column_stack((lo[first], hi[first]))
+    return edges, halfedge_edge, counts, order
+
+
+def vertex_faces(faces, n):
+    """
+    Vertex -> faces in CSR form: the faces around vertex ``i`` are
+    ``vf_faces[vf_offsets[i]:vf_offsets[i + 1]]``, in increasing order.
+
+    Returns
+    -------
+    vf_offsets : (n + 1,) int
+    vf_faces : (3m,) int
+    slots : (3m,) int64
+      The corner (half-edge ``3 f + k``) of every entry.
+    """
+    faces = np.ascontiguousarray(faces)
+    src = faces.ravel()
+    slots = np.argsort(src, kind="stable")
+    return csr_offsets(src, n).astype(faces.dtype), (slots // 3).astype(faces.dtype), slots
+
+
+def vertex_neighbours(edges, n):
+    """
+    Vertex -> neighbours in CSR form, each vertex's neighbours ascending.
+
+    Returns
+    -------
+    vv_offsets : (n + 1,) int
+    vv_indices : (2e,) int
+    """
+    a = np.concatenate((edges[:, 0], edges[:, 1]))
+    b = np.concatenate((edges[:, 1], edges[:, 0]))
+    order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
+    return csr_offsets(a, n).astype(edges.dtype), b[order]
 
 
 def dot(a, b):

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import trimesh
 
+from . import plots
 from ._version import __version__
 from .api import smooth
 from .atomic import check_output, check_writable, file_extension as _extension
@@ -136,9 +137,7 @@ def _print_warnings(rec):
 def _need_plot(args):
     """Fail before any work when --plot is asked for and matplotlib is missing."""
     if getattr(args, "plot", None):
-        from .plots import _pyplot  # matplotlib is an extra: loaded only for --plot
-
-        _pyplot()
+        plots._pyplot()
 
 
 def _failed(args, rec):
@@ -154,8 +153,6 @@ def _finish(args, rec, plot):
     if args.report:
         _write_json({"version": __version__, "files": [rec]}, args.report)
     if args.plot:
-        from . import plots  # matplotlib is an extra: loaded only for --plot
-
         getattr(plots, plot)(rec, args.plot, overwrite=args.overwrite)
     return 0
 
@@ -214,9 +211,7 @@ def _cmd_batch(args):
               f"{len(report['files'])} files finished{where}", file=sys.stderr)
         return 130
     if args.plot:
-        from .plots import plot_batch  # matplotlib is an extra: loaded only for --plot
-
-        plot_batch(report, args.plot, overwrite=args.overwrite)
+        plots.plot_batch(report, args.plot, overwrite=args.overwrite)
     return 1 if report["failed"] else 0
 
 

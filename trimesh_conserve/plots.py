@@ -26,7 +26,7 @@ def _pyplot():
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # (the same extra)
     except ImportError as exc:
         raise ValueError("--plot needs matplotlib: pip install 'trimesh-conserve[plot]'") from exc
     return plt

@@ -32,7 +32,7 @@ A closed curve does not repeat its first point; ``closed[c]`` tells which.
 
 import numpy as np
 
-from .arrays import csr_offsets
+from .arrays import csr_from_pairs
 from .kernels import have_numba, layer, tables_numpy
 from .options import check_backend, check_non_manifold
 
@@ -376,9 +376,7 @@ class CurveTable:
         src = np.concatenate((np.arange(p), np.arange(p)))
         dst = np.concatenate((self.prev, self.next))
         keep = dst >= 0
-        src, dst = src[keep], dst[keep]
-        order = np.argsort(src, kind="stable")
-        return csr_offsets(src, p), dst[order]
+        return csr_from_pairs(src[keep], dst[keep], p)
 
     def signed_areas(self, points=None):
         """

@@ -48,9 +48,10 @@ def build_surface_tables(faces, n, pin=False):
     """
     The arrays of a SurfaceTable in one compiled pass (counting sorts and per-vertex
     lists), equal to the numpy construction. ``status`` is 0 when the surface is a
-    consistently wound manifold, 1 when an edge has more than two faces (unless
-    ``pin``: then those edges are recorded, their twins, wings and faces -1), 2 when
-    two faces traverse an edge in the same direction.
+    consistently wound manifold, 1 when an edge has more than two faces, 2 when two
+    faces traverse an edge in the same direction; with ``pin`` neither is a problem
+    (edges with more than two faces get twins, wings and faces -1, and the table holds
+    the vertices of both kinds fixed).
     """
     m = faces.shape[0]
     it = faces.dtype
@@ -144,7 +145,7 @@ def build_surface_tables(faces, n, pin=False):
             wings[eid, 1] = -1
             edge_faces[eid, 0] = -1
             edge_faces[eid, 1] = -1
-        elif count[eid] == 2 and forward[eid] != 1 and status == 0:
+        elif count[eid] == 2 and forward[eid] != 1 and status == 0 and not pin:
             status = 2
     if nonmanifold and status == 0 and not pin:
         status = 1

@@ -7,7 +7,7 @@ compiled pass.
 
 import numpy as np
 
-from ..arrays import csr_offsets
+from ..arrays import triangle_edges, vertex_faces, vertex_neighbours
 
 __all__ = ["build_surface_tables"]
 
@@ -21,8 +21,9 @@ def build_surface_tables(faces, n, pin=False):
     Raises
     ------
     ValueError
-      For an edge with more than two faces (with ``non_manifold="raise"``) and for
-      an edge that both its faces traverse in the same direction.
+      Unless ``pin``: for an edge with more than two faces and for an edge that
+      both its faces traverse in the same direction (with ``pin`` the table holds
+      the vertices of both fixed).
     """
     faces = np.ascontiguousarray(faces)
     it = faces.dtype
@@ -30,44 +31,29 @@ def build_surface_tables(faces, n, pin=False):
     # directed half-edges h = 3f + k : faces[f, k] -> faces[f, (k+1) % 3]
     src = faces.ravel()
     dst = faces[:, [1, 2, 0]].ravel()
-    lo = np.minimum(src, dst)
-    hi = np.maximum(src, dst)
-    key = lo.astype(np.int64) * n + hi
-    order = np.argsort(key, kind="stable")
-    skey = key[order]
-    del key
-    start = np.ones(len(skey), dtype=bool)
-    start[1:] = skey[1:] != skey[:-1]
-    del skey
-    group = (np.cumsum(start) - 1).astype(it)
-    counts = np.bincount(group)
+    edges, halfedge_edge, counts, order = triangle_edges(faces, n)
     if counts.max() > 2 and not pin:
         bad = int(np.count_nonzero(counts > 2))
-        e = order[np.flatnonzero(start)[np.argmax(counts > 2)]]
+        lo, hi = edges[np.argmax(counts > 2)]
         sorted_faces = np.sort(faces, axis=1)
         n_dup = len(faces) - len(np.unique(sorted_faces, axis=0))
         hint = (f"{n_dup} faces are duplicates (remove them with "
                 "`mesh.update_faces(mesh.unique_faces())`); " if n_dup else "")
         raise ValueError(
             f"{bad} edges are shared by more than two faces (e.g. vertices "
-            f"{int(lo[e])}-{int(hi[e])}): the surface is non-manifold; {hint}split it "
+            f"{int(lo)}-{int(hi)}): the surface is non-manifold; {hint}split it "
             "into manifold pieces, or pass non_manifold='pin' (--non-manifold pin on "
             "the command line) to hold the vertices of those edges fixed"
         )
-    halfedge_edge = np.zeros(3 * m, dtype=it)
-    halfedge_edge[order] = group
-    first = order[np.flatnonzero(start)]
-    n_edges = len(first)
-    edges = np.column_stack((lo[first], hi[first]))
+    n_edges = len(edges)
 
     # twins: groups of two
-    pair = counts[group] == 2
-    h_pair = order[pair]
+    h_pair = order[counts[halfedge_edge[order]] == 2]
     # in sorted order the two members of a pair are consecutive
     h1 = h_pair[0::2]
     h2 = h_pair[1::2]
     same_dir = src[h1] == src[h2]
-    if same_dir.any():
+    if same_dir.any() and not pin:
         e = h1[np.argmax(same_dir)]
         raise ValueError(
             f"{int(same_dir.sum())} edges are traversed in the same direction by both "
@@ -77,7 +63,7 @@ def build_surface_tables(faces, n, pin=False):
     twin = np.full(3 * m, -1, dtype=it)
     twin[h1] = h2
     twin[h2] = h1
-    del h1, h2, h_pair, pair, order, group
+    del h1, h2, h_pair, order
     # wings and faces per edge: slot 0 = half-edge lo->hi, slot 1 = hi->lo
     third = faces[:, [2, 0, 1]].ravel()
     fwd = src < dst
@@ -91,20 +77,13 @@ def build_surface_tables(faces, n, pin=False):
     edge_faces[counts > 2] = -1
 
     # vertex -> faces
-    vf_order = np.argsort(src, kind="stable")
-    vf_offsets = csr_offsets(src, n).astype(it)
-    vf_faces = (vf_order // 3).astype(it)
+    vf_offsets, vf_faces, vf_order = vertex_faces(faces, n)
     vf_next = dst[vf_order]
     vf_prev = third[vf_order]
-    del vf_order, third, dst, src, lo, hi
+    del vf_order, third, dst, src
 
     # vertex -> neighbours, ascending
-    a = np.concatenate((edges[:, 0], edges[:, 1]))
-    b = np.concatenate((edges[:, 1], edges[:, 0]))
-    vv_order = np.argsort(a.astype(np.int64) * n + b, kind="stable")
-    vv_indices = b[vv_order]
-    vv_offsets = csr_offsets(a, n).astype(it)
-    del a, b, vv_order
+    vv_offsets, vv_indices = vertex_neighbours(edges, n)
     return (0, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices,
             edges.astype(it), halfedge_edge, twin, edge_wings, edge_faces, counts)
 

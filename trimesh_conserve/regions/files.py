@@ -106,7 +106,7 @@ def load_labels(path):
 def _read_vti(path):
     # optional: VTK is the vti extra, checked by `_need` before this is called
     from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkIOXML import vtkXMLImageDataReader
+    from vtkmodules.vtkIOXML import vtkXMLImageDataReader  # (the same extra)
 
     reader = vtkXMLImageDataReader()
     reader.SetFileName(path)

@@ -18,7 +18,9 @@ class is the numerical rank of its constraints, the ``N_R`` of its regions (not
 import numpy as np
 import trimesh
 
-from ..arrays import csr_from_pairs as _csr, csr_offsets, gather, unique_rows
+from ..arrays import (
+    csr_offsets, gather, triangle_edges, unique_rows, vertex_faces, vertex_neighbours,
+)
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
 from .measure import check_regions
@@ -78,18 +80,12 @@ class RegionGeometry:
         self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
                                                   np.searchsorted(self.labels, r)))
         # vertex -> face slots (every corner of every face)
-        corner_v = faces.reshape(-1)
-        corner_f = np.repeat(np.arange(len(faces)), 3)
-        self.vf_offsets, self.vf_faces = _csr(corner_v, corner_f, n)
-        # vertex adjacency from the unique edges
-        e = np.sort(np.concatenate((faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]])),
-                    axis=1)
-        edges, edge_of = unique_rows(e, return_inverse=True)
-        edge_of = edge_of.reshape(-1)
+        # the table code of single surfaces: vertex -> faces, unique edges and the
+        # edge of every half-edge, vertex -> neighbours (ascending)
+        self.vf_offsets, self.vf_faces, _ = vertex_faces(faces, n)
+        edges, halfedge_edge, _, _ = triangle_edges(faces, n)
         self.edges = edges
-        src = np.concatenate((edges[:, 0], edges[:, 1]))
-        dst = np.concatenate((edges[:, 1], edges[:, 0]))
-        self.vv_offsets, self.vv_indices = _csr(src, dst, n)
+        self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
         self.degree = np.diff(self.vv_offsets)
         # (vertex, region) pairs, regions without `outside`
         slot_face = self.vf_faces
@@ -123,7 +119,7 @@ class RegionGeometry:
         self.box_axes = box
         self.face_ref = A0 / np.maximum(np.linalg.norm(A0, axis=1), 1e-300)[:, None]
         # labels around every edge: line edges have three or more
-        fe = edge_of.reshape(3, -1).T  # (F, 3): the edges 01, 12, 20 of every face
+        fe = halfedge_edge.reshape(-1, 3)  # (F, 3): the edges 01, 12, 20 of every face
         edge_slot_e = fe.reshape(-1)
         edge_slot_f = np.repeat(np.arange(len(faces)), 3)
         lab_e = np.concatenate((edge_slot_e, edge_slot_e))
