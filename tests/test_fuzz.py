@@ -183,3 +183,74 @@ def test_bilateral_fuzz():
             outs.append(out.vertices)
         if len(outs) == 2:
             np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-9 * scale)
+
+
+# ------------------------------------------------------------------ regions
+
+def _random_labels(rng):
+    """A random label volume: blobs of up to 50 labels, or plain noise."""
+    shape = tuple(int(x) for x in rng.integers(4, 9, 3))
+    n = int(rng.integers(2, 51))
+    if rng.random() < 0.3:
+        return rng.integers(0, min(n, 6), shape)
+    centres = rng.random((n, 3)) * shape
+    grid = np.indices(shape).reshape(3, -1).T + 0.5
+    d = ((grid[:, None, :] - centres[None]) ** 2).sum(axis=2)
+    return d.argmin(axis=1).reshape(shape)
+
+
+def _sigma_volumes(P, faces, regions, labels):
+    """Every label's volume by the sigma-sum, taken about an arbitrary apex."""
+    t = P[faces]
+    cone6 = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
+    return np.array([cone6[regions[:, 1] == k].sum() - cone6[regions[:, 0] == k].sum()
+                     for k in labels]) / 6.0
+
+
+REGION_CASES = 24
+
+
+@pytest.mark.parametrize("case", range(REGION_CASES))
+def test_region_fuzz(case):
+    """Random label volumes (up to 50 labels), spacings from 1e-6 to 1e6 (anisotropic
+    too), every region method, both backends: exact volumes, the same result on both
+    backends, no inverted faces, and region surfaces that stay closed."""
+    rng = np.random.default_rng(7000 + case)
+    lab = _random_labels(rng)
+    # sizes from 1e-6 to 1e6; every other case anisotropic (axes up to 1e4 apart: beyond
+    # that the round-off of the projections grows with the ratio of the axes)
+    spacing = 10.0 ** (rng.uniform(-6, 6) + (rng.uniform(-2, 2, 3) if case % 2 else np.zeros(3)))
+    origin = rng.uniform(-100, 100, 3) * spacing
+    mesh, regions = tc.interfaces_from_labels(lab, spacing=spacing, origin=origin)
+    labels = np.unique(lab)
+    voxel = float(np.prod(spacing))
+    exact = np.array([np.count_nonzero(lab == k) for k in labels]) * voxel
+    n0 = np.cross(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]],
+                  mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]])
+    for method in ("volume-edge", "volume-node", "tsur", "laplacian", "taubin"):
+        sweeps = int(rng.integers(1, 4))
+        relax = {"relax": float(rng.uniform(0.2, 1.0))} if method in (
+            "volume-edge", "volume-node", "tsur") else {}
+        outs = {}
+        for backend in BACKENDS:
+            s = make_smoother(mesh, method, regions=regions, backend=backend, **relax)
+            s.run(sweeps)
+            out = s.to_trimesh()
+            P = np.asarray(out.vertices)
+            assert np.isfinite(P).all()
+            outs[backend] = (P, [(h["rejected"], h.get("skipped", 0)) for h in s.history])
+            vol = _sigma_volumes(P - P.mean(axis=0), mesh.faces, regions, labels)
+            shifted = _sigma_volumes(P - P.mean(axis=0) + 3.0 * spacing, mesh.faces,
+                                     regions, labels)
+            # closed: the volume does not depend on the apex
+            np.testing.assert_allclose(shifted, vol, rtol=1e-9, atol=1e-9 * voxel)
+            if method in ("volume-edge", "volume-node", "tsur"):
+                np.testing.assert_allclose(vol, exact, rtol=1e-12 * sweeps * 4,
+                                           err_msg=f"{method} {backend}")
+                n1 = np.cross(P[mesh.faces[:, 1]] - P[mesh.faces[:, 0]],
+                              P[mesh.faces[:, 2]] - P[mesh.faces[:, 0]])
+                assert (np.einsum("ij,ij->i", n0, n1) > 0).all(), (method, backend)
+        if len(outs) == 2:
+            (pa, ha), (pb, hb) = outs["numba"], outs["numpy"]
+            np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-9 * spacing.max())
+            assert ha == hb, (method, ha, hb)

@@ -24,6 +24,7 @@ from .options import BACKENDS, NON_MANIFOLD
 from .regions import (
     LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
 )
+from .regions.files import check_region_output
 from .registry import default_method, methods
 from .report import describe, measure
 from .samples import SAMPLES, load_sample
@@ -109,8 +110,11 @@ def _write_json(data, path):
     write_bytes_atomic(json.dumps(data, indent=2, default=float) + "\n", path)
 
 
-def _check_paths(args, resume=False):
-    """Check --report and --plot before any work: folders, existing files, matplotlib."""
+def _check_paths(args, resume=False, regions=False):
+    """
+    Check --report, --plot and the output's type before any work: folders, existing
+    files, matplotlib (``regions``: the output holds a mesh with regions).
+    """
     check_report_path(args.report, overwrite=args.overwrite, resume=resume)
     if args.plot:
         if os.path.splitext(args.plot)[1].lower() != ".png":
@@ -118,7 +122,10 @@ def _check_paths(args, resume=False):
         check_output(args.plot, overwrite=args.overwrite)
         _need_plot(args)
     if getattr(args, "output", None):
-        check_output_type(args.output)
+        if regions:
+            check_region_output(args.output)
+        else:
+            check_output_type(args.output)
 
 
 def _describe_quantity(rec):
@@ -187,6 +194,10 @@ def _cmd_batch(args):
                        sweeps=args.sweeps, tol=args.tol, options=_options(args),
                        jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
                        overwrite=args.overwrite, progress=_progress(args), previous=previous)
+    for r in report["files"]:
+        if r["status"] == "failed":  # even with --quiet: what went wrong is an error
+            print(f"FAILED   {r['input']}: {r['error']}", file=sys.stderr if args.quiet
+                  else sys.stdout)
     if not args.quiet:
         for r in report["files"]:
             if r["status"] == "ok":
@@ -197,10 +208,6 @@ def _cmd_batch(args):
                 _print_warnings(r)
             elif r["status"] == "skipped":
                 print(f"skipped  {r['input']} (output exists)")
-            elif r["status"] == "interrupted":
-                continue
-            else:
-                print(f"FAILED   {r['input']}: {r['error']}")
         print(f"{report['succeeded']} ok, {report['failed']} failed, "
               f"{report['skipped']} skipped in {report['seconds']:.2f} s")
     if args.report:
@@ -216,7 +223,7 @@ def _cmd_batch(args):
 
 
 def _cmd_labels(args):
-    _check_paths(args)
+    _check_paths(args, regions=True)
     if args.split_dir:
         if not os.path.isdir(args.split_dir):
             raise ValueError(f"--split-dir {args.split_dir} does not exist")
@@ -251,7 +258,7 @@ def _cmd_labels(args):
 def _cmd_info(args):
     try:
         if _extension(args.input) in LABEL_EXTENSIONS:
-            info = _describe_labels(args.input)
+            info = _describe_labels(args.input, outside=args.outside)
         else:
             info = describe(load_geometry(args.input))
     except ValueError as exc:
@@ -270,23 +277,31 @@ def _cmd_info(args):
     return 0
 
 
-def _describe_labels(path):
+def _describe_labels(path, outside=None):
     labels, spacing, origin = load_labels(path)
-    lab = check_labels(labels)
+    lab = check_labels(labels, outside=_free_label(labels) if outside is None else outside)
+    outside = _free_label(labels) if outside is None else outside
     values, counts = np.unique(lab, return_counts=True)
-    mesh, _ = interfaces_from_labels(lab)
-    j = junctions(lab)
+    mesh, _ = interfaces_from_labels(lab, outside=outside)
+    j = junctions(lab, outside=outside)
     return {
         "kind": "labels",
         "shape": "x".join(map(str, lab.shape)),
         "spacing": None if spacing is None else [float(x) for x in spacing],
         "origin": None if origin is None else [float(x) for x in origin],
+        "outside": int(outside),
         "regions": int(len(values)),
         "voxel_counts": [f"{int(v)}: {int(c)}" for v, c in zip(values, counts)],
         "interface_faces": int(len(mesh.faces)),
         "triple_line_edges": j["triple_line_edges"],
         "quadruple_points": j["quadruple_points"],
     }
+
+
+def _free_label(labels):
+    """-1, or a label below every label of the image when -1 is one of them."""
+    labels = np.asarray(labels)
+    return int(labels.min()) - 1 if (labels == -1).any() else -1
 
 
 def demo_table(sweeps=10):
@@ -387,6 +402,9 @@ def build_parser():
                                    "the methods that apply.")
     p.add_argument("input", metavar="INPUT")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--outside", type=int, default=None,
+                   help="label images: the label beyond the grid (default -1, or below "
+                        "every label when -1 is used)")
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("demo", help="smooth the bundled samples and print a table",

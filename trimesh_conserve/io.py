@@ -330,7 +330,8 @@ def export_files(geom, path):
 def write_atomic(geom, path, overwrite=True):
     """
     Export ``geom`` to ``path`` (and an OBJ's material and textures beside it)
-    through temporary files and renames.
+    through temporary files and renames; an existing file (``path`` or a companion)
+    is replaced only with ``overwrite``.
 
     An interrupted write leaves no partial file at ``path``; companion files are
     written first, so an existing ``path`` is complete. PLY is written with float64
@@ -343,9 +344,8 @@ def write_atomic(geom, path, overwrite=True):
       Every file written, ``path`` last.
     """
     files = export_files(geom, path)
-    for extra in files:
-        if extra != os.fspath(path):
-            check_output(extra, overwrite=overwrite)
+    for name in files:  # companion files and the file itself
+        check_output(name, overwrite=overwrite)
     for name, data in files.items():
         write_bytes_atomic(data, name)
     return list(files)

@@ -90,6 +90,9 @@ def noise_level(positions, faces=None, edges=None, movable=None):
         raise ValueError("noise_level needs `faces` and `edges` with positions "
                          "(or give a trimesh.Trimesh)")
     P = np.asarray(positions, dtype=np.float64)
+    if not np.isfinite(P).all():
+        raise ValueError("the positions contain NaN or inf: the noise of such a mesh is not "
+                         "defined; repair them first (`mesh.remove_infinite_values()`)")
     faces = np.asarray(faces)
     n = len(P)
     L, deg = _umbrella(np.asarray(edges), n)

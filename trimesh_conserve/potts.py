@@ -10,12 +10,21 @@ checkerboard colour at a time, compiled with numba or vectorised with numpy; bot
 give the same lattice for the same seed.
 """
 
+import numbers
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .kernels import layer
+from .options import check_sweeps
 
 __all__ = ["potts_grains"]
+
+
+def _whole(value, name):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral)):
+        raise ValueError(f"`{name}` must hold whole numbers, got {value!r}")
+    return int(value)
 
 
 def potts_grains(shape=(32, 32, 32), seeds=60, sweeps=40, kT=0.6, seed=0, backend="auto"):
@@ -40,11 +49,23 @@ def potts_grains(shape=(32, 32, 32), seeds=60, sweeps=40, kT=0.6, seed=0, backen
       Grain ids ``0 .. g - 1`` in order of first appearance (a grain id may own more
       than one piece, as in any Potts simulation).
     """
-    shape = tuple(int(s) for s in shape)
+    try:
+        shape = tuple(_whole(s, "shape") for s in shape)
+    except TypeError:
+        raise ValueError(f"`shape` must be three positive sizes, e.g. (32, 32, 32), got "
+                         f"{shape!r}") from None
     if len(shape) != 3 or min(shape) < 1:
         raise ValueError(f"`shape` must be three positive sizes, got {shape}")
-    if int(seeds) < 1:
+    seeds = _whole(seeds, "seeds")
+    if seeds < 1:
         raise ValueError(f"`seeds` must be >= 1, got {seeds}")
+    sweeps = check_sweeps(sweeps)
+    try:
+        kT = float(kT)
+    except (TypeError, ValueError):
+        raise ValueError(f"`kT` must be a finite number >= 0, got {kT!r}") from None
+    if not (np.isfinite(kT) and kT >= 0):
+        raise ValueError(f"`kT` must be a finite number >= 0, got {kT!r}")
     rng = np.random.default_rng(seed)
     centres = rng.random((int(seeds), 3)) * shape
     grid = np.indices(shape).reshape(3, -1).T + 0.5

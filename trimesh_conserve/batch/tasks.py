@@ -16,13 +16,18 @@ from ..io import (
     FLOAT32, check_output_type, format_losses, geometry_kind, load_geometry, write_atomic,
 )
 from ..regions import (
-    check_regions, interfaces_from_labels, junctions, label_counts, load_labels,
-    load_regions, region_meshes, region_volumes, save_regions,
+    interfaces_from_labels, junctions, label_counts, load_labels, load_regions,
+    region_meshes, region_volumes, save_regions,
 )
+from ..regions.files import check_region_output
 from ..report import measure
 from .inputs import is_labels
 
-__all__ = ["smooth_file", "labels_file", "set_threads"]
+__all__ = ["smooth_file", "labels_file", "set_threads", "DRIFT_LIMIT"]
+
+#: a run whose conserved quantity drifts by more than this (relatively) with a
+#: conserving method is a failure: the drift of exact smoothing is round-off, 1e-15
+DRIFT_LIMIT = 1e-9
 
 
 def _relative_drift(before, after):
@@ -141,6 +146,11 @@ def smooth_file(task):
             rec["trimesh_volume_note"] = "not conserved for open surfaces"
         if parts:
             rec["parts"] = parts
+        if s.conserves and drift_mem > DRIFT_LIMIT:
+            rec["status"] = "failed"
+            rec["error"] = (f"the {before['quantity']} drifted by {drift_mem:.1e} (more than "
+                            f"{DRIFT_LIMIT:.0e}) with the conserving method {s.method!r}: it "
+                            f"was not kept; the file is written ({output}) for inspection")
     except Exception as exc:  # recorded, the batch goes on
         rec["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, ValueError) \
             else str(exc)
@@ -160,11 +170,30 @@ def set_threads(n):
         pass
 
 
+#: options of ``smooth`` that the region smoothers take (the others are refused)
+_REGION_OPTIONS = ("relax", "guard", "backend", "lamb", "weights")
+
+
+def _remove(paths):
+    for p in paths:
+        try:
+            os.unlink(p)
+        except OSError:
+            pass
+
+
 def labels_file(task):
     """
     Extract the interfaces of one label image and write them with their regions;
     never raises an Exception. ``task`` holds ``input``, ``output`` and optionally
-    ``spacing``, ``outside``, ``sweeps``, ``split_dir``, ``overwrite``.
+    ``spacing``, ``outside``, ``sweeps``, ``method``, ``options``, ``split_dir``,
+    ``overwrite``.
+
+    Every output is checked before any work (its type, and with ``split_dir`` every
+    region's file: none is replaced without ``overwrite``). The written file is read
+    back: if it does not hold exactly what was smoothed, it is removed. A run whose
+    worst region drifts by more than :data:`DRIFT_LIMIT` with a conserving method
+    is a failure.
 
     Returns
     -------
@@ -174,16 +203,20 @@ def labels_file(task):
     t0 = time.perf_counter()
     rec = {"input": task["input"], "output": task["output"], "status": "failed",
            "error": None, "kind": "labels", "method": None, "sweeps": 0, "warnings": []}
+    written = []
     try:
         output = task["output"]
-        ext = os.path.splitext(output)[1].lower()
-        if ext not in (".ply", ".vtu", ".vtk"):
-            raise ValueError(f"interfaces with regions are written as .ply (or .vtu / .vtk "
-                             f"with meshio), not {ext or 'a file without an extension'}")
+        check_region_output(output)
+        ignored = sorted(set(task.get("options") or {}) - set(_REGION_OPTIONS))
+        if ignored:
+            raise ValueError(
+                f"label images are smoothed with regions, which take no option "
+                f"{', '.join(ignored)}: drop it (they take {', '.join(_REGION_OPTIONS)})")
+        overwrite = task.get("overwrite", False)
         folder = os.path.dirname(os.path.abspath(output))
         if task.get("make_dirs") and not os.path.isdir(folder):
             os.makedirs(folder, exist_ok=True)
-        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        check_output(output, overwrite=overwrite, inputs=[task["input"]])
         labels, file_spacing, file_origin = load_labels(task["input"])
         spacing = task.get("spacing")
         if spacing is None:
@@ -193,52 +226,70 @@ def labels_file(task):
         mesh, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
                                                outside=outside)
         counts = label_counts(labels)
+        split = task.get("split_dir")
+        stem = os.path.splitext(os.path.basename(output))[0]
+        split_paths = {lab: os.path.join(split, f"{stem}_region_{lab}.ply")
+                       for lab in counts} if split else {}
+        for p in split_paths.values():  # before any work: nothing is replaced unasked
+            check_output(p, overwrite=overwrite, inputs=[task["input"]])
         voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
         before = region_volumes(mesh, regions, outside=outside)
         sweeps = task.get("sweeps") or 0
         smoothed, history, s = mesh, [], None
         if sweeps:
-            opts = {k: v for k, v in (task.get("options") or {}).items()
-                    if k in ("relax", "guard", "backend", "lamb", "weights")}
             s = make_smoother(mesh, task.get("method"), regions=regions, outside=outside,
-                              **opts)
+                              **(task.get("options") or {}))
             s.run(sweeps=sweeps, tol=task.get("tol"), progress=task.get("progress", False))
             smoothed, history = s.to_trimesh(), s.history
-            rec.update({"method": s.method, "backend": s.backend,
+            rec.update({"method": s.method, "backend": s.backend, "sweeps": sweeps,
                         "rejected": int(sum(h["rejected"] for h in history)),
                         "skipped": int(sum(h.get("skipped", 0) for h in history)),
                         "roughness_before": float(s._rough0),
                         "roughness_after": float(s.geometry.roughness())})
-        written = [save_regions(smoothed, regions, output)]
+        written.append(save_regions(smoothed, regions, output))
         back_mesh, back_regions = load_regions(output)
-        check_regions(back_mesh, back_regions)
+        if not (np.array_equal(back_regions, regions)
+                and np.array_equal(back_mesh.faces, smoothed.faces)
+                and np.array_equal(back_mesh.vertices, smoothed.vertices)):
+            raise ValueError(f"{output} does not read back as written (the file was removed)")
         after = region_volumes(back_mesh, back_regions, outside=outside)
-        split = task.get("split_dir")
-        if split:
-            stem = os.path.splitext(os.path.basename(output))[0]
-            for lab, m in region_meshes(smoothed, regions, outside=outside).items():
-                written += write_atomic(m, os.path.join(split, f"{stem}_region_{lab}.ply"),
-                                        overwrite=task.get("overwrite", False))
+        for lab, m in region_meshes(smoothed, regions, outside=outside).items():
+            if lab in split_paths:
+                written += write_atomic(m, split_paths[lab], overwrite=overwrite)
         per = {}
         for lab, n in counts.items():
             exact = n * voxel
             per[str(lab)] = {"voxels": n, "voxel_volume": exact, "before": before[lab],
                              "after": after[lab],
                              "drift": abs(after[lab] - exact) / exact}
+        drift = max(r["drift"] for r in per.values())
         j = junctions(labels, outside=outside)
         rec.update({
             "status": "ok", "quantity": "region volumes", "vertices": int(len(mesh.vertices)),
             "faces": int(len(mesh.faces)), "shape": list(labels.shape),
             "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
             "outside": int(outside), "n_regions": len(counts), "regions": per,
-            "drift": max(r["drift"] for r in per.values()),
+            "drift": drift,
             "before": float(sum(before.values())), "after": float(sum(after.values())),
             "triple_line_edges": j["triple_line_edges"],
             "quadruple_points": j["quadruple_points"], "written": written,
             "sweeps_done": len(history), "history": history,
         })
+        conserving = s is None or s.conserves
+        if drift > DRIFT_LIMIT and conserving:
+            worst = max(per, key=lambda k: per[k]["drift"])
+            rec["status"] = "failed"
+            rec["error"] = (f"region {worst} drifted by {drift:.1e} (more than "
+                            f"{DRIFT_LIMIT:.0e}): the volumes were not kept; the file is "
+                            f"written ({output}) for inspection")
+        elif drift > DRIFT_LIMIT:
+            rec["warnings"].append(f"{s.method} conserves nothing: the worst region changed "
+                                   f"by {drift:.1e}")
     except Exception as exc:
+        if rec["status"] != "ok":
+            _remove(written)  # a partial or wrong output is not left behind
         rec["error"] = str(exc) if isinstance(exc, ValueError) else \
             f"{type(exc).__name__}: {exc}"
+        rec["status"] = "failed"
     rec["seconds"] = time.perf_counter() - t0
     return rec

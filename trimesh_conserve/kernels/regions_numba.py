@@ -14,10 +14,10 @@ from numba import njit, prange
 
 from .guard_numba import _cross, _face_edges
 from .surface_numba import _weighted_ring, _tsur_lift
-from .tolerances import KMAX, RESIDUAL_RTOL, TINY
+from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep"]
+           "region_laplacian_sweep", "region_ranks"]
 
 
 @njit(cache=True, inline="always")
@@ -81,6 +81,55 @@ def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, mov
     moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
 
 
+@njit(cache=True, inline="always")
+def _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box):
+    """
+    (count + 3, 3) unit constraint rows of vertex v: its regions' N_R (in order of
+    first appearance), then its box planes. A region normal no larger than ``TINY``
+    times the summed lengths of the vertex's face area vectors is round-off of terms
+    that cancel: no constraint, a zero row (as in the numpy twin).
+    """
+    labs = np.full(KMAX, -1, dtype=np.int64)
+    N = np.zeros((KMAX, 3))
+    count = 0
+    asum = 0.0
+    for s in range(vf_off[v], vf_off[v + 1]):
+        f = vf_faces[s]
+        ax, ay, az = _area(P, faces, f)
+        asum += np.sqrt(ax * ax + ay * ay + az * az)
+        for side in range(2):
+            lab = ridx[f, side]
+            if lab == L:
+                continue
+            k, count = _slot(labs, count, lab)
+            sign = 1.0 if side == 1 else -1.0
+            N[k, 0] += sign * ax
+            N[k, 1] += sign * ay
+            N[k, 2] += sign * az
+    M = np.zeros((count + 3, 3))
+    for k in range(count):
+        nk = np.sqrt(N[k, 0] ** 2 + N[k, 1] ** 2 + N[k, 2] ** 2)
+        if nk > TINY * asum:
+            M[k] = N[k] / nk
+    for a in range(3):
+        if box[v, a]:
+            M[count + a, a] = 1.0
+    return M
+
+
+@njit(cache=True, parallel=True)
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, rtol, rank):
+    """The numerical rank of every vertex's constraints (``rank``, written)."""
+    for v in prange(len(P)):
+        M = _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box)
+        sv = np.linalg.svd(M, compute_uv=False)
+        r = 0
+        for k in range(len(sv)):
+            if sv[k] > rtol * max(sv[0], 1e-300):
+                r += 1
+        rank[v] = r
+
+
 @njit(cache=True)
 def _ring(P, v, vv_off, vv_idx, weighted, skip):
     """Total weight, weighted sums without ``skip``, and the weight of ``skip``: the
@@ -121,29 +170,7 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
             moved[t] = 0.0
             rejected[t] = 0
             skipped[t] = 0
-            labs = np.full(KMAX, -1, dtype=np.int64)
-            N = np.zeros((KMAX, 3))
-            count = 0
-            for s in range(vf_off[v], vf_off[v + 1]):
-                f = vf_faces[s]
-                ax, ay, az = _area(P, faces, f)
-                for side in range(2):
-                    lab = ridx[f, side]
-                    if lab == L:
-                        continue
-                    k, count = _slot(labs, count, lab)
-                    sign = 1.0 if side == 1 else -1.0
-                    N[k, 0] += sign * ax
-                    N[k, 1] += sign * ay
-                    N[k, 2] += sign * az
-            M = np.zeros((count + 3, 3))
-            for k in range(count):
-                nk = np.sqrt(N[k, 0] ** 2 + N[k, 1] ** 2 + N[k, 2] ** 2)
-                if nk > 0.0:
-                    M[k] = N[k] / nk
-            for a in range(3):
-                if box[v, a]:
-                    M[count + a, a] = 1.0
+            M = _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box)
             _, sv, vt = np.linalg.svd(M, full_matrices=False)
             r = rank[v]
             if r >= 3 or sv[min(r, 2)] > rtol * max(sv[0], 1e-300):
@@ -165,7 +192,14 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
                 dy = 0.0
             if box[v, 2]:
                 dz = 0.0
-            if not np.isfinite(dx + dy + dz):
+            # exact for every constraint, whatever the rank cut kept: a row that the
+            # move does not keep (a nearly dependent constraint) skips it
+            dn = np.sqrt(dx * dx + dy * dy + dz * dz)
+            kept = True
+            for k in range(M.shape[0]):
+                if abs(M[k, 0] * dx + M[k, 1] * dy + M[k, 2] * dz) > EXACT_RTOL * dn:
+                    kept = False
+            if not kept or not np.isfinite(dx + dy + dz):
                 skipped[t] = 1
                 continue
             new = np.array([P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz])
@@ -240,6 +274,8 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             N1 = np.zeros((KMAX, 3))
             N2 = np.zeros((KMAX, 3))
             W = np.zeros((KMAX, 3))
+            asum = np.zeros(KMAX)  # summed |A_f| of the faces of each row
+            ysum = np.zeros(KMAX)  # summed |y_f| of its terms of w
             count = 0
             for end in range(2):
                 v = i if end == 0 else j
@@ -247,6 +283,7 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 for s in range(vf_off[v], vf_off[v + 1]):
                     f = vf_faces[s]
                     ax, ay, az = _area(P, faces, f)
+                    alen = np.sqrt(ax * ax + ay * ay + az * az)
                     has = faces[f, 0] == other or faces[f, 1] == other or faces[f, 2] == other
                     sf = 0.0
                     y = -1
@@ -262,12 +299,14 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                             continue
                         k, count = _slot(labs, count, lab)
                         sign = 1.0 if side == 1 else -1.0
+                        asum[k] += alen
                         if end == 0:
                             N1[k, 0] += sign * ax
                             N1[k, 1] += sign * ay
                             N1[k, 2] += sign * az
                             if y >= 0:
                                 W[k] += sign * sf * P[y]
+                                ysum[k] += np.sqrt((P[y] * P[y]).sum())
                         else:
                             N2[k, 0] += sign * ax
                             N2[k, 1] += sign * ay
@@ -276,11 +315,28 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             G = np.zeros(count + 6)
             ds = s1 - s2
             cr = np.cross(s1, s2)
+            lost = False
+            dsn = np.sqrt((ds * ds).sum())
+            s1n = np.sqrt((s1 * s1).sum())
+            s2n = np.sqrt((s2 * s2).sum())
+            crn = np.sqrt((cr * cr).sum())
             for k in range(count):
-                C[k] = N1[k] + N2[k] + np.cross(W[k], ds)
-                G[k] = -(s1[0] * N1[k, 0] + s1[1] * N1[k, 1] + s1[2] * N1[k, 2]
-                         + s2[0] * N2[k, 0] + s2[1] * N2[k, 1] + s2[2] * N2[k, 2]
-                         + cr[0] * W[k, 0] + cr[1] * W[k, 1] + cr[2] * W[k, 2])
+                ck = N1[k] + N2[k] + np.cross(W[k], ds)
+                gk = -(s1[0] * N1[k, 0] + s1[1] * N1[k, 1] + s1[2] * N1[k, 2]
+                       + s2[0] * N2[k, 0] + s2[1] * N2[k, 1] + s2[2] * N2[k, 2]
+                       + cr[0] * W[k, 0] + cr[1] * W[k, 1] + cr[2] * W[k, 2])
+                # scale-free rows (unit, like the box rows); a row that is round-off
+                # of its terms is no constraint, if its g is round-off too
+                na = np.sqrt((ck * ck).sum())
+                if na > TINY * (asum[k] + ysum[k] * dsn):
+                    C[k] = ck / na
+                    G[k] = gk / na
+                else:
+                    scale_g = (s1n * np.sqrt((N1[k] * N1[k]).sum())
+                               + s2n * np.sqrt((N2[k] * N2[k]).sum())
+                               + crn * np.sqrt((W[k] * W[k]).sum()))
+                    if abs(gk) > RESIDUAL_RTOL * scale_g:
+                        lost = True
             for a in range(3):
                 if box[i, a]:
                     C[count + a, a] = 1.0
@@ -308,7 +364,7 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
             size = (np.sqrt((s1 * s1).sum()) + np.sqrt((s2 * s2).sum())
                     + np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2))
             scale = gmax + cmax * size
-            if r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300):
+            if lost or r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300):
                 skipped[t] = 1
                 continue
             d1 = s1 + cvec

@@ -10,10 +10,10 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 
 from ..arrays import gather
-from .tolerances import RESIDUAL_RTOL, TINY
+from .tolerances import EXACT_RTOL, RESIDUAL_RTOL, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep"]
+           "region_laplacian_sweep", "region_ranks"]
 
 
 def _area_vectors(P, faces):
@@ -37,11 +37,18 @@ def _max_labels(faces, ridx, L):
 
 
 def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
-    """(B, k + 3, 3) unit constraint rows of every vertex: its regions' N_R (in label
-    order), then the normals of its box planes; zero rows as padding."""
+    """
+    (B, k + 3, 3) unit constraint rows of every vertex: its regions' N_R (in label
+    order), then the normals of its box planes; zero rows as padding. A region
+    normal no larger than ``TINY`` times the summed lengths of the vertex's face area
+    vectors is round-off of terms that cancel: no constraint, a zero row (both twins
+    decide this the same way, whatever the order of their sums).
+    """
     flat, seg, counts = gather(vf_off, V)
     f = vf_faces[flat]
     A = _area_vectors(P, faces[f])
+    asum = np.bincount(np.repeat(np.arange(len(V)), counts),
+                       weights=np.linalg.norm(A, axis=1), minlength=len(V))
     owner = np.repeat(V.astype(np.int64), counts)
     # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
     ids = np.concatenate((owner * (L + 1) + ridx[f, 1], owner * (L + 1) + ridx[f, 0]))
@@ -57,7 +64,8 @@ def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
     rank_in = np.arange(len(uniq)) - np.searchsorted(vert, vert, side="left")
     M = np.zeros((len(V), k + 3, 3))
     norm = np.linalg.norm(N, axis=1)
-    M[pos, rank_in] = N / np.where(norm > 0, norm, 1.0)[:, None]
+    real = norm > TINY * asum[pos]
+    M[pos, rank_in] = np.where(real[:, None], N / np.where(real, norm, 1.0)[:, None], 0.0)
     b = box[V]
     for a in range(3):
         M[b[:, a], k + a, a] = 1.0
@@ -141,6 +149,10 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
             d += np.where(keep, np.einsum("ij,ij->i", step, v)[:, None] * v, 0.0)
         # on a box plane the move is in it to round-off: make it exactly so
         d = np.where(box[V], 0.0, d)
+        # exact for every constraint, whatever the rank cut kept: a row that the move
+        # does not keep (a nearly dependent constraint) skips it
+        off = np.abs(np.einsum("bkj,bj->bk", M, d)).max(axis=1, initial=0.0)
+        ok &= off <= EXACT_RTOL * np.linalg.norm(d, axis=1)
         new = P[V] + d
         ok &= np.isfinite(new).all(axis=1)
         bad = np.zeros(len(V), dtype=bool)
@@ -152,6 +164,17 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
         moved[rows] = np.where(apply, np.linalg.norm(d, axis=1), 0.0)
         rejected[rows] = bad
         skipped[rows] = ~ok
+
+
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, rtol, rank):
+    """The numerical rank of every vertex's constraints (``rank``, written)."""
+    k = _max_labels(faces, ridx, L)
+    V = np.arange(len(P))
+    for lo in range(0, len(V), 1 << 16):  # in pieces: bounds the (B, k + 3, 3) rows
+        part = V[lo:lo + (1 << 16)]
+        s = np.linalg.svd(_constraints(P, part, faces, ridx, L, vf_off, vf_faces, box, k),
+                          compute_uv=False)
+        rank[part] = np.count_nonzero(s > rtol * np.maximum(s[:, :1], 1e-300), axis=1)
 
 
 def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
@@ -227,7 +250,7 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
                            weighted)
     Lb = L + 1  # the last bucket collects `outside`
     rows = np.arange(B)
-    contrib_key, contrib_n1, contrib_n2, contrib_w = [], [], [], []
+    contrib_key, contrib_n1, contrib_n2, contrib_w, asums, ysums = [], [], [], [], [], []
     for which, V in ((0, VI), (1, VJ)):
         flat, seg, counts = gather(vf_off, V)
         owner = np.repeat(rows, counts)
@@ -237,6 +260,7 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
         other = VJ if which == 0 else VI
         for side, sign in ((1, 1.0), (0, -1.0)):
             contrib_key.append(owner * Lb + ridx[f, side])
+            asums.append(np.linalg.norm(A, axis=1))
             val = sign * A
             contrib_n1.append(val if which == 0 else np.zeros_like(val))
             contrib_n2.append(val if which == 1 else np.zeros_like(val))
@@ -249,9 +273,11 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
                 third = np.where(has, tri.sum(axis=1) - V[owner] - other[owner], 0)
                 w = np.where(has[:, None], sign * s_f[:, None] * P[third], 0.0)
             contrib_w.append(w)
+            ysums.append(np.linalg.norm(w, axis=1))
     key = np.concatenate(contrib_key)
     uniq, local = np.unique(key, return_inverse=True)
     local = local.reshape(-1)
+    ysum = np.concatenate(ysums)
 
     def total(parts):
         v = np.concatenate(parts)
@@ -266,6 +292,22 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     A = N1 + N2 + np.cross(W, a1 - a2)
     gR = -(np.einsum("ij,ij->i", a1, N1) + np.einsum("ij,ij->i", a2, N2)
            + np.einsum("ij,ij->i", np.cross(a1, a2), W))
+    # scale-free rows: every region row of unit length, like the box rows, so that
+    # the rank cut and the residual test do not depend on the size of the voxels;
+    # a row that is round-off of its terms is no constraint, if its g is too
+    asum = np.concatenate(asums)
+    scale_a = (np.bincount(local, weights=asum, minlength=len(uniq))[real]
+               + np.bincount(local, weights=ysum, minlength=len(uniq))[real]
+               * np.linalg.norm(a1 - a2, axis=1))
+    scale_g = (np.linalg.norm(a1, axis=1) * np.linalg.norm(N1, axis=1)
+               + np.linalg.norm(a2, axis=1) * np.linalg.norm(N2, axis=1)
+               + np.linalg.norm(np.cross(a1, a2), axis=1) * np.linalg.norm(W, axis=1))
+    na = np.linalg.norm(A, axis=1)
+    null = ~(na > TINY * scale_a)
+    lost = np.zeros(B, dtype=bool)
+    np.logical_or.at(lost, owner, null & (np.abs(gR) > RESIDUAL_RTOL * scale_g))
+    A = np.where(null[:, None], 0.0, A / np.where(null, 1.0, na)[:, None])
+    gR = np.where(null, 0.0, gR / np.where(null, 1.0, na))
     slot = np.arange(len(owner)) - np.searchsorted(owner, owner, side="left")
     K = int(slot.max(initial=-1)) + 1
     C = np.zeros((B, K + 6, 3))
@@ -287,7 +329,7 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     size = (np.linalg.norm(s1, axis=1) + np.linalg.norm(s2, axis=1)
             + np.linalg.norm(c, axis=1))
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
-    ok = (rank <= 2) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300))
+    ok = (rank <= 2) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)) & ~lost
     # in a box plane to round-off: exactly so
     d1 = np.where(box[VI], 0.0, s1 + c)
     d2 = np.where(box[VJ], 0.0, s2 + c)

@@ -6,7 +6,7 @@ cached kernels: :func:`trimesh_conserve.kernels._refresh_compiled_cache` digests
 this file too).
 """
 
-__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL"]
+__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL"]
 
 #: relative size below which a length, an area vector or a denominator is taken as
 #: zero (an operation is skipped, a face counts as collapsed)
@@ -14,8 +14,12 @@ TINY = 1e-13
 #: relative tolerance on singular values for the numerical rank of a vertex's (or an
 #: edge's) region constraints
 RANK_RTOL = 1e-6
-#: a region edge move is taken only if its constraints solve to this relative residual
-RESIDUAL_RTOL = 1e-9
+#: a region edge move is taken only if its (unit) constraint rows solve to this
+#: residual, relative to the size of their terms
+RESIDUAL_RTOL = 1e-12
+#: a region node move is taken only if it keeps every (unit) constraint row to this,
+#: relative to its length: what the rank cut drops must still hold
+EXACT_RTOL = 1e-12
 #: labels around one vertex or edge that the compiled region kernels hold (a voxel
 #: corner has at most 8)
 KMAX = 24

@@ -12,11 +12,14 @@ import numpy as np
 import trimesh
 
 from ..atomic import file_extension as _extension, write_bytes_atomic
-from .measure import check_regions
+from .measure import check_regions, region_volumes
 
-__all__ = ["LABEL_EXTENSIONS", "load_labels", "save_regions", "load_regions"]
+__all__ = ["LABEL_EXTENSIONS", "REGION_OUTPUTS", "load_labels", "save_regions", "load_regions",
+           "check_region_output"]
 
 
+#: file types that hold a mesh with regions
+REGION_OUTPUTS = (".ply", ".vtu", ".vtk")
 #: file types read as label images
 LABEL_EXTENSIONS = (".npy", ".npz", ".tif", ".tiff", ".nii", ".nii.gz", ".nrrd", ".nhdr",
                     ".vti")
@@ -96,11 +99,18 @@ def load_labels(path):
         else:  # .vti
             _need("vtkmodules.vtkIOXML", "vti", "VTK image data")
             labels, spacing, origin = _read_vti(path)
-    except ValueError:
-        raise
+    except ValueError as exc:
+        if path in str(exc):
+            raise
+        # numpy's own (a truncated .npy): with the path, which it does not name
+        raise ValueError(f"cannot read {path}: the file is corrupt or truncated ({exc})") \
+            from exc
     except Exception as exc:
         raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
-    return np.asarray(labels), spacing, origin
+    labels = np.asarray(labels)
+    while labels.ndim > 3 and labels.shape[-1] == 1:  # (X, Y, Z, 1): one volume
+        labels = labels[..., 0]
+    return labels, spacing, origin
 
 
 def _read_vti(path):
@@ -124,48 +134,81 @@ def _read_vti(path):
     return labels, np.asarray(image.GetSpacing()), np.asarray(image.GetOrigin())
 
 
+def check_region_output(path):
+    """
+    Refuse an output that cannot hold a mesh with regions, before any work.
+
+    Raises
+    ------
+    ValueError
+    """
+    ext = _extension(path)
+    if ext not in REGION_OUTPUTS:
+        what = ext or "a file without an extension"
+        raise ValueError(f"cannot write a mesh with regions as {what} ({path}): use "
+                         + " or ".join(REGION_OUTPUTS) + " (.vtu / .vtk with meshio)")
+    return ext
+
+
+def _label_dtype(r):
+    """int32 where every label fits (what other PLY readers know), else int64."""
+    small = r.size == 0 or (np.iinfo(np.int32).min <= r.min()
+                            and r.max() <= np.iinfo(np.int32).max)
+    return np.int32 if small else np.int64
+
+
 def save_regions(mesh, regions, path):
     """
     Write a mesh with regions, losslessly.
 
-    ``.ply``: binary, double coordinates and int32 ``front`` / ``back`` face
-    properties (:func:`load_regions` reads it back). ``.vtu`` / ``.vtk``: through
-    ``meshio`` (the ``fem`` extra), with ``front`` and ``back`` cell arrays, for
-    ParaView and Gmsh. The file is written atomically.
+    ``.ply``: binary, double coordinates and ``front`` / ``back`` face properties,
+    ``int`` (int32) when every label fits, else ``int64`` (:func:`load_regions`
+    reads both back). ``.vtu`` / ``.vtk``: through ``meshio`` (the ``fem`` extra),
+    with ``front`` and ``back`` cell arrays, for ParaView and Gmsh. Checked before
+    anything is written (the regions must close up, as :func:`load_regions` asks);
+    the file is written atomically.
+
+    Raises
+    ------
+    ValueError
+      For an output type that cannot hold regions, a missing folder, an empty mesh,
+      or regions that do not close up.
     """
-    r = check_regions(mesh, regions, closed=False)
     path = os.fspath(path)
-    ext = _extension(path)
+    ext = check_region_output(path)
+    if len(mesh.faces) == 0:
+        raise ValueError(f"the mesh has no faces: nothing to write to {path}")
+    r = check_regions(mesh, regions, closed=True)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"the output folder {folder} does not exist")
     if ext == ".ply":
         write_bytes_atomic(_ply_bytes(mesh, r), path)
         return path
-    if ext in (".vtu", ".vtk"):
-        meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".", suffix=ext, dir=folder)
-        os.close(fd)
-        try:
-            meshio.write(tmp, meshio.Mesh(
-                np.asarray(mesh.vertices, dtype=np.float64),
-                [("triangle", np.asarray(mesh.faces, dtype=np.int64))],
-                cell_data={"front": [r[:, 0].astype(np.int32)],
-                           "back": [r[:, 1].astype(np.int32)]}))
-            with open(tmp, "rb") as fh:
-                data = fh.read()
-        finally:
-            os.unlink(tmp)
-        write_bytes_atomic(data, path)
-        return path
-    what = ext or "a file without an extension"
-    raise ValueError(f"cannot write a mesh with regions as {what} ({path}): use .ply "
-                     "(or .vtu / .vtk with meshio)")
+    meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+    fd, tmp = tempfile.mkstemp(prefix=".", suffix=ext, dir=folder)
+    os.close(fd)
+    dtype = _label_dtype(r)
+    try:
+        meshio.write(tmp, meshio.Mesh(
+            np.asarray(mesh.vertices, dtype=np.float64),
+            [("triangle", np.asarray(mesh.faces, dtype=np.int64))],
+            cell_data={"front": [r[:, 0].astype(dtype)], "back": [r[:, 1].astype(dtype)]}))
+        with open(tmp, "rb") as fh:
+            data = fh.read()
+    finally:
+        os.unlink(tmp)
+    write_bytes_atomic(data, path)
+    return path
 
 
 def _ply_bytes(mesh, regions):
     v = np.ascontiguousarray(mesh.vertices, dtype="<f8")
     f = np.asarray(mesh.faces, dtype="<i4")
-    face = np.zeros(len(f), dtype=[("n", "u1"), ("idx", "<i4", (3,)), ("front", "<i4"),
-                                   ("back", "<i4")])
+    dtype = _label_dtype(regions)
+    code, name = ("<i4", "int") if dtype == np.int32 else ("<i8", "int64")
+    face = np.zeros(len(f), dtype=[("n", "u1"), ("idx", "<i4", (3,)), ("front", code),
+                                   ("back", code)])
     face["n"] = 3
     face["idx"] = f
     face["front"] = regions[:, 0]
@@ -175,15 +218,42 @@ def _ply_bytes(mesh, regions):
         "comment regions: the face normal points into `front`, out of `back`",
         f"element vertex {len(v)}", "property double x", "property double y",
         "property double z", f"element face {len(f)}",
-        "property list uchar int vertex_indices", "property int front", "property int back",
-        "end_header"]) + "\n"
+        "property list uchar int vertex_indices", f"property {name} front",
+        f"property {name} back", "end_header"]) + "\n"
     return header.encode("ascii") + v.tobytes() + face.tobytes()
+
+
+#: cell types of a .vtu / .vtk that are not faces, passed over when reading regions
+_NOT_FACES = ("vertex", "line", "line3", "polyline")
+
+
+def _read_meshio(path):
+    meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+    try:
+        m = meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio calls sys.exit on some bad files
+        raise ValueError(f"cannot read {path}: the file is corrupt, truncated or empty "
+                         f"({type(exc).__name__}: {exc})") from None
+    other = sorted({c.type for c in m.cells} - {"triangle", *_NOT_FACES})
+    if other:
+        raise ValueError(f"{path} holds {', '.join(other)} cells: a mesh with regions is made "
+                         "of triangles only (triangulate it first)")
+    tri = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
+    if not tri or "front" not in m.cell_data or "back" not in m.cell_data:
+        raise ValueError(f"{path} holds no triangles with `front` and `back` cell data")
+    faces = np.concatenate([m.cells[i].data for i in tri]).astype(np.int64)
+    front = np.concatenate([np.asarray(m.cell_data["front"][i]).reshape(-1) for i in tri])
+    back = np.concatenate([np.asarray(m.cell_data["back"][i]).reshape(-1) for i in tri])
+    mesh = trimesh.Trimesh(np.asarray(m.points, dtype=np.float64), faces, process=False)
+    return mesh, np.column_stack((front, back))
 
 
 def load_regions(path):
     """
     Read a mesh with regions written by :func:`save_regions` (or any PLY with
-    integer ``front`` / ``back`` face properties).
+    integer ``front`` / ``back`` face properties, or a ``.vtu`` / ``.vtk`` with
+    ``front`` and ``back`` cell arrays: every triangle block is read, vertex and
+    line cells are passed over).
 
     Returns
     -------
@@ -193,33 +263,39 @@ def load_regions(path):
     Raises
     ------
     ValueError
-      When the file has no regions, or they disagree with its faces.
+      When the file is missing, corrupt or has no regions, when they disagree with
+      its faces, or when a region encloses a negative volume (``front`` and ``back``
+      swapped).
     """
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"no such file: {path}")
     ext = _extension(path)
     if ext in (".vtu", ".vtk"):
-        meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
-        m = meshio.read(path)
-        tri = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
-        if not tri or "front" not in m.cell_data or "back" not in m.cell_data:
-            raise ValueError(f"{path} holds no triangles with `front` and `back` cell data")
-        i = tri[0]
-        mesh = trimesh.Trimesh(m.points.astype(np.float64), m.cells[i].data, process=False)
-        regions = np.column_stack((m.cell_data["front"][i], m.cell_data["back"][i]))
-        return mesh, check_regions(mesh, regions)
-    if ext != ".ply":
-        raise ValueError(f"{path}: meshes with regions are read from .ply (or .vtu / .vtk)")
-    try:
-        mesh = trimesh.load(path, process=False, force="mesh")
-    except Exception as exc:
-        raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
-    raw = (mesh.metadata or {}).get("_ply_raw", {}).get("face", {})
-    data = raw.get("data") if raw else None
-    names = (data.dtype.names if isinstance(data, np.ndarray) else list(data or ()))
-    if not names or "front" not in names or "back" not in names:
-        raise ValueError(f"{path} has no `front` and `back` face properties: it is not a "
-                         "mesh with regions (write one with `tc.save_regions`)")
-    regions = np.column_stack((np.asarray(data["front"]), np.asarray(data["back"])))
-    return mesh, check_regions(mesh, regions)
+        mesh, regions = _read_meshio(path)
+    elif ext == ".ply":
+        try:
+            mesh = trimesh.load(path, process=False, force="mesh")
+        except Exception as exc:
+            raise ValueError(f"cannot read {path}: {type(exc).__name__}: {exc}") from exc
+        raw = (mesh.metadata or {}).get("_ply_raw", {}).get("face", {})
+        data = raw.get("data") if raw else None
+        names = (data.dtype.names if isinstance(data, np.ndarray) else list(data or ()))
+        if not names or "front" not in names or "back" not in names:
+            raise ValueError(f"{path} has no `front` and `back` face properties: it is not "
+                             "a mesh with regions (write one with `tc.save_regions`)")
+        regions = np.column_stack((np.asarray(data["front"]), np.asarray(data["back"])))
+    else:
+        raise ValueError(f"{path}: meshes with regions are read from "
+                         + " or ".join(REGION_OUTPUTS))
+    regions = check_regions(mesh, regions)
+    # every label, the one beyond the grid too: that one (the largest in size) holds
+    # minus the others' volume; swapped columns turn every sign
+    vol = np.array(list(region_volumes(mesh, regions, outside=None).values()))
+    negative = np.flatnonzero(vol < 0)
+    if len(vol) and ((len(negative) == len(vol))
+                     or (len(negative) and vol[np.argmax(np.abs(vol))] > 0)):
+        raise ValueError(f"{path}: {len(negative)} of {len(vol)} regions enclose a "
+                         "negative volume: `front` and `back` are swapped (the normal must "
+                         "point into `front`); swap the two columns")
+    return mesh, regions

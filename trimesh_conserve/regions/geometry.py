@@ -15,12 +15,15 @@ class is the numerical rank of its constraints, the ``N_R`` of its regions (not
 * rank 3 (quadruple points, box corners): fixed.
 """
 
+import warnings
+
 import numpy as np
 import trimesh
 
 from ..arrays import (
-    csr_offsets, gather, triangle_edges, unique_rows, vertex_faces, vertex_neighbours,
+    csr_offsets, triangle_edges, unique_rows, vertex_faces, vertex_neighbours,
 )
+from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
 from .measure import check_regions
@@ -76,6 +79,11 @@ class RegionGeometry:
         self._initial = P0 - self.origin
         self.positions = self._initial.copy()
         self.labels = np.unique(r[r != self.outside])
+        if len(r) and not (r == self.outside).any():
+            warnings.warn(
+                f"no face borders `outside` ({self.outside}): nothing is taken as the grid's "
+                "outer box, so no vertex is held on it; pass the label beyond the grid as "
+                "`outside` (interfaces_from_labels uses -1)", stacklevel=3)
         # label indices for the compiled sweeps: 0 .. L - 1, and L for `outside`
         self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
                                                   np.searchsorted(self.labels, r)))
@@ -96,18 +104,6 @@ class RegionGeometry:
         pairs = unique_rows(np.column_stack((pv[keep], pr[keep])))
         self.pair_vertex, self.pair_label = pairs[:, 0], pairs[:, 1]
         self.vr_offsets = csr_offsets(self.pair_vertex, n)
-        key = pairs[:, 0] * (len(self.labels) + 1) + np.searchsorted(self.labels, pairs[:, 1])
-
-        def pair_of(vertex, label):
-            out = np.full(len(vertex), -1, dtype=np.int64)
-            ok = label != self.outside
-            k = vertex[ok] * (len(self.labels) + 1) + np.searchsorted(self.labels, label[ok])
-            out[ok] = np.searchsorted(key, k)
-            return out
-
-        # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
-        self.slot_back = pair_of(slot_vertex, r[slot_face, 1])
-        self.slot_front = pair_of(slot_vertex, r[slot_face, 0])
         # outer box planes: the axes of the vertex's faces that border `outside`
         A0 = _area_vectors(self.positions, faces)
         on_box = (r == self.outside).any(axis=1)
@@ -178,45 +174,14 @@ class RegionGeometry:
         el = np.linalg.norm(self.positions[edges[:, 0]] - self.positions[edges[:, 1]], axis=1)
         self.mean_edge_length = float(el.mean()) if len(el) else 0.0
 
-    # -- constraints
-    def region_normals(self, P, vertices):
-        """N_R of the given vertices at positions P: (pairs, 3) and their pair ids."""
-        flat, seg, counts = gather(self.vf_offsets, vertices)
-        A = _area_vectors(P, self.faces[self.vf_faces[flat]])
-        b, f = self.slot_back[flat], self.slot_front[flat]
-        ids = np.concatenate((b, f))
-        vals = np.concatenate((A, -A))
-        ok = ids >= 0
-        uniq, local = np.unique(ids[ok], return_inverse=True)
-        N = np.column_stack([np.bincount(local, weights=vals[ok, c], minlength=len(uniq))
-                             for c in range(3)])
-        return uniq, N
-
-    def constraints(self, P, vertices):
-        """(B, K, 3) unit constraint rows of every vertex (zero rows as padding)."""
-        uniq, N = self.region_normals(P, vertices)
-        owner = self.pair_vertex[uniq]
-        row = np.full(self.n_points, -1, dtype=np.int64)
-        row[vertices] = np.arange(len(vertices))
-        pos = row[owner]
-        k = int(np.diff(self.vr_offsets).max(initial=0))
-        B = len(vertices)
-        M = np.zeros((B, k + 3, 3))
-        # uniq is sorted by pair id, so by vertex: the place of each pair in its vertex
-        rank_in = np.arange(len(uniq)) - np.searchsorted(owner, owner, side="left")
-        norm = np.linalg.norm(N, axis=1)
-        M[pos, rank_in] = N / np.where(norm > 0, norm, 1.0)[:, None]
-        box = self.box_axes[vertices]
-        for a in range(3):
-            M[box[:, a], k + a, a] = 1.0
-        return M
-
     def _ranks(self, P):
-        v = np.arange(len(P))
-        M = self.constraints(P, v)
-        s = np.linalg.svd(M, compute_uv=False)
-        return np.count_nonzero(s > RANK_RTOL * np.maximum(s[:, :1], 1e-300), axis=1).astype(
-            np.int8)
+        """The numerical rank of every vertex's constraints: one implementation (the
+        numpy twin's) for the set-up, whatever the backend of the sweeps."""
+        rank = np.zeros(len(P), dtype=np.int8)
+        layer("regions", "numpy").region_ranks(
+            P, self.faces, self.ridx, len(self.labels), self.vf_offsets, self.vf_faces,
+            self.box_axes, RANK_RTOL, rank)
+        return rank
 
     # -- what the smoothers measure
     @property

@@ -114,6 +114,8 @@ def region_meshes(mesh, regions, outside=-1):
     """
     r = check_regions(mesh, regions, closed=False)
     f = np.asarray(mesh.faces, dtype=np.int64)
+    if len(f) == 0:
+        return {}
     # a face belongs to its back region as it is, to its front region reversed
     label = np.concatenate((r[:, 1], r[:, 0]))
     tri = np.concatenate((f, f[:, ::-1]))

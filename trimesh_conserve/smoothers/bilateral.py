@@ -48,6 +48,10 @@ NORMAL_ITERATIONS = 2
 VERTEX_ITERATIONS = 3
 
 
+#: the smallest ``sigma``: exp(-d^2 / (2 sigma^2)) of a neighbour's normal difference
+#: d of round-off size (1e-8) must not underflow
+SIGMA_MIN = 1e-6
+
 @serves("bilateral")
 class BilateralSmoother(_VolumeSmoother):
     """
@@ -106,6 +110,11 @@ class BilateralSmoother(_VolumeSmoother):
     def __init__(self, geometry, *, relax=1.0, sigma=0.25, fixed=None, guard=True,
                  backend="auto", weld=True, non_manifold="raise", monotone=True):
         self.sigma = check_positive(sigma, "sigma")
+        if self.sigma < SIGMA_MIN:
+            raise ValueError(
+                f"`sigma` must be at least {SIGMA_MIN:g} (the range of the normal weights, "
+                f"about an angle in radians; default 0.25), got {sigma!r}: below it the "
+                "weights of every neighbour underflow to zero")
         super().__init__(geometry, relax=relax, fixed=fixed, guard=guard, backend=backend,
                          weld=weld, non_manifold=non_manifold, monotone=monotone)
 
