@@ -195,7 +195,12 @@ def test_ply_regions_that_disagree_with_the_faces(tmp_path):
     mesh, regions = tc.interfaces_from_labels(random_labels())
     swapped = regions.copy()
     swapped[7] = swapped[7, ::-1]
-    tc.save_regions(mesh, swapped, tmp_path / "bad.ply")
+    with pytest.raises(ValueError, match="disagree"):  # refused before writing
+        tc.save_regions(mesh, swapped, tmp_path / "bad.ply")
+    # a file from elsewhere with that fault
+    from trimesh_conserve.regions.files import _ply_bytes
+
+    (tmp_path / "bad.ply").write_bytes(_ply_bytes(mesh, swapped))
     with pytest.raises(ValueError, match="disagree"):
         tc.load_regions(tmp_path / "bad.ply")
     plain = tmp_path / "plain.ply"

@@ -365,3 +365,98 @@ def test_noise_level_of_a_nan_mesh_is_a_value_error():
     v[3] = np.nan
     with pytest.raises(ValueError, match="NaN or inf"):
         tc.noise_level(trimesh.Trimesh(v, m.faces, process=False))
+
+
+# ---------------------------------------------------------- 6. orientation
+
+def _rotation(seed):
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+def _affines():
+    flip = np.diag([-0.8, 1.2, 2.0, 1.0])        # a flipped axis (RAS / LPS)
+    flip[:3, 3] = (10.0, -4.0, 3.0)
+    rot = np.eye(4)
+    rot[:3, :3] = _rotation(3) @ np.diag([0.5, 0.7, 1.1])
+    rot[:3, 3] = (-2.0, 5.0, 1.0)
+    mirror_rot = rot.copy()
+    mirror_rot[:3, 0] *= -1.0
+    return {"flip": flip, "rotation": rot, "mirrored-rotation": mirror_rot}
+
+
+def _check_world(mesh, regions, lab, A):
+    """Each single voxel's region lies where apply_affine puts its centre; volumes
+    are the voxel counts times |det|; normals point into `front`."""
+    from nibabel.affines import apply_affine
+
+    vols = tc.region_volumes(mesh, regions)
+    det = abs(np.linalg.det(A[:3, :3]))
+    for k, v in vols.items():
+        assert v == pytest.approx(np.count_nonzero(lab == k) * det, rel=1e-12)
+    meshes = tc.region_meshes(mesh, regions)
+    idx = np.argwhere(lab == 9)[0]
+    centre = meshes[9].vertices.mean(axis=0)  # the one-voxel region
+    np.testing.assert_allclose(centre, apply_affine(A, idx), atol=1e-12)
+    corners = np.argwhere(np.ones((2, 2, 2))) - 0.5 + idx
+    np.testing.assert_allclose(np.sort(meshes[9].vertices, axis=0),
+                               np.sort(apply_affine(A, corners), axis=0), atol=1e-12)
+
+
+def _oriented_labels():
+    lab = wedge()
+    lab[2, 3, 4] = 9  # a one-voxel region, to find in space
+    return lab
+
+
+@pytest.mark.parametrize("name", ["flip", "rotation", "mirrored-rotation"])
+def test_nifti_in_world_coordinates(tmp_path, name):
+    nib = pytest.importorskip("nibabel")
+    lab, A = _oriented_labels(), _affines()[name]
+    path = tmp_path / "lab.nii.gz"
+    nib.save(nib.Nifti1Image(lab.astype(np.int16), A), str(path))
+    labels, affine = load_labels(path, affine=True)
+    np.testing.assert_allclose(affine, A, atol=1e-6)  # NIfTI stores float32
+    mesh, regions = tc.interfaces_from_labels(labels, affine=affine)
+    _check_world(mesh, regions, lab, affine)
+    # and smoothing keeps every region
+    out = tc.smooth(mesh, regions=regions, sweeps=3)
+    assert worst_drift(mesh, out, regions) < 1e-12 * 3
+
+
+def test_nrrd_in_world_coordinates(tmp_path):
+    nrrd = pytest.importorskip("nrrd")
+    lab, A = _oriented_labels(), _affines()["mirrored-rotation"]
+    path = str(tmp_path / "lab.nrrd")
+    nrrd.write(path, lab.astype(np.int16), {"space": "left-posterior-superior",
+                                            "space directions": A[:3, :3].T,
+                                            "space origin": A[:3, 3]})
+    labels, affine = load_labels(path, affine=True)
+    np.testing.assert_allclose(affine, A, atol=1e-12)
+    mesh, regions = tc.interfaces_from_labels(labels, affine=affine)
+    _check_world(mesh, regions, lab, affine)
+
+
+def test_the_origin_is_a_voxel_centre_in_headers_and_a_corner_in_npz(tmp_path):
+    nib = pytest.importorskip("nibabel")
+    lab = _oriented_labels()
+    A = np.diag([2.0, 2.0, 2.0, 1.0])
+    A[:3, 3] = (100.0, 0.0, 0.0)
+    nib.save(nib.Nifti1Image(lab.astype(np.int16), A), str(tmp_path / "lab.nii"))
+    _, spacing, corner = load_labels(tmp_path / "lab.nii")
+    np.testing.assert_allclose(spacing, 2.0)
+    np.testing.assert_allclose(corner, (99.0, -1.0, -1.0))  # half a voxel before
+    np.savez(tmp_path / "lab.npz", labels=lab, spacing=[2.0, 2.0, 2.0], origin=[99, -1, -1])
+    labels, affine = load_labels(tmp_path / "lab.npz", affine=True)
+    np.testing.assert_allclose(affine, A)
+    mesh, _ = tc.interfaces_from_labels(labels, affine=affine)
+    assert mesh.vertices.min(axis=0).tolist() == [99.0, -1.0, -1.0]
+
+
+def test_affine_is_checked():
+    with pytest.raises(ValueError, match="4 x 4"):
+        tc.interfaces_from_labels(wedge(), affine=np.eye(3))
+    with pytest.raises(ValueError, match="singular"):
+        tc.interfaces_from_labels(wedge(), affine=np.diag([1.0, 0.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="not both"):
+        tc.interfaces_from_labels(wedge(), spacing=(2, 2, 2), affine=np.eye(4))

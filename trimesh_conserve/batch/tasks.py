@@ -146,9 +146,15 @@ def smooth_file(task):
             rec["trimesh_volume_note"] = "not conserved for open surfaces"
         if parts:
             rec["parts"] = parts
-        if s.conserves and drift_mem > DRIFT_LIMIT:
+        # the smoother's own measure, in coordinates about the centroid: trimesh's
+        # volume of a mesh far from the origin is not that precise
+        own = (max(p["drift_in_memory"] for p in parts.values()) if parts
+               else (history[-1]["drift"] if history else 0.0))
+        # (a loop that crosses itself encloses no area: its signed area may be zero,
+        # and the drift relative to it says nothing)
+        if s.conserves and own > DRIFT_LIMIT and before["quantity"] != "signed area":
             rec["status"] = "failed"
-            rec["error"] = (f"the {before['quantity']} drifted by {drift_mem:.1e} (more than "
+            rec["error"] = (f"the {before['quantity']} drifted by {own:.1e} (more than "
                             f"{DRIFT_LIMIT:.0e}) with the conserving method {s.method!r}: it "
                             f"was not kept; the file is written ({output}) for inspection")
     except Exception as exc:  # recorded, the batch goes on
@@ -217,14 +223,16 @@ def labels_file(task):
         if task.get("make_dirs") and not os.path.isdir(folder):
             os.makedirs(folder, exist_ok=True)
         check_output(output, overwrite=overwrite, inputs=[task["input"]])
-        labels, file_spacing, file_origin = load_labels(task["input"])
-        spacing = task.get("spacing")
-        if spacing is None:
-            spacing = file_spacing if file_spacing is not None else (1.0, 1.0, 1.0)
-        origin = file_origin if file_origin is not None else (0.0, 0.0, 0.0)
+        labels, affine = load_labels(task["input"], affine=True)
         outside = task.get("outside", -1)
-        mesh, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
-                                               outside=outside)
+        if task.get("spacing") is not None:  # --spacing: the grid instead of the file's
+            spacing = np.asarray(task["spacing"], dtype=np.float64)
+            affine = np.eye(4)
+            affine[:3, :3] = np.diag(spacing)
+            affine[:3, 3] = 0.5 * spacing
+        mesh, regions = interfaces_from_labels(labels, affine=affine, outside=outside)
+        spacing = np.linalg.norm(affine[:3, :3], axis=0)
+        origin = affine[:3, :3] @ np.full(3, -0.5) + affine[:3, 3]
         counts = label_counts(labels)
         split = task.get("split_dir")
         stem = os.path.splitext(os.path.basename(output))[0]
@@ -232,7 +240,7 @@ def labels_file(task):
                        for lab in counts} if split else {}
         for p in split_paths.values():  # before any work: nothing is replaced unasked
             check_output(p, overwrite=overwrite, inputs=[task["input"]])
-        voxel = float(np.prod(np.asarray(spacing, dtype=np.float64)))
+        voxel = float(abs(np.linalg.det(affine[:3, :3])))
         before = region_volumes(mesh, regions, outside=outside)
         sweeps = task.get("sweeps") or 0
         smoothed, history, s = mesh, [], None
@@ -268,6 +276,7 @@ def labels_file(task):
             "status": "ok", "quantity": "region volumes", "vertices": int(len(mesh.vertices)),
             "faces": int(len(mesh.faces)), "shape": list(labels.shape),
             "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
+            "affine": affine.tolist(),
             "outside": int(outside), "n_regions": len(counts), "regions": per,
             "drift": drift,
             "before": float(sum(before.values())), "after": float(sum(after.values())),

@@ -45,7 +45,8 @@ def check_labels(labels, outside=-1):
     return a
 
 
-def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=-1):
+def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=-1,
+                           affine=None):
     """
     The interfaces between the labels of a voxel volume, as one mesh with regions.
 
@@ -63,6 +64,15 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
       The corner of voxel (0, 0, 0).
     outside : int
       The label of everything beyond the grid; must not occur in ``labels``.
+    affine : (4, 4) float, optional
+      In place of ``spacing`` and ``origin``: the map from the index ``(i, j, k)`` of
+      a voxel's *centre* to world coordinates, as medical images state it (NIfTI's
+      affine, NRRD's space directions and origin; ``tc.load_labels(path,
+      affine=True)`` returns it). Voxel ``(i, j, k)`` is then the image under it of
+      ``[i - 1/2, i + 1/2] x [j - 1/2, j + 1/2] x [k - 1/2, k + 1/2]``: rotations and
+      flipped axes included. A map that mirrors (negative determinant, the
+      everyday RAS / LPS case) turns the faces over too, so that every normal still
+      points into its ``front``.
 
     Returns
     -------
@@ -75,8 +85,26 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     Notes
     -----
     Every region's staircase volume (:func:`region_volumes`) equals its voxel count
-    times the voxel volume to round-off.
+    times the voxel volume to round-off (``|det|`` of the affine's 3 x 3 part).
     """
+    if affine is not None:
+        A = _check_affine(affine)
+        if not (np.array_equal(np.asarray(spacing, dtype=float), np.ones(3))
+                and np.array_equal(np.asarray(origin, dtype=float), np.zeros(3))):
+            raise ValueError("give `affine` or `spacing` and `origin`, not both")
+        M = A[:3, :3]
+        if np.count_nonzero(M - np.diag(np.diag(M))) == 0 and (np.diag(M) > 0).all():
+            # axis-aligned and not mirrored: the exact spacing and corner
+            spacing = np.diag(M).copy()
+            origin = A[:3, 3] - 0.5 * spacing
+        else:
+            mesh, regions = interfaces_from_labels(labels, outside=outside)
+            corner = np.asarray(mesh.vertices) - 0.5  # index space: centres at integers
+            vertices = corner @ M.T + A[:3, 3]
+            faces = np.asarray(mesh.faces)
+            if np.linalg.det(M) < 0:  # a mirror turns every face over
+                faces = faces[:, ::-1].copy()
+            return trimesh.Trimesh(vertices, faces, process=False), regions
     lab = check_labels(labels, outside)
     spacing = check_spacing(spacing)
     origin = check_origin(origin)
@@ -131,6 +159,21 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     regions = np.repeat(np.column_stack((front, back)), 2, axis=0)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     return mesh, regions
+
+
+def _check_affine(affine):
+    try:
+        A = np.asarray(affine, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"`affine` must be a 4 x 4 (or 3 x 4) matrix, got {affine!r}") from None
+    if A.shape == (3, 4):
+        A = np.vstack((A, [0.0, 0.0, 0.0, 1.0]))
+    if A.shape != (4, 4) or not np.isfinite(A).all():
+        raise ValueError(f"`affine` must be a finite 4 x 4 (or 3 x 4) matrix, got shape "
+                         f"{A.shape}")
+    if not abs(np.linalg.det(A[:3, :3])) > 0:
+        raise ValueError("`affine` is singular: its 3 x 3 part maps the voxels to nothing")
+    return A
 
 
 def label_counts(labels):

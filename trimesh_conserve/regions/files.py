@@ -33,22 +33,38 @@ def _need(module, extra, what):
                          f"pip install 'trimesh-conserve[{extra}]'") from exc
 
 
-def load_labels(path):
+def load_labels(path, affine=False):
     """
-    A label image from a file.
+    A label image from a file, with where it lies in space.
 
     ``.npy``; ``.npz`` (the array ``labels``, or its only array, with optional
-    ``spacing`` and ``origin``); TIFF stacks (``tifffile``), NIfTI ``.nii`` /
-    ``.nii.gz`` (``nibabel``; spacing and origin from the header) and NRRD
-    (``pynrrd``) with the ``images`` extra; VTK ``.vti`` (``vtk``) with the ``vti``
-    extra. Arrays keep the axis order of the file.
+    ``spacing`` and ``origin``, the corner of voxel (0, 0, 0)); TIFF stacks
+    (``tifffile``), NIfTI ``.nii`` / ``.nii.gz`` (``nibabel``) and NRRD (``pynrrd``)
+    with the ``images`` extra; VTK ``.vti`` (``vtk``) with the ``vti`` extra. Arrays
+    keep the axis order of the file; a trailing axis of length 1 is dropped.
+
+    Parameters
+    ----------
+    affine : bool
+      Return the file's full geometry as a 4 x 4 affine instead of a spacing and
+      an origin: what :func:`interfaces_from_labels` takes to put the mesh in world
+      coordinates (flipped axes and rotations included).
 
     Returns
     -------
     labels : (nx, ny, nz) array
     spacing : (3,) float or None
-      The voxel size the file states, if any.
+      The voxel size the file states (the lengths of its axes), if any.
     origin : (3,) float or None
+      The corner of voxel (0, 0, 0) (not its centre), if the file states a position.
+    affine : (4, 4) float
+      With ``affine=True``, in place of ``spacing`` and ``origin``: it maps the index
+      ``(i, j, k)`` of a voxel's *centre* to world coordinates, as
+      ``nibabel.affines.apply_affine`` does (NIfTI: the image's affine, RAS+; NRRD:
+      ``space directions`` and ``space origin``; VTK image data: its spacing,
+      direction matrix and origin, the origin being the centre of point data or the
+      corner of cell data; files without a geometry: ``spacing`` and ``origin`` as
+      stored, else unit voxels with voxel (0, 0, 0) from the origin to (1, 1, 1)).
 
     Raises
     ------
@@ -62,7 +78,8 @@ def load_labels(path):
     ext = _extension(path)
     if ext not in LABEL_EXTENSIONS:
         raise ValueError(f"{path}: not a label image ({', '.join(LABEL_EXTENSIONS)})")
-    spacing = origin = None
+    spacing = corner = None
+    A = None  # voxel centre index -> world
     try:
         if ext == ".npy":
             labels = np.load(path, allow_pickle=False)
@@ -76,7 +93,7 @@ def load_labels(path):
                                      "none is called `labels`")
                 labels = z[key]
                 spacing = z["spacing"] if "spacing" in names else None
-                origin = z["origin"] if "origin" in names else None
+                corner = z["origin"] if "origin" in names else None
         elif ext in (".tif", ".tiff"):
             tifffile = _need("tifffile", "images", "TIFF stacks")
             labels = tifffile.imread(path)
@@ -84,21 +101,14 @@ def load_labels(path):
             nib = _need("nibabel", "images", "NIfTI images")
             img = nib.load(path)
             labels = np.asanyarray(img.dataobj)
-            spacing = np.asarray(img.header.get_zooms()[:3], dtype=np.float64)
-            origin = np.asarray(img.affine[:3, 3], dtype=np.float64)
+            A = np.asarray(img.affine, dtype=np.float64)
         elif ext in (".nrrd", ".nhdr"):
             nrrd = _need("nrrd", "images", "NRRD images")
             labels, header = nrrd.read(path)
-            if "spacings" in header:
-                spacing = np.asarray(header["spacings"], dtype=np.float64)
-            elif "space directions" in header:
-                d = np.asarray(header["space directions"], dtype=np.float64)
-                spacing = np.linalg.norm(d, axis=1)
-            if "space origin" in header:
-                origin = np.asarray(header["space origin"], dtype=np.float64)
+            A = _nrrd_affine(header, labels.ndim)
         else:  # .vti
             _need("vtkmodules.vtkIOXML", "vti", "VTK image data")
-            labels, spacing, origin = _read_vti(path)
+            labels, A = _read_vti(path)
     except ValueError as exc:
         if path in str(exc):
             raise
@@ -110,7 +120,35 @@ def load_labels(path):
     labels = np.asarray(labels)
     while labels.ndim > 3 and labels.shape[-1] == 1:  # (X, Y, Z, 1): one volume
         labels = labels[..., 0]
-    return labels, spacing, origin
+    if A is None:
+        s = np.ones(3) if spacing is None else np.asarray(spacing, dtype=np.float64)
+        o = np.zeros(3) if corner is None else np.asarray(corner, dtype=np.float64)
+        A = np.eye(4)
+        A[:3, :3] = np.diag(s)
+        A[:3, 3] = o + 0.5 * s
+    else:
+        spacing = np.linalg.norm(A[:3, :3], axis=0)
+        corner = A[:3, :3] @ np.full(3, -0.5) + A[:3, 3]
+    if affine:
+        return labels, A
+    return labels, spacing, corner
+
+
+def _nrrd_affine(header, ndim):
+    """Voxel centre index -> world of an NRRD header (space directions and origin)."""
+    A = np.eye(4)
+    if "space directions" in header:
+        d = np.asarray(header["space directions"], dtype=np.float64)
+        d = d[np.isfinite(d).all(axis=1)]  # a "none" row (a list axis) has no direction
+        if d.shape != (3, 3):
+            raise ValueError(f"NRRD space directions of shape {d.shape}: a 3-D label image "
+                             "needs three")
+        A[:3, :3] = d.T  # row i of the header is the direction of index axis i
+    elif "spacings" in header:
+        A[:3, :3] = np.diag(np.asarray(header["spacings"], dtype=np.float64)[:3])
+    if "space origin" in header:
+        A[:3, 3] = np.asarray(header["space origin"], dtype=np.float64)  # a sample's centre
+    return A
 
 
 def _read_vti(path):
@@ -128,10 +166,21 @@ def _read_vti(path):
     if arrays.GetNumberOfArrays() == 0:
         raise ValueError(f"{path} holds no data arrays")
     values = vtk_to_numpy(arrays.GetArray(0))
-    shape = [max(d - 1, 1) for d in dims] if data.GetNumberOfArrays() else list(dims)
+    cells = bool(data.GetNumberOfArrays())
+    shape = [max(d - 1, 1) for d in dims] if cells else list(dims)
     # VTK orders x fastest
     labels = values.reshape(shape[::-1]).transpose(2, 1, 0)
-    return labels, np.asarray(image.GetSpacing()), np.asarray(image.GetOrigin())
+    spacing = np.asarray(image.GetSpacing(), dtype=np.float64)
+    direction = np.eye(3)
+    if hasattr(image, "GetDirectionMatrix"):
+        m = image.GetDirectionMatrix()
+        direction = np.array([[m.GetElement(r, c) for c in range(3)] for r in range(3)])
+    A = np.eye(4)
+    A[:3, :3] = direction * spacing  # the columns: the index axes in space
+    # point data: the origin is a sample (a voxel centre); cell data: the corner of
+    # the first cell, half a voxel before its centre
+    A[:3, 3] = np.asarray(image.GetOrigin()) + (A[:3, :3] @ np.full(3, 0.5) if cells else 0.0)
+    return labels, A
 
 
 def check_region_output(path):
