@@ -23,6 +23,8 @@ SAMPLES = os.path.join(ROOT, "sample_meshes")
 
 # picture: (preferred source in ../shared, fallback sample, output ext, extra options)
 CASES = {
+    "scan": ("bunny.ply", "noisy_icosphere.ply", ".ply",
+             ["--method", "bilateral", "--sweeps", "auto", "--non-manifold", "pin"]),
     "voxel_ball": (None, "voxel_ball.ply", ".ply", ["--sweeps", "20"]),
     "torus": ("torus.STL", "voxel_torus.ply", ".ply", ["--sweeps", "20"]),
     "creases": ("fandisk.obj", "noisy_box.ply", ".ply",
@@ -48,16 +50,23 @@ def main():
             shutil.copyfile(png, os.path.join(out_dir, name + ".png"))
             used.append(f"* {name}: ``{os.path.basename(src)}``, options "
                         f"``{' '.join(extra)}``")
-        # a Potts grain structure: every grain's interfaces, smoothed with regions
-        src = os.path.join(SAMPLES, "potts_grains.npy")
-        png = os.path.join(tmp, "grains.png")
-        code = cli.main(["labels", src, os.path.join(tmp, "grains.ply"), "--plot", png,
-                         "--quiet", "--sweeps", "10"])
-        if code:
-            raise SystemExit(f"the labels of {src} failed with exit code {code}")
-        shutil.copyfile(png, os.path.join(out_dir, "grains.png"))
-        used.append("* grains: ``potts_grains.npy``, ``trimesh-conserve labels`` options "
-                    "``--sweeps 10``")
+        # label volumes: every region's interfaces, smoothed with regions; the real
+        # facies volume where ../shared is there
+        labels = {"grains": (os.path.join(SAMPLES, "potts_grains.npy"), ["--sweeps", "10"]),
+                  "facies": (os.path.join(SHARED, "..", "labels", "channels_facies.npz"),
+                             ["--sweeps", "5"])}
+        for name, (src, extra) in labels.items():
+            png = os.path.join(tmp, name + ".png")
+            if not os.path.exists(src):
+                used.append(f"* {name}: not drawn (``{os.path.basename(src)}`` is absent)")
+                continue
+            code = cli.main(["labels", src, os.path.join(tmp, name + ".ply"), "--plot", png,
+                             "--quiet", *extra])
+            if code:
+                raise SystemExit(f"the labels of {src} failed with exit code {code}")
+            shutil.copyfile(png, os.path.join(out_dir, name + ".png"))
+            used.append(f"* {name}: ``{os.path.basename(src)}``, ``trimesh-conserve labels`` "
+                        f"options ``{' '.join(extra)}``")
     with open(os.path.join(out_dir, "sources.rst"), "w") as fh:
         fh.write("Sources of this build:\n\n" + "\n".join(used) + "\n")
     print("\n".join(used))

@@ -11,6 +11,7 @@ import numpy as np
 import trimesh
 
 from . import plots
+from .render import _vtk as render_extra
 from ._version import __version__
 from .api import smooth
 from .atomic import check_output, check_writable, file_extension as _extension
@@ -69,7 +70,8 @@ def _add_smoothing_options(p):
     p.add_argument("--report", metavar="FILE.json", default=None,
                    help="write a JSON report")
     p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help="draw a picture of the result (needs matplotlib)")
+                   help="draw a picture of the result: a rendering of every face before "
+                        "and after (needs the plot extra: matplotlib and VTK)")
     p.add_argument("--overwrite", action="store_true",
                    help="allow replacing existing files (never implied)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -145,6 +147,7 @@ def _need_plot(args):
     """Fail before any work when --plot is asked for and matplotlib is missing."""
     if getattr(args, "plot", None):
         plots._pyplot()
+        render_extra()
 
 
 def _failed(args, rec):
@@ -160,7 +163,8 @@ def _finish(args, rec, plot):
     if args.report:
         _write_json({"version": __version__, "files": [rec]}, args.report)
     if args.plot:
-        getattr(plots, plot)(rec, args.plot, overwrite=args.overwrite)
+        extra = {"hide": args.hide} if getattr(args, "hide", None) is not None else {}
+        getattr(plots, plot)(rec, args.plot, overwrite=args.overwrite, **extra)
     return 0
 
 
@@ -393,6 +397,9 @@ def build_parser():
                    help="label of everything beyond the grid (default -1)")
     p.add_argument("--split-dir", default=None, metavar="DIR",
                    help="also write every region's closed surface into DIR")
+    p.add_argument("--hide", type=int, nargs="+", default=None, metavar="LABEL",
+                   help="--plot: labels not to draw (default: the background, the region "
+                        "that covers most of the outer box)")
     _add_smoothing_options(p)
     p.set_defaults(func=_cmd_labels)
 

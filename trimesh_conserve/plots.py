@@ -1,10 +1,12 @@
 """
-Pictures for the command line (``--plot FILE.png``; needs matplotlib).
+Pictures for the command line (``--plot FILE.png``; the ``plot`` extra: matplotlib
+for the charts, VTK for the renderings of :mod:`trimesh_conserve.render`).
 
-* a curve: before and after drawn over each other;
-* a surface: the per-sweep history (volume drift, largest move and roughness) and a
-  before/after rendering of the mesh;
-* a batch: drift and time per file.
+* a drawing: its loops filled, before and after;
+* a mesh: the per-sweep history (drift, largest move and roughness) beside a real
+  rendering of every face before and after, with a close-up of what moved most;
+* a mesh with regions: coloured per region, the background hidden, cut away;
+* a batch: drift and time per file, and a sheet of thumbnails of the results.
 """
 
 import io
@@ -16,7 +18,8 @@ import trimesh
 from .adapters import PathAdapter
 from .atomic import check_output, write_bytes_atomic
 from .io import load_geometry
-from .regions import load_regions
+from .regions import interfaces_from_labels, load_labels, load_regions
+from .render import render, render_regions
 
 __all__ = ["plot_file", "plot_batch"]
 
@@ -39,62 +42,35 @@ def _save(fig, path, overwrite):
     write_bytes_atomic(buf.getvalue(), path)
 
 
-def _equal_axes(ax, v):
-    """The same scale on the three axes, around the points ``v``; no axes drawn."""
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    c, r = (lo + hi) / 2, (hi - lo).max() / 2
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
+def _curve_panel(ax, geom, title, colour):
+    """Closed loops filled (holes left open: the nonzero rule with their orientation),
+    open curves drawn."""
+    from matplotlib.patches import PathPatch  # matplotlib is an extra, as in _pyplot
+    from matplotlib.path import Path  # (the same extra)
+
+    c = PathAdapter(geom).curves
+    verts, codes = [], []
+    for k in range(c.n_curves):
+        p = c.points[c.offsets[k]:c.offsets[k + 1]]
+        if c.closed[k]:
+            verts += [*p, p[0]]
+            codes += [Path.MOVETO] + [Path.LINETO] * (len(p) - 1) + [Path.CLOSEPOLY]
+        else:
+            ax.plot(p[:, 0], p[:, 1], color=colour, lw=1.4)
+    if verts:
+        ax.add_patch(PathPatch(Path(np.asarray(verts), codes), facecolor=colour, alpha=0.45,
+                               edgecolor=colour, lw=1.0))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_title(title)
     ax.set_axis_off()
 
 
-def _render(ax, mesh, title, max_faces=20000):
-    v = np.asarray(mesh.vertices)
-    f = np.asarray(mesh.faces)
-    if len(f) > max_faces:
-        f = f[np.linspace(0, len(f) - 1, max_faces).astype(int)]
-    normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
-    light = np.array([0.4, 0.3, 0.87])
-    shade = 0.35 + 0.65 * np.clip(normals @ light, 0, 1)
-    coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f, linewidth=0,
-                           antialiased=False)
-    coll.set_facecolor(np.column_stack((0.55 * shade, 0.65 * shade, 0.85 * shade,
-                                        np.ones_like(shade))))
-    _equal_axes(ax, v)
-    ax.set_title(title)
-
-
-def plot_file(record, path, overwrite=False):
-    """Picture of one smoothed file, from its report record."""
-    plt = _pyplot()
-    before = load_geometry(record["input"])
-    after = load_geometry(record["output"])
-    if record.get("kind") == "curve":
-        fig, ax = plt.subplots(figsize=(7, 7))
-        for geom, style, label in ((before, dict(color="0.6", lw=1.0), "before"),
-                                   (after, dict(color="C0", lw=1.4), "after")):
-            c = PathAdapter(geom).curves
-            for k in range(c.n_curves):
-                p = c.points[c.offsets[k]:c.offsets[k + 1]]
-                if c.closed[k]:
-                    p = np.vstack((p, p[:1]))
-                ax.plot(p[:, 0], p[:, 1], label=label if k == 0 else None, **style)
-        ax.set_aspect("equal")
-        ax.legend()
-        ax.set_title(f"{record['method']}, {record['sweeps_done']} sweeps: area "
-                     f"{record['before']:.6g} -> {record['after']:.6g} "
-                     f"(drift {record['drift']:.1e})")
-        _save(fig, path, overwrite)
-        plt.close(fig)
-        return path
+def _history(ax1, record):
     hist = record.get("history") or []
-    fig = plt.figure(figsize=(13, 4.5))
-    ax1 = fig.add_subplot(1, 3, 1)
     sweeps = [h["sweep"] for h in hist]
     drift = [max(h["drift"], 1e-17) for h in hist]
-    ax1.semilogy(sweeps, drift, "o-", color="C0", label="volume drift")
+    ax1.semilogy(sweeps, drift, "o-", color="C0", label="drift")
     ax1.semilogy(sweeps, [max(h["max_move"], 1e-17) for h in hist], "s-", color="C1",
                  label="largest move")
     ax1.set_xlabel("sweep")
@@ -107,32 +83,117 @@ def plot_file(record, path, overwrite=False):
         ax2.set_ylabel("mean dihedral angle (deg)")
         l2, lab2 = ax2.get_legend_handles_labels()
         lines, labels = lines + l2, labels + lab2
-    ax1.legend(lines, labels, loc="upper right")
-    ax1.set_title(f"{record['method']}: roughness {record['roughness_before']:.2f} -> "
-                  f"{record['roughness_after']:.2f} deg")
+    if lines:
+        ax1.legend(lines, labels, loc="upper right")
+
+
+def _caption(record):
+    parts = [record.get("method") or "not smoothed", f"{record.get('sweeps_done', 0)} sweeps",
+             f"drift {record.get('drift', 0.0):.1e}"]
+    if record.get("roughness_before") is not None:
+        parts.append(f"roughness {record['roughness_before']:.2f} -> "
+                     f"{record['roughness_after']:.2f} deg")
+    return ", ".join(parts)
+
+
+def plot_file(record, path, overwrite=False):
+    """
+    Picture of one smoothed file, from its report record: a mesh rendered before and
+    after from one camera with a close-up of the patch that moved most (VTK), beside
+    the per-sweep history; a drawing's loops filled, before and after.
+    """
+    plt = _pyplot()
+    before = load_geometry(record["input"])
+    after = load_geometry(record["output"])
+    check_output(path, overwrite=overwrite)
+    if record.get("kind") == "curve":
+        fig, (a, b) = plt.subplots(1, 2, figsize=(13, 6.5))
+        _curve_panel(a, before, f"before: area {record['before']:.6g}", "0.45")
+        _curve_panel(b, after, f"after: area {record['after']:.6g}", "C0")
+        fig.suptitle(_caption(record))
+        _save(fig, path, overwrite)
+        plt.close(fig)
+        return path
     if isinstance(before, trimesh.Scene):  # drawn as one mesh in world coordinates
         before, after = before.to_mesh(), after.to_mesh()
-    _render(fig.add_subplot(1, 3, 2, projection="3d"), before, "before")
-    _render(fig.add_subplot(1, 3, 3, projection="3d"), after, "after")
+    image = render(after, before=before if len(before.vertices) == len(after.vertices)
+                   else None, captions=("before", "after: " + _caption(record)))
+    fig = plt.figure(figsize=(20, 9.5))
+    grid = fig.add_gridspec(1, 2, width_ratios=(1, 2.4))
+    _history(fig.add_subplot(grid[0, 0]), record)
+    ax = fig.add_subplot(grid[0, 1])
+    ax.imshow(image)
+    ax.set_axis_off()
+    fig.suptitle(_caption(record))
     _save(fig, path, overwrite)
     plt.close(fig)
     return path
 
 
+#: the most thumbnails on a batch sheet
+MAX_THUMBNAILS = 50
+
+
+def thumbnail(record, size=(320, 260)):
+    """A small rendering of one result of a batch record, or None (drawings)."""
+    if record.get("kind") == "labels":
+        mesh, regions = load_regions(record["output"])
+        return render_regions(mesh, regions, outside=record.get("outside", -1), size=size,
+                              triple_lines=False)
+    if record.get("kind") in ("surface", "scene"):
+        geom = load_geometry(record["output"])
+        if isinstance(geom, trimesh.Scene):
+            geom = geom.to_mesh()
+        return render(geom, size=size)
+    return None
+
+
+def _sheet(images, columns=10):
+    h, w = images[0].shape[:2]
+    rows = -(-len(images) // columns)
+    cols = min(columns, len(images))
+    out = np.full((rows * h, cols * w, 3), 255, dtype=np.uint8)
+    for k, im in enumerate(images):
+        r, c = divmod(k, cols)
+        out[r * h:(r + 1) * h, c * w:(c + 1) * w] = im
+    return out
+
+
 def plot_batch(report, path, overwrite=False):
-    """Drift and time per file of a batch report."""
+    """Drift and time per file of a batch report, and a sheet of thumbnails of the
+    results (at most :data:`MAX_THUMBNAILS`)."""
     plt = _pyplot()
+    check_output(path, overwrite=overwrite)
     files = [r for r in report["files"] if r["status"] == "ok"]
     names = [os.path.basename(r["input"]) for r in files]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, max(3, 0.25 * len(files) + 1.5)))
+    thumbs, captions = [], []
+    for r in files[:MAX_THUMBNAILS]:
+        im = thumbnail(r)
+        if im is not None:
+            thumbs.append(im)
+            captions.append(os.path.basename(r["output"]))
+    chart_h = max(3, 0.25 * len(files) + 1.5)
+    sheet = _sheet(thumbs) if thumbs else None
+    sheet_h = 0 if sheet is None else 12 * sheet.shape[0] / sheet.shape[1]
+    fig = plt.figure(figsize=(12, chart_h + sheet_h))
+    grid = fig.add_gridspec(2 if sheet is not None else 1, 2,
+                            height_ratios=(chart_h, sheet_h) if sheet is not None else None)
+    a, b = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     y = np.arange(len(files))
     a.barh(y, [max(r["drift"], 1e-17) for r in files], color="C0")
     a.set_xscale("log")
     a.set_yticks(y, names)
     a.set_xlabel("relative drift of the conserved quantity")
-    b.barh(y, [r["seconds"] for r in files], color="C1")
+    b.barh(y, [r["seconds"] or 0.0 for r in files], color="C1")
     b.set_yticks(y, [""] * len(y))
     b.set_xlabel("seconds")
+    if sheet is not None:
+        ax = fig.add_subplot(grid[1, :])
+        ax.imshow(sheet)
+        ax.set_axis_off()
+        more = f" (the first {MAX_THUMBNAILS})" if len(files) > MAX_THUMBNAILS else ""
+        ax.set_title(f"the results{more}: " + ", ".join(captions[:6])
+                     + (", ..." if len(captions) > 6 else ""), fontsize=9)
     fig.suptitle(f"{report['succeeded']} ok, {report['failed']} failed, "
                  f"{report['skipped']} skipped, {report['seconds']:.1f} s")
     _save(fig, path, overwrite)
@@ -140,32 +201,27 @@ def plot_batch(report, path, overwrite=False):
     return path
 
 
-def plot_regions(record, path, overwrite=False, max_faces=40000):
-    """Picture of a mesh with regions (from a ``labels`` record), coloured by region."""
-    plt = _pyplot()
+def plot_regions(record, path, overwrite=False, hide=None):
+    """
+    Picture of a mesh with regions (from a ``labels`` record): the staircase before
+    and the smoothed mesh after, from one camera, every region in its colour, the
+    background hidden, an octant cut away and the triple lines drawn (VTK).
+    """
+    check_output(path, overwrite=overwrite)
     mesh, regions = load_regions(record["output"])
     outside = record.get("outside", -1)
-    # colour each face by the region it bounds, the non-outside one on the box
-    owner = np.where(regions[:, 1] != outside, regions[:, 1], regions[:, 0])
-    f = np.asarray(mesh.faces)
-    keep = np.arange(len(f))
-    if len(f) > max_faces:
-        keep = np.linspace(0, len(f) - 1, max_faces).astype(int)
-    v = np.asarray(mesh.vertices)
-    labels, index = np.unique(owner, return_inverse=True)
-    cmap = plt.get_cmap("tab20")
-    colours = cmap(index[keep] % 20)
-    n = np.cross(v[f[keep, 1]] - v[f[keep, 0]], v[f[keep, 2]] - v[f[keep, 0]])
-    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-    shade = 0.45 + 0.55 * np.abs(n @ np.array([0.4, 0.3, 0.87]))
-    colours[:, :3] = np.clip(colours[:, :3] * shade[:, None], 0.0, 1.0)
-    fig = plt.figure(figsize=(7, 7))
-    ax = fig.add_subplot(projection="3d")
-    coll = ax.plot_trisurf(v[:, 0], v[:, 1], v[:, 2], triangles=f[keep], linewidth=0,
-                           antialiased=False)
-    coll.set_facecolor(colours)
-    _equal_axes(ax, v)
-    ax.set_title(f"{len(labels)} regions, {len(f)} faces; worst volume drift "
-                 f"{record['drift']:.1e}")
-    _save(fig, path, overwrite)
-    plt.close(fig)
+    before = None
+    if record.get("sweeps_done"):
+        labels, affine = load_labels(record["input"], affine=True)
+        if record.get("affine") is not None:
+            affine = np.asarray(record["affine"])
+        stairs, stair_regions = interfaces_from_labels(labels, affine=affine, outside=outside)
+        if np.array_equal(stair_regions, regions):
+            before = stairs
+    caption = (f"{record['n_regions']} regions, {len(mesh.faces)} faces; "
+               + _caption(record))
+    render_regions(mesh, regions, path, before=before, outside=outside, hide=hide,
+                   captions=(("before: the voxel staircase", "after: " + caption)
+                             if before is not None else (caption,)),
+                   overwrite=overwrite)
+    return path
