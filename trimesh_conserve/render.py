@@ -41,7 +41,7 @@ def _vtk():
         import vtkmodules.vtkRenderingOpenGL2  # noqa: F401  (the rendering backend)
         import vtkmodules.vtkRenderingFreeType  # noqa: F401  (text)
         import vtkmodules.vtkInteractionStyle  # noqa: F401  (needed by the window)
-        import vtk
+        import vtk  # (the same extra)
     except ImportError as exc:
         raise ValueError("rendering needs VTK: pip install 'trimesh-conserve[plot]'") from exc
     return vtk, numpy_support
