@@ -237,19 +237,23 @@ def render(mesh, path=None, *, before=None, captions=None, size=None, closeup=Tr
         "", "after"))[1])] if pair else [(after_v, (captions or ("", ""))[-1])]
     top = 0.0 if rows == 1 else 0.5
     camera = None
-    for k, (v, caption) in enumerate(panels):
+    data = [_polydata(v, faces) for v, _ in panels]  # one copy each, for both rows
+    for k, (_, caption) in enumerate(panels):
         r = _renderer(window, (k / cols, top, (k + 1) / cols, 1.0), camera)
-        r.AddActor(_actor(_polydata(v, faces)))
+        r.AddActor(_actor(data[k]))
         if camera is None:
             camera = _view(r, centre, radius)
         if caption:
             _text(r, caption)
     if rows == 2:
         c, rad, direction = _closeup(before_v, after_v, faces)
+        # only the faces near the patch: the close-ups cost next to nothing
+        near = np.linalg.norm(after_v - c, axis=1) < 4 * rad
+        patch = faces[near[faces].any(axis=1)]
         cam = None
         for k, (v, _) in enumerate(panels):
             r = _renderer(window, (k / cols, 0.0, (k + 1) / cols, 0.5), cam)
-            r.AddActor(_actor(_polydata(v, faces)))
+            r.AddActor(_actor(_polydata(v, patch)))
             if cam is None:
                 cam = _view(r, c, rad, direction)
             _text(r, f"close-up, {('before', 'after')[k]}: the patch that moved most")
