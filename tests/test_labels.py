@@ -249,7 +249,8 @@ def test_label_readers(tmp_path):
     got, spacing, origin = load_labels(tmp_path / "d.nii.gz")
     assert np.array_equal(got, labels)
     np.testing.assert_allclose(spacing, [0.5, 0.25, 2.0])
-    np.testing.assert_allclose(origin, [10, 20, 30])
+    # the header's origin is the centre of voxel 0; `origin` is its corner
+    np.testing.assert_allclose(origin, [10 - 0.25, 20 - 0.125, 30 - 1.0])
     nrrd = pytest.importorskip("nrrd")
     nrrd.write(str(tmp_path / "e.nrrd"), labels, {"spacings": [0.5, 1.0, 1.5]})
     got, spacing, _ = load_labels(tmp_path / "e.nrrd")
