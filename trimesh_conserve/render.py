@@ -194,7 +194,8 @@ def _closeup(before, after, faces):
     n = np.cross(after[f[:, 1]] - after[f[:, 0]], after[f[:, 2]] - after[f[:, 0]]).sum(axis=0)
     norm = np.linalg.norm(n)
     direction = n / norm if norm > 0 else np.array([1.0, 0.7, 0.9])
-    return after[i], 14 * edge, direction + 0.3 * np.array([0.3, 0.2, 0.4])
+    size = np.linalg.norm(after.max(axis=0) - after.min(axis=0)) / 2.0
+    return after[i], min(14 * edge, 0.3 * size), direction + 0.3 * np.array([0.3, 0.2, 0.4])
 
 
 def render(mesh, path=None, *, before=None, captions=None, size=None, closeup=True,
