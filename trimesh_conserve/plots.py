@@ -176,7 +176,7 @@ def plot_batch(report, path, overwrite=False):
     sheet = _sheet(thumbs) if thumbs else None
     sheet_h = 0 if sheet is None else 12 * sheet.shape[0] / sheet.shape[1]
     fig = plt.figure(figsize=(12, chart_h + sheet_h))
-    grid = fig.add_gridspec(2 if sheet is not None else 1, 2,
+    grid = fig.add_gridspec(2 if sheet is not None else 1, 2, hspace=0.35,
                             height_ratios=(chart_h, sheet_h) if sheet is not None else None)
     a, b = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     y = np.arange(len(files))
