@@ -33,6 +33,20 @@ CASES = {
 }
 
 
+# the text of a picture that only some builds can draw (its .rst is written with it)
+TEXTS = {
+    "facies": "A geological facies model (250 x 250 x 100 voxels, five facies: long thin "
+              "channel bodies in a background; from the ``channels.vti`` example of pyvista, "
+              "MIT), 5 sweeps: the background facies is hidden, so the channels show with "
+              "their contacts.\n",
+}
+
+
+def _write(out_dir, name, text):
+    with open(os.path.join(out_dir, name + ".rst"), "w") as fh:
+        fh.write(text)
+
+
 def main():
     out_dir = os.path.join(HERE, "gallery")
     os.makedirs(out_dir, exist_ok=True)
@@ -59,12 +73,17 @@ def main():
             png = os.path.join(tmp, name + ".png")
             if not os.path.exists(src):
                 used.append(f"* {name}: not drawn (``{os.path.basename(src)}`` is absent)")
+                if name in TEXTS:
+                    _write(out_dir, name, f"Not drawn in this build: "
+                                          f"``{os.path.basename(src)}`` is absent.\n")
                 continue
             code = cli.main(["labels", src, os.path.join(tmp, name + ".ply"), "--plot", png,
                              "--quiet", *extra])
             if code:
                 raise SystemExit(f"the labels of {src} failed with exit code {code}")
             shutil.copyfile(png, os.path.join(out_dir, name + ".png"))
+            if name in TEXTS:
+                _write(out_dir, name, TEXTS[name] + f"\n.. image:: gallery/{name}.png\n")
             used.append(f"* {name}: ``{os.path.basename(src)}``, ``trimesh-conserve labels`` "
                         f"options ``{' '.join(extra)}``")
     with open(os.path.join(out_dir, "sources.rst"), "w") as fh:
