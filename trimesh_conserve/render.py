@@ -47,20 +47,30 @@ def _vtk():
     return vtk, numpy_support
 
 
-def _polydata(vertices, faces, colours=None):
+def _cells(vertices, cells, k):
+    """vtkPolyData of the points and the cells of ``k`` points each (3: faces, 2: lines)."""
     vtk, ns = _vtk()
     points = vtk.vtkPoints()
     points.SetData(ns.numpy_to_vtk(np.ascontiguousarray(vertices, dtype=np.float64),
                                    deep=True))
-    f = np.ascontiguousarray(faces, dtype=np.int64)
-    cells = vtk.vtkCellArray()
-    offsets = np.arange(0, 3 * len(f) + 1, 3, dtype=np.int64)
-    cells.SetData(ns.numpy_to_vtkIdTypeArray(offsets, deep=True),
-                  ns.numpy_to_vtkIdTypeArray(f.reshape(-1), deep=True))
+    c = np.ascontiguousarray(cells, dtype=np.int64)
+    array = vtk.vtkCellArray()
+    array.SetData(ns.numpy_to_vtkIdTypeArray(np.arange(0, k * len(c) + 1, k, dtype=np.int64),
+                                             deep=True),
+                  ns.numpy_to_vtkIdTypeArray(c.reshape(-1), deep=True))
     pd = vtk.vtkPolyData()
     pd.SetPoints(points)
-    pd.SetPolys(cells)
+    if k == 3:
+        pd.SetPolys(array)
+    else:
+        pd.SetLines(array)
+    return pd
+
+
+def _polydata(vertices, faces, colours=None):
+    pd = _cells(vertices, faces, 3)
     if colours is not None:
+        _, ns = _vtk()
         c = ns.numpy_to_vtk(np.ascontiguousarray(np.round(colours * 255), dtype=np.uint8),
                             deep=True)
         c.SetName("colours")
@@ -69,19 +79,7 @@ def _polydata(vertices, faces, colours=None):
 
 
 def _lines(vertices, edges):
-    vtk, ns = _vtk()
-    points = vtk.vtkPoints()
-    points.SetData(ns.numpy_to_vtk(np.ascontiguousarray(vertices, dtype=np.float64),
-                                   deep=True))
-    e = np.ascontiguousarray(edges, dtype=np.int64)
-    cells = vtk.vtkCellArray()
-    cells.SetData(ns.numpy_to_vtkIdTypeArray(np.arange(0, 2 * len(e) + 1, 2,
-                                                       dtype=np.int64), deep=True),
-                  ns.numpy_to_vtkIdTypeArray(e.reshape(-1), deep=True))
-    pd = vtk.vtkPolyData()
-    pd.SetPoints(points)
-    pd.SetLines(cells)
-    return pd
+    return _cells(vertices, edges, 2)
 
 
 def _actor(pd, colour=_SURFACE, lines=False):
