@@ -43,7 +43,8 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 #: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
 SERIAL_BELOW = 16384
 
-_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "regions")
+_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "rows",
+           "regions")
 #: the layers whose functions a Backend carries
 _SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral", "regions")
 
@@ -123,7 +124,8 @@ def layer(name, backend="auto"):
 
     Parameters
     ----------
-    name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "regions"}
+    name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "rows",
+            "regions"}
     backend : {"auto", "numba", "numpy"}
     """
     if name not in _LAYERS:

@@ -1,66 +1,50 @@
 """
 Compiled sweeps of the multi-region smoothers (:mod:`trimesh_conserve.smoothers.regions`),
-one operation per thread within a batch. The numpy twin is ``regions_numpy.py``:
-both take the same batches and solve the same small systems (singular value
-decompositions of the constraint rows), so they agree to round-off.
+one operation per thread within a batch; the numpy twin is ``regions_numpy.py``. The
+constraint rows and their solves are in ``rows_numba.py``: both twins take the same
+batches and solve the same small systems the same way, so they agree to round-off.
 
 Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
-(``ridx[f] = (front, back)``). Every function writes ``moved``, ``rejected`` and
-``skipped`` per operation.
+(``ridx[f] = (front, back)``); ``vr_off, vr_lab`` list every vertex's real regions
+in increasing order. Every function writes ``moved``, ``rejected`` and ``skipped``
+per operation.
 """
 
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import _cross, _face_edges
+from .guard_numba import _cross
+from .rows_numba import _CHUNKS, _ROWS, _area, _normals, _orthonormalise, _piece, _slot_of
+from .rows_numba import _vertex_rows
 from .surface_numba import _weighted_ring, _tsur_lift
-from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, TINY
+from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep", "region_ranks"]
-
-
-@njit(cache=True, inline="always")
-def _area(P, faces, f):
-    ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
-    return _cross(ux, uy, uz, vx, vy, vz)
-
-
-@njit(cache=True)
-def _slot(labs, count, lab):
-    for k in range(count):
-        if labs[k] == lab:
-            return k, count
-    labs[count] = lab
-    return count, count + 1
-
+           "region_laplacian_sweep"]
 
 @njit(cache=True, inline="always")
-def _at(P, w, i, ni, j, nj):
+def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
     if w == i:
-        return ni[0], ni[1], ni[2]
+        return ix, iy, iz
     if w == j:
-        return nj[0], nj[1], nj[2]
+        return jx, jy, jz
     return P[w, 0], P[w, 1], P[w, 2]
 
 
 @njit(cache=True)
-def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ni, j, nj):
-    """True if a face around v turns past its reference once i -> ni and j -> nj."""
+def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz):
+    """True if a face around v turns past its reference once i and j move to their
+    new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)``."""
     for s in range(vf_off[v], vf_off[v + 1]):
         f = vf_faces[s]
         ox, oy, oz = _area(P, faces, f)
         rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
         if ox * rx + oy * ry + oz * rz <= 0.0:
             continue  # already turned: may unfold
-        x0, y0, z0 = _at(P, faces[f, 0], i, ni, j, nj)
-        x1, y1, z1 = _at(P, faces[f, 1], i, ni, j, nj)
-        x2, y2, z2 = _at(P, faces[f, 2], i, ni, j, nj)
-        ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
-        vx, vy, vz = x2 - x0, y2 - y0, z2 - z0
-        ax = uy * vz - uz * vy
-        ay = uz * vx - ux * vz
-        az = ux * vy - uy * vx
+        x0, y0, z0 = _at(P, faces[f, 0], i, ix, iy, iz, j, jx, jy, jz)
+        x1, y1, z1 = _at(P, faces[f, 1], i, ix, iy, iz, j, jx, jy, jz)
+        x2, y2, z2 = _at(P, faces[f, 2], i, ix, iy, iz, j, jx, jy, jz)
+        ax, ay, az = _cross(x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0)
         norm = np.sqrt(ox * ox + oy * oy + oz * oz)
         if ax * rx + ay * ry + az * rz <= TINY * norm:
             return True
@@ -68,66 +52,20 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ni, j, nj):
 
 
 @njit(cache=True)
-def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved, rejected):
+def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y, d1z, d2x, d2y,
+               d2z, t, moved, rejected):
     """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
-    n1v = P[i] + d1
-    n2v = P[j] + d2
-    if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, n1v, j, n2v)
-                  or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, n1v, j, n2v)):
+    ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
+    jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
+    if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz)
+                  or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
+                            jz)):
         rejected[t] = 1
         return
-    P[i] = n1v
-    P[j] = n2v
-    moved[t] = max(np.sqrt((d1 * d1).sum()), np.sqrt((d2 * d2).sum()))
-
-
-@njit(cache=True, inline="always")
-def _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box):
-    """
-    (count + 3, 3) unit constraint rows of vertex v: its regions' N_R (in order of
-    first appearance), then its box planes. A region normal no larger than ``TINY``
-    times the summed lengths of the vertex's face area vectors is round-off of terms
-    that cancel: no constraint, a zero row (as in the numpy twin).
-    """
-    labs = np.full(KMAX, -1, dtype=np.int64)
-    N = np.zeros((KMAX, 3))
-    count = 0
-    asum = 0.0
-    for s in range(vf_off[v], vf_off[v + 1]):
-        f = vf_faces[s]
-        ax, ay, az = _area(P, faces, f)
-        asum += np.sqrt(ax * ax + ay * ay + az * az)
-        for side in range(2):
-            lab = ridx[f, side]
-            if lab == L:
-                continue
-            k, count = _slot(labs, count, lab)
-            sign = 1.0 if side == 1 else -1.0
-            N[k, 0] += sign * ax
-            N[k, 1] += sign * ay
-            N[k, 2] += sign * az
-    M = np.zeros((count + 3, 3))
-    for k in range(count):
-        nk = np.sqrt(N[k, 0] ** 2 + N[k, 1] ** 2 + N[k, 2] ** 2)
-        if nk > TINY * asum:
-            M[k] = N[k] / nk
-    for a in range(3):
-        if box[v, a]:
-            M[count + a, a] = 1.0
-    return M
-
-
-@njit(cache=True, parallel=True)
-def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, rtol, rank):
-    """The numerical rank of every vertex's constraints (``rank``, written)."""
-    for v in prange(len(P)):
-        M = _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box)
-        sv = np.linalg.svd(M, compute_uv=False)
-        r = 0
-        for k in range(len(sv)):
-            if sv[k] > rtol * max(sv[0], 1e-300):
-                r += 1
-        rank[v] = r
+    P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz
+    P[j, 0], P[j, 1], P[j, 2] = jx, jy, jz
+    moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                   np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
 
 
 @njit(cache=True)
@@ -159,57 +97,81 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
     return sx / total, sy / total, sz / total
 
 
+@njit(cache=True)
+def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
+             face_ref, vr_off, vr_lab, relax, weighted, rtol, guard, moved, rejected, skipped,
+             S):
+    """The node operation t of vertex v: a move in the null space of its constraints."""
+    q0 = _ROWS - 4
+    moved[t] = 0.0
+    rejected[t] = 0
+    skipped[t] = 0
+    count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
+                            rtol)
+    # the rank must be the set-up's: what the move keeps is what it was planned for
+    if r != rank[v] or r >= 3:
+        skipped[t] = 1
+        return
+    tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
+    dx = relax * (tx - P[v, 0])
+    dy = relax * (ty - P[v, 1])
+    dz = relax * (tz - P[v, 2])
+    sn = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if r == 1:  # the plane orthogonal to the kept row
+        p = dx * S[q0, 0] + dy * S[q0, 1] + dz * S[q0, 2]
+        dx -= p * S[q0, 0]
+        dy -= p * S[q0, 1]
+        dz -= p * S[q0, 2]
+    elif r == 2:  # the line along the cross product of the kept rows (accurate in every
+        k0 = _ROWS - 7  # component, also where the rows are nearly parallel)
+        tx, ty, tz = _cross(S[k0, 0], S[k0, 1], S[k0, 2], S[k0 + 1, 0], S[k0 + 1, 1],
+                            S[k0 + 1, 2])
+        tn = np.sqrt(tx * tx + ty * ty + tz * tz)
+        tx, ty, tz = tx / tn, ty / tn, tz / tn
+        p = dx * tx + dy * ty + dz * tz
+        dx, dy, dz = p * tx, p * ty, p * tz
+    if box[v, 0]:
+        dx = 0.0
+    if box[v, 1]:
+        dy = 0.0
+    if box[v, 2]:
+        dz = 0.0
+    # exact for every constraint, whatever the rank cut kept: a row that the move does
+    # not keep (a nearly dependent constraint) skips it; allowed is the round-off of
+    # the projection of the step s
+    dn = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if dn <= TINY * sn:
+        return  # the target is where the constraints allow no move: nothing to do
+    allowed = EXACT_RTOL * dn + ROUNDOFF * sn
+    for k in range(count):
+        if abs(S[k, 0] * dx + S[k, 1] * dy + S[k, 2] * dz) > allowed:
+            skipped[t] = 1
+            return
+    if not np.isfinite(dx + dy + dz):
+        skipped[t] = 1
+        return
+    nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
+    if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, nx, ny, nz, -1, nx, ny,
+                        nz):
+        rejected[t] = 1
+        return
+    P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
+    moved[t] = dn
+
+
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, relax, weighted, rtol, guard, moved,
-                      rejected, skipped):
+                      box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
+                      guard, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
+    scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
-        for t in prange(offsets[bt], offsets[bt + 1]):
-            v = order[t]
-            moved[t] = 0.0
-            rejected[t] = 0
-            skipped[t] = 0
-            M = _constraints(P, v, faces, ridx, L, vf_off, vf_faces, box)
-            _, sv, vt = np.linalg.svd(M, full_matrices=False)
-            r = rank[v]
-            if r >= 3 or sv[min(r, 2)] > rtol * max(sv[0], 1e-300):
-                skipped[t] = 1
-                continue
-            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
-            sx = relax * (tx - P[v, 0])
-            sy = relax * (ty - P[v, 1])
-            sz = relax * (tz - P[v, 2])
-            dx = dy = dz = 0.0
-            for j in range(r, 3):
-                dot = sx * vt[j, 0] + sy * vt[j, 1] + sz * vt[j, 2]
-                dx += dot * vt[j, 0]
-                dy += dot * vt[j, 1]
-                dz += dot * vt[j, 2]
-            if box[v, 0]:
-                dx = 0.0
-            if box[v, 1]:
-                dy = 0.0
-            if box[v, 2]:
-                dz = 0.0
-            # exact for every constraint, whatever the rank cut kept: a row that the
-            # move does not keep (a nearly dependent constraint) skips it
-            dn = np.sqrt(dx * dx + dy * dy + dz * dz)
-            kept = True
-            for k in range(M.shape[0]):
-                if abs(M[k, 0] * dx + M[k, 1] * dy + M[k, 2] * dz) > EXACT_RTOL * dn:
-                    kept = False
-            if not kept or not np.isfinite(dx + dy + dz):
-                skipped[t] = 1
-                continue
-            new = np.array([P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz])
-            if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, new, -1, new):
-                rejected[t] = 1
-                continue
-            P[v, 0] = new[0]
-            P[v, 1] = new[1]
-            P[v, 2] = new[2]
-            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+        for c in prange(_CHUNKS):
+            start, stop = _piece(offsets[bt], offsets[bt + 1], c)
+            for t in range(start, stop):
+                _node_op(P, t, order[t], faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                         box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
+                         guard, moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)
@@ -235,150 +197,216 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
             moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(cache=True)
+def _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S):
+    """
+    ``N_R(x1)`` (rows ``0 ..`` of S) and ``N_R(x2)`` (rows ``KMAX ..``) of edge (i, j),
+    and ``w_R`` with the summed ``|y_f|`` of its terms (columns 3-5 and 7 of x1's
+    rows): the regions of the faces holding both ends are regions of both.
+    """
+    ci, _ = _normals(P, i, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
+    cj, _ = _normals(P, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, KMAX)
+    lo, hi = vr_off[i], vr_off[i + 1]
+    for s in range(vf_off[i], vf_off[i + 1]):
+        f = vf_faces[s]
+        sf = 0.0
+        y = -1
+        for c in range(3):
+            if faces[f, c] == i:
+                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
+            elif faces[f, c] != j:
+                y = faces[f, c]
+        if not (faces[f, 0] == j or faces[f, 1] == j or faces[f, 2] == j):
+            continue
+        ylen = np.sqrt(P[y, 0] ** 2 + P[y, 1] ** 2 + P[y, 2] ** 2)
+        for side in range(2):
+            lab = ridx[f, side]
+            if lab == L:
+                continue
+            k = _slot_of(vr_lab, lo, hi, lab)
+            sign = sf if side == 1 else -sf
+            S[k, 3] += sign * P[y, 0]
+            S[k, 4] += sign * P[y, 1]
+            S[k, 5] += sign * P[y, 2]
+            S[k, 7] += ylen
+    return ci, cj
+
+
+@njit(cache=True)
+def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+               line_nb, vr_off, vr_lab, relax, weighted, rtol, S):
+    """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
+    that keeps every region and box plane. Returns (ok, d1, d2)."""
+    s1x = s1y = s1z = s2x = s2y = s2z = 0.0
+    if triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
+        x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
+        x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
+        s1x = (2.0 * P[x0, 0] + P[x3, 0]) / 3.0 - P[i, 0]
+        s1y = (2.0 * P[x0, 1] + P[x3, 1]) / 3.0 - P[i, 1]
+        s1z = (2.0 * P[x0, 2] + P[x3, 2]) / 3.0 - P[i, 2]
+        s2x = (P[x0, 0] + 2.0 * P[x3, 0]) / 3.0 - P[j, 0]
+        s2y = (P[x0, 1] + 2.0 * P[x3, 1]) / 3.0 - P[j, 1]
+        s2z = (P[x0, 2] + 2.0 * P[x3, 2]) / 3.0 - P[j, 2]
+    else:  # joint Laplacian targets (thesis eq. 4.3-4.4)
+        W1, a1, b1, c1, w = _ring(P, i, vv_off, vv_idx, weighted, j)
+        W2, a2, b2, c2, _ = _ring(P, j, vv_off, vv_idx, weighted, i)
+        den = W1 * W2 - w * w
+        if den > TINY * W1 * W2:  # else an almost collapsed edge: no target
+            x1x = (W2 * a1 + w * a2) / den
+            x1y = (W2 * b1 + w * b2) / den
+            x1z = (W2 * c1 + w * c2) / den
+            s1x, s1y, s1z = x1x - P[i, 0], x1y - P[i, 1], x1z - P[i, 2]
+            s2x = (a2 + w * x1x) / W2 - P[j, 0]
+            s2y = (b2 + w * x1y) / W2 - P[j, 1]
+            s2z = (c2 + w * x1z) / W2 - P[j, 2]
+    s1x = 0.0 if box[i, 0] else relax * s1x
+    s1y = 0.0 if box[i, 1] else relax * s1y
+    s1z = 0.0 if box[i, 2] else relax * s1z
+    s2x = 0.0 if box[j, 0] else relax * s2x
+    s2y = 0.0 if box[j, 1] else relax * s2y
+    s2z = 0.0 if box[j, 2] else relax * s2z
+    ci, cj = _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S)
+    dsx, dsy, dsz = s1x - s2x, s1y - s2y, s1z - s2z
+    crx, cry, crz = _cross(s1x, s1y, s1z, s2x, s2y, s2z)
+    dsn = np.sqrt(dsx * dsx + dsy * dsy + dsz * dsz)
+    s1n = np.sqrt(s1x * s1x + s1y * s1y + s1z * s1z)
+    s2n = np.sqrt(s2x * s2x + s2y * s2y + s2z * s2z)
+    crn = np.sqrt(crx * crx + cry * cry + crz * crz)
+    # the rows c . A_R = g_R of the regions of both ends, in label order (a merge of
+    # the two sorted lists), into rows R0 .. of S (A in 0-2, g in 3)
+    R0 = 2 * KMAX
+    q0 = _ROWS - 4
+    li, lj = vr_off[i], vr_off[j]
+    a = b = 0
+    n = 0
+    lost = False
+    while a < ci or b < cj:
+        la = vr_lab[li + a] if a < ci else L + 1
+        lb = vr_lab[lj + b] if b < cj else L + 1
+        ax = ay = az = g = 0.0
+        asum = ysum = 0.0
+        n1 = n2 = nw = 0.0
+        if la <= lb:
+            wx, wy, wz = S[a, 3], S[a, 4], S[a, 5]
+            ux, uy, uz = _cross(wx, wy, wz, dsx, dsy, dsz)
+            ax += S[a, 0] + ux
+            ay += S[a, 1] + uy
+            az += S[a, 2] + uz
+            g -= (s1x * S[a, 0] + s1y * S[a, 1] + s1z * S[a, 2]
+                  + crx * wx + cry * wy + crz * wz)
+            asum += S[a, 6]
+            ysum += S[a, 7]
+            n1 = np.sqrt(S[a, 0] ** 2 + S[a, 1] ** 2 + S[a, 2] ** 2)
+            nw = np.sqrt(wx * wx + wy * wy + wz * wz)
+            a += 1
+        if lb <= la:
+            k = KMAX + b
+            ax += S[k, 0]
+            ay += S[k, 1]
+            az += S[k, 2]
+            g -= s2x * S[k, 0] + s2y * S[k, 1] + s2z * S[k, 2]
+            asum += S[k, 6]
+            n2 = np.sqrt(S[k, 0] ** 2 + S[k, 1] ** 2 + S[k, 2] ** 2)
+            b += 1
+        # scale-free rows (unit, like the box rows); a row that is round-off of its
+        # terms is no constraint, if its g is round-off too
+        na = np.sqrt(ax * ax + ay * ay + az * az)
+        if na > TINY * (asum + ysum * dsn):
+            S[R0 + n, 0] = ax / na
+            S[R0 + n, 1] = ay / na
+            S[R0 + n, 2] = az / na
+            S[R0 + n, 3] = g / na
+        else:
+            S[R0 + n, 0] = S[R0 + n, 1] = S[R0 + n, 2] = S[R0 + n, 3] = 0.0
+            if abs(g) > RESIDUAL_RTOL * (s1n * n1 + s2n * n2 + crn * nw):
+                lost = True
+        n += 1
+    for end in range(2):
+        v = i if end == 0 else j
+        for c in range(3):
+            if box[v, c]:
+                S[R0 + n, 0] = 1.0 if c == 0 else 0.0
+                S[R0 + n, 1] = 1.0 if c == 1 else 0.0
+                S[R0 + n, 2] = 1.0 if c == 2 else 0.0
+                S[R0 + n, 3] = 0.0
+                n += 1
+    r = 0
+    k0 = _ROWS - 7
+    for m in range(R0, R0 + n):
+        before = r
+        r = _orthonormalise(S, q0, r, S[m, 0], S[m, 1], S[m, 2], S[m, 3], rtol)
+        if r > before and before < 3:  # keep the row itself too
+            for c in range(4):
+                S[k0 + before, c] = S[m, c]
+    cx = cy = cz = 0.0
+    if r == 1:
+        cx, cy, cz = S[k0, 3] * S[k0, 0], S[k0, 3] * S[k0, 1], S[k0, 3] * S[k0, 2]
+    elif r == 2:
+        # the least-norm solution of a . c = ga, b . c = gb by cross products:
+        # c = (ga b x t + gb t x a) / |t|^2, t = a x b (accurate in every component)
+        ax, ay, az, ga = S[k0, 0], S[k0, 1], S[k0, 2], S[k0, 3]
+        bx, by, bz, gb = S[k0 + 1, 0], S[k0 + 1, 1], S[k0 + 1, 2], S[k0 + 1, 3]
+        tx, ty, tz = _cross(ax, ay, az, bx, by, bz)
+        t2 = tx * tx + ty * ty + tz * tz
+        ux, uy, uz = _cross(bx, by, bz, tx, ty, tz)
+        wx, wy, wz = _cross(tx, ty, tz, ax, ay, az)
+        cx = (ga * ux + gb * wx) / t2
+        cy = (ga * uy + gb * wy) / t2
+        cz = (ga * uz + gb * wz) / t2
+    resid = gmax = cmax = 0.0
+    for m in range(R0, R0 + n):
+        res = S[m, 0] * cx + S[m, 1] * cy + S[m, 2] * cz - S[m, 3]
+        resid = max(resid, abs(res))
+        gmax = max(gmax, abs(S[m, 3]))
+        cmax = max(cmax, np.sqrt(S[m, 0] ** 2 + S[m, 1] ** 2 + S[m, 2] ** 2))
+    # the size of the constraints' terms (g_R may cancel to round-off)
+    size = s1n + s2n + np.sqrt(cx * cx + cy * cy + cz * cz)
+    scale = gmax + cmax * size
+    d1x, d1y, d1z = s1x + cx, s1y + cy, s1z + cz
+    d2x, d2y, d2z = s2x + cx, s2y + cy, s2z + cz
+    if box[i, 0]:
+        d1x = 0.0
+    if box[i, 1]:
+        d1y = 0.0
+    if box[i, 2]:
+        d1z = 0.0
+    if box[j, 0]:
+        d2x = 0.0
+    if box[j, 1]:
+        d2y = 0.0
+    if box[j, 2]:
+        d2z = 0.0
+    ok = not (lost or r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300))
+    ok = ok and np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z)
+    return ok, d1x, d1y, d1z, d2x, d2y, d2z
+
+
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, relax, weighted, rtol, guard,
-                      moved, rejected, skipped):
+                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, relax, weighted,
+                      rtol, guard, moved, rejected, skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
+    scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
-        for t in prange(offsets[bt], offsets[bt + 1]):
-            e = order[t]
-            moved[t] = 0.0
-            rejected[t] = 0
-            skipped[t] = 0
-            i, j = edges[e, 0], edges[e, 1]
-            s1 = np.zeros(3)
-            s2 = np.zeros(3)
-            if triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
-                x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
-                x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
-                for c in range(3):
-                    s1[c] = (2.0 * P[x0, c] + P[x3, c]) / 3.0 - P[i, c]
-                    s2[c] = (P[x0, c] + 2.0 * P[x3, c]) / 3.0 - P[j, c]
-            else:  # joint Laplacian targets (thesis eq. 4.3-4.4)
-                W1, a1, b1, c1, w = _ring(P, i, vv_off, vv_idx, weighted, j)
-                W2, a2, b2, c2, _ = _ring(P, j, vv_off, vv_idx, weighted, i)
-                S1 = np.array([a1, b1, c1])
-                S2 = np.array([a2, b2, c2])
-                den = W1 * W2 - w * w
-                if den > TINY * W1 * W2:  # else an almost collapsed edge: no target
-                    for c in range(3):
-                        x1 = (W2 * S1[c] + w * S2[c]) / den
-                        x2 = (S2[c] + w * x1) / W2
-                        s1[c] = x1 - P[i, c]
-                        s2[c] = x2 - P[j, c]
-            for c in range(3):
-                s1[c] = 0.0 if box[i, c] else relax * s1[c]
-                s2[c] = 0.0 if box[j, c] else relax * s2[c]
-            labs = np.full(KMAX, -1, dtype=np.int64)
-            N1 = np.zeros((KMAX, 3))
-            N2 = np.zeros((KMAX, 3))
-            W = np.zeros((KMAX, 3))
-            asum = np.zeros(KMAX)  # summed |A_f| of the faces of each row
-            ysum = np.zeros(KMAX)  # summed |y_f| of its terms of w
-            count = 0
-            for end in range(2):
-                v = i if end == 0 else j
-                other = j if end == 0 else i
-                for s in range(vf_off[v], vf_off[v + 1]):
-                    f = vf_faces[s]
-                    ax, ay, az = _area(P, faces, f)
-                    alen = np.sqrt(ax * ax + ay * ay + az * az)
-                    has = faces[f, 0] == other or faces[f, 1] == other or faces[f, 2] == other
-                    sf = 0.0
-                    y = -1
-                    if end == 0 and has:
-                        for c in range(3):
-                            if faces[f, c] == i:
-                                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
-                            elif faces[f, c] != j:
-                                y = faces[f, c]
-                    for side in range(2):
-                        lab = ridx[f, side]
-                        if lab == L:
-                            continue
-                        k, count = _slot(labs, count, lab)
-                        sign = 1.0 if side == 1 else -1.0
-                        asum[k] += alen
-                        if end == 0:
-                            N1[k, 0] += sign * ax
-                            N1[k, 1] += sign * ay
-                            N1[k, 2] += sign * az
-                            if y >= 0:
-                                W[k] += sign * sf * P[y]
-                                ysum[k] += np.sqrt((P[y] * P[y]).sum())
-                        else:
-                            N2[k, 0] += sign * ax
-                            N2[k, 1] += sign * ay
-                            N2[k, 2] += sign * az
-            C = np.zeros((count + 6, 3))
-            G = np.zeros(count + 6)
-            ds = s1 - s2
-            cr = np.cross(s1, s2)
-            lost = False
-            dsn = np.sqrt((ds * ds).sum())
-            s1n = np.sqrt((s1 * s1).sum())
-            s2n = np.sqrt((s2 * s2).sum())
-            crn = np.sqrt((cr * cr).sum())
-            for k in range(count):
-                ck = N1[k] + N2[k] + np.cross(W[k], ds)
-                gk = -(s1[0] * N1[k, 0] + s1[1] * N1[k, 1] + s1[2] * N1[k, 2]
-                       + s2[0] * N2[k, 0] + s2[1] * N2[k, 1] + s2[2] * N2[k, 2]
-                       + cr[0] * W[k, 0] + cr[1] * W[k, 1] + cr[2] * W[k, 2])
-                # scale-free rows (unit, like the box rows); a row that is round-off
-                # of its terms is no constraint, if its g is round-off too
-                na = np.sqrt((ck * ck).sum())
-                if na > TINY * (asum[k] + ysum[k] * dsn):
-                    C[k] = ck / na
-                    G[k] = gk / na
-                else:
-                    scale_g = (s1n * np.sqrt((N1[k] * N1[k]).sum())
-                               + s2n * np.sqrt((N2[k] * N2[k]).sum())
-                               + crn * np.sqrt((W[k] * W[k]).sum()))
-                    if abs(gk) > RESIDUAL_RTOL * scale_g:
-                        lost = True
-            for a in range(3):
-                if box[i, a]:
-                    C[count + a, a] = 1.0
-                if box[j, a]:
-                    C[count + 3 + a, a] = 1.0
-            U, sv, vt = np.linalg.svd(C, full_matrices=False)
-            cvec = np.zeros(3)
-            r = 0
-            for k in range(3):
-                if sv[k] > rtol * max(sv[0], 1e-300):
-                    r += 1
-                    coef = 0.0
-                    for m in range(len(G)):
-                        coef += U[m, k] * G[m]
-                    cvec += (coef / sv[k]) * vt[k]
-            resid = 0.0
-            gmax = 0.0
-            cmax = 0.0
-            for m in range(len(G)):
-                res = C[m, 0] * cvec[0] + C[m, 1] * cvec[1] + C[m, 2] * cvec[2] - G[m]
-                resid = max(resid, abs(res))
-                gmax = max(gmax, abs(G[m]))
-                cmax = max(cmax, np.sqrt(C[m, 0] ** 2 + C[m, 1] ** 2 + C[m, 2] ** 2))
-            # the size of the constraints' terms (g_R may cancel to round-off)
-            size = (np.sqrt((s1 * s1).sum()) + np.sqrt((s2 * s2).sum())
-                    + np.sqrt(cvec[0] ** 2 + cvec[1] ** 2 + cvec[2] ** 2))
-            scale = gmax + cmax * size
-            if lost or r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300):
-                skipped[t] = 1
-                continue
-            d1 = s1 + cvec
-            d2 = s2 + cvec
-            for c in range(3):
-                if box[i, c]:
-                    d1[c] = 0.0
-                if box[j, c]:
-                    d2[c] = 0.0
-            if not np.isfinite(d1.sum() + d2.sum()):
-                skipped[t] = 1
-                continue
-            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved,
-                       rejected)
+        for c in prange(_CHUNKS):
+            start, stop = _piece(offsets[bt], offsets[bt + 1], c)
+            for t in range(start, stop):
+                e = order[t]
+                moved[t] = 0.0
+                rejected[t] = 0
+                skipped[t] = 0
+                i, j = edges[e, 0], edges[e, 1]
+                if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
+                    skipped[t] = 1
+                    continue
+                ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
+                    P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                    box, line_nb, vr_off, vr_lab, relax, weighted, rtol, scratch[c])
+                if not ok:
+                    skipped[t] = 1
+                    continue
+                _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y, d1z,
+                           d2x, d2y, d2z, t, moved, rejected)
 
 
 @njit(cache=True, inline="always")
@@ -413,7 +441,5 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             if not ok:
                 skipped[t] = 1
                 continue
-            d1 = np.array([s1 * nx, s1 * ny, s1 * nz])
-            d2 = np.array([s2 * nx, s2 * ny, s2 * nz])
-            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1, d2, t, moved,
-                       rejected)
+            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, s1 * nx, s1 * ny,
+                       s1 * nz, s2 * nx, s2 * ny, s2 * nz, t, moved, rejected)

@@ -1,6 +1,7 @@
 """
 The numpy twin of ``regions_numba.py``: the sweeps of the multi-region smoothers,
-vectorised per batch, with the same functions and signatures.
+vectorised per batch, with the same functions and signatures, and the same small
+solves (``rows_numpy.py``, the twin of ``rows_numba.py``).
 
 Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 (``ridx[f] = (front, back)``). Every function writes ``moved``, ``rejected`` and
@@ -10,66 +11,16 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 import numpy as np
 
 from ..arrays import gather
-from .tolerances import EXACT_RTOL, RESIDUAL_RTOL, TINY
+from .rows_numpy import _area_vectors, _constraints, _orthonormal
+from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep", "region_ranks"]
-
-
-def _area_vectors(P, faces):
-    a = P[faces[:, 0]]
-    return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+           "region_laplacian_sweep"]
 
 
 def _batches(order, offsets):
     for b in range(len(offsets) - 1):
         yield b, order[offsets[b]:offsets[b + 1]]
-
-
-def _max_labels(faces, ridx, L):
-    """The largest number of real regions around one vertex."""
-    corner = faces.reshape(-1)
-    v = np.concatenate((corner, corner))
-    lab = np.concatenate((np.repeat(ridx[:, 0], 3), np.repeat(ridx[:, 1], 3)))
-    keep = lab != L
-    key = np.unique(v[keep].astype(np.int64) * (L + 1) + lab[keep])
-    return int(np.bincount(key // (L + 1)).max(initial=0))
-
-
-def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
-    """
-    (B, k + 3, 3) unit constraint rows of every vertex: its regions' N_R (in label
-    order), then the normals of its box planes; zero rows as padding. A region
-    normal no larger than ``TINY`` times the summed lengths of the vertex's face area
-    vectors is round-off of terms that cancel: no constraint, a zero row (both twins
-    decide this the same way, whatever the order of their sums).
-    """
-    flat, seg, counts = gather(vf_off, V)
-    f = vf_faces[flat]
-    A = _area_vectors(P, faces[f])
-    asum = np.bincount(np.repeat(np.arange(len(V)), counts),
-                       weights=np.linalg.norm(A, axis=1), minlength=len(V))
-    owner = np.repeat(V.astype(np.int64), counts)
-    # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
-    ids = np.concatenate((owner * (L + 1) + ridx[f, 1], owner * (L + 1) + ridx[f, 0]))
-    real = np.concatenate((ridx[f, 1] != L, ridx[f, 0] != L))
-    vals = np.concatenate((A, -A))
-    uniq, local = np.unique(ids[real], return_inverse=True)
-    local = local.reshape(-1)
-    N = np.column_stack([np.bincount(local, weights=vals[real, c], minlength=len(uniq))
-                         for c in range(3)])
-    vert = uniq // (L + 1)
-    row = np.searchsorted(np.sort(V), vert)
-    pos = np.argsort(V)[row]
-    rank_in = np.arange(len(uniq)) - np.searchsorted(vert, vert, side="left")
-    M = np.zeros((len(V), k + 3, 3))
-    norm = np.linalg.norm(N, axis=1)
-    real = norm > TINY * asum[pos]
-    M[pos, rank_in] = np.where(real[:, None], N / np.where(real, norm, 1.0)[:, None], 0.0)
-    b = box[V]
-    for a in range(3):
-        M[b[:, a], k + a, a] = 1.0
-    return M
 
 
 def _ring_sums(P, V, vv_off, vv_idx, weighted, skip=None):
@@ -128,31 +79,38 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
 
 
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, relax, weighted, rtol, guard, moved,
-                      rejected, skipped):
+                      box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
+                      guard, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
-    k = _max_labels(faces, ridx, L)
+    k = int(np.diff(vr_off).max(initial=0))
     for b, V in _batches(order, offsets):
         lo = offsets[b]
         rows = slice(lo, lo + len(V))
         M = _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k)
-        _, s, vt = np.linalg.svd(M)
-        r = rank[V].astype(np.int64)
-        # the constraints must not have gained rank since the set-up (exactness)
-        nxt = np.take_along_axis(s, np.minimum(r, 2)[:, None], axis=1)[:, 0]
-        ok = (r < 3) & (nxt <= rtol * np.maximum(s[:, 0], 1e-300))
-        step = relax * (_targets(P, V, vv_off, vv_idx, rank, line_nb, weighted) - P[V])
-        d = np.zeros_like(step)
-        for j in (1, 2):  # the null space: right singular vectors r .. 2
-            keep = (j >= r)[:, None]
-            v = vt[:, j, :]
-            d += np.where(keep, np.einsum("ij,ij->i", step, v)[:, None] * v, 0.0)
+        Q, _, r, K, _ = _orthonormal(M, np.zeros(M.shape[:2]), rtol)
+        # the rank must be the set-up's: what the move keeps is what it was planned for
+        ok = (r == rank[V]) & (r < 3) & (np.diff(vr_off)[V] <= KMAX)
+        d = relax * (_targets(P, V, vv_off, vv_idx, rank, line_nb, weighted) - P[V])
+        sn = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+        # rank 1: the plane orthogonal to the kept row; rank 2: the line along the
+        # cross product of the kept rows (accurate in every component, also where
+        # the rows are nearly parallel)
+        one = r == 1
+        d[one] -= np.einsum("ij,ij->i", d[one], Q[one, 0])[:, None] * Q[one, 0]
+        two = r == 2
+        t = np.cross(K[two, 0], K[two, 1])
+        t /= np.where(two[two], np.linalg.norm(t, axis=1), 1.0)[:, None]
+        d[two] = np.einsum("ij,ij->i", d[two], t)[:, None] * t
         # on a box plane the move is in it to round-off: make it exactly so
         d = np.where(box[V], 0.0, d)
+        dn = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+        # a target where the constraints allow no move: nothing to do (not skipped)
+        d[ok & (dn <= TINY * sn)] = 0.0
         # exact for every constraint, whatever the rank cut kept: a row that the move
-        # does not keep (a nearly dependent constraint) skips it
+        # does not keep (a nearly dependent constraint) skips it; allowed is the
+        # round-off of the projection of the step s
         off = np.abs(np.einsum("bkj,bj->bk", M, d)).max(axis=1, initial=0.0)
-        ok &= off <= EXACT_RTOL * np.linalg.norm(d, axis=1)
+        ok &= off <= EXACT_RTOL * dn + ROUNDOFF * sn
         new = P[V] + d
         ok &= np.isfinite(new).all(axis=1)
         bad = np.zeros(len(V), dtype=bool)
@@ -164,17 +122,6 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
         moved[rows] = np.where(apply, np.linalg.norm(d, axis=1), 0.0)
         rejected[rows] = bad
         skipped[rows] = ~ok
-
-
-def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, rtol, rank):
-    """The numerical rank of every vertex's constraints (``rank``, written)."""
-    k = _max_labels(faces, ridx, L)
-    V = np.arange(len(P))
-    for lo in range(0, len(V), 1 << 16):  # in pieces: bounds the (B, k + 3, 3) rows
-        part = V[lo:lo + (1 << 16)]
-        s = np.linalg.svd(_constraints(P, part, faces, ridx, L, vf_off, vf_faces, box, k),
-                          compute_uv=False)
-        rank[part] = np.count_nonzero(s > rtol * np.maximum(s[:, :1], 1e-300), axis=1)
 
 
 def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
@@ -244,7 +191,7 @@ def _pair_targets(P, VI, VJ, line, box, vv_off, vv_idx, line_nb, relax, weighted
 
 
 def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
-                line_nb, relax, weighted, rtol):
+                line_nb, vr_off, relax, weighted, rtol):
     B = len(E)
     s1, s2 = _pair_targets(P, VI, VJ, triple[E], box, vv_off, vv_idx, line_nb, relax,
                            weighted)
@@ -317,12 +264,17 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     for a in range(3):  # box planes: (s_i + c) . e = 0, with s_i . e = 0 already
         C[box[VI][:, a], K + a, a] = 1.0
         C[box[VJ][:, a], K + 3 + a, a] = 1.0
-    U, S, Vt = np.linalg.svd(C, full_matrices=False)
-    keep = S > rtol * np.maximum(S[:, :1], 1e-300)
-    rank = keep.sum(axis=1)
-    coef = np.einsum("bmk,bm->bk", U, G) / np.where(keep, S, 1.0)
-    coef = np.where(keep, coef, 0.0)
-    c = np.einsum("bk,bkj->bj", coef, Vt)
+    _, _, rank, K, KG = _orthonormal(C, G, rtol)
+    c = np.zeros((B, 3))
+    one = rank == 1
+    c[one] = KG[one, 0:1] * K[one, 0]
+    # rank 2, the least-norm solution of a . c = ga, b . c = gb by cross products:
+    # c = (ga b x t + gb t x a) / |t|^2, t = a x b (accurate in every component)
+    two = rank == 2
+    a, b = K[two, 0], K[two, 1]
+    t = np.cross(a, b)
+    t2 = t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1] + t[:, 2] * t[:, 2]
+    c[two] = (KG[two, 0:1] * np.cross(b, t) + KG[two, 1:2] * np.cross(t, a)) / t2[:, None]
     resid = np.abs(np.einsum("bmj,bj->bm", C, c) - G).max(axis=1)
     # the size of the terms of the constraints: g_R sums products of the targets
     # with N_R, and may cancel to round-off (targets that already conserve)
@@ -330,6 +282,7 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
             + np.linalg.norm(c, axis=1))
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
     ok = (rank <= 2) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)) & ~lost
+    ok &= (np.diff(vr_off)[VI] <= KMAX) & (np.diff(vr_off)[VJ] <= KMAX)
     # in a box plane to round-off: exactly so
     d1 = np.where(box[VI], 0.0, s1 + c)
     d2 = np.where(box[VJ], 0.0, s2 + c)
@@ -337,14 +290,14 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
 
 
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, relax, weighted, rtol, guard,
-                      moved, rejected, skipped):
+                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, relax, weighted,
+                      rtol, guard, moved, rejected, skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]
         VI, VJ = edges[E, 0], edges[E, 1]
         d1, d2, ok = _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces,
-                                 vv_off, vv_idx, box, line_nb, relax, weighted, rtol)
+                                 vv_off, vv_idx, box, line_nb, vr_off, relax, weighted, rtol)
         _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,
                      slice(lo, lo + len(E)), moved, rejected, skipped)
 

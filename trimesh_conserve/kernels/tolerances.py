@@ -6,7 +6,7 @@ cached kernels: :func:`trimesh_conserve.kernels._refresh_compiled_cache` digests
 this file too).
 """
 
-__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL"]
+__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL", "ROUNDOFF"]
 
 #: relative size below which a length, an area vector or a denominator is taken as
 #: zero (an operation is skipped, a face counts as collapsed)
@@ -20,6 +20,9 @@ RESIDUAL_RTOL = 1e-12
 #: a region node move is taken only if it keeps every (unit) constraint row to this,
 #: relative to its length: what the rank cut drops must still hold
 EXACT_RTOL = 1e-12
+#: the round-off a projection leaves in a move, relative to the step it projected
+#: (a few units in the last place): allowed on top of ``EXACT_RTOL``
+ROUNDOFF = 1e-15
 #: labels around one vertex or edge that the compiled region kernels hold (a voxel
 #: corner has at most 8)
 KMAX = 24

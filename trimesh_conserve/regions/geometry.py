@@ -104,6 +104,7 @@ class RegionGeometry:
         pairs = unique_rows(np.column_stack((pv[keep], pr[keep])))
         self.pair_vertex, self.pair_label = pairs[:, 0], pairs[:, 1]
         self.vr_offsets = csr_offsets(self.pair_vertex, n)
+        self.vr_labels = np.searchsorted(self.labels, self.pair_label)  # as in ridx
         # outer box planes: the axes of the vertex's faces that border `outside`
         A0 = _area_vectors(self.positions, faces)
         on_box = (r == self.outside).any(axis=1)
@@ -175,12 +176,12 @@ class RegionGeometry:
         self.mean_edge_length = float(el.mean()) if len(el) else 0.0
 
     def _ranks(self, P):
-        """The numerical rank of every vertex's constraints: one implementation (the
-        numpy twin's) for the set-up, whatever the backend of the sweeps."""
+        """The numerical rank of every vertex's constraints (the compiled rows where
+        numba is there: both twins decide the same way, to round-off)."""
         rank = np.zeros(len(P), dtype=np.int8)
-        layer("regions", "numpy").region_ranks(
+        layer("rows").region_ranks(
             P, self.faces, self.ridx, len(self.labels), self.vf_offsets, self.vf_faces,
-            self.box_axes, RANK_RTOL, rank)
+            self.box_axes, self.vr_offsets, self.vr_labels, RANK_RTOL, rank)
         return rank
 
     # -- what the smoothers measure

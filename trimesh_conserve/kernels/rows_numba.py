@@ -1,0 +1,162 @@
+"""
+The constraint rows of the multi-region operations (``regions_numba.py``) and their
+small solves, compiled; the numpy twin is ``rows_numpy.py``.
+
+The rows of an operation are unit vectors (the ``N_R`` of its regions, then its box
+planes), taken in label order then box order, and orthonormalised one by one
+(modified Gram-Schmidt, the right-hand sides carried along): a row whose remainder
+is no longer than ``rtol`` depends on the rows before it and is dropped. The rank is
+the number of rows kept. Moves and shifts are then built from the kept rows as they
+are, by cross products, which are accurate in every component (also for nearly
+parallel rows, as very anisotropic voxels give); every row, kept or not, is checked
+afterwards. Nothing is allocated per operation: a batch is cut into ``_CHUNKS``
+contiguous pieces run in parallel, each working in its own rows of a scratch array.
+
+Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``;
+``vr_off, vr_lab`` list every vertex's real regions in increasing order.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .guard_numba import _cross, _face_edges
+from .tolerances import KMAX, TINY
+
+__all__ = ["region_ranks"]
+
+#: scratch rows per piece: the rows of both ends of an edge, then its merged rows
+#: (regions and six box rows), then three kept rows as they are and four orthonormal
+#: rows
+_ROWS = 4 * KMAX + 13
+#: pieces of a batch run in parallel (each with its scratch rows): more than the
+#: threads of any machine, so that they share the work evenly
+_CHUNKS = 256
+
+
+@njit(cache=True, inline="always")
+def _piece(lo, hi, c):
+    """The operations ``[start, stop)`` of piece c of the batch ``[lo, hi)``."""
+    n = hi - lo
+    return lo + (n * c) // _CHUNKS, lo + (n * (c + 1)) // _CHUNKS
+
+
+@njit(cache=True, inline="always")
+def _area(P, faces, f):
+    ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
+    return _cross(ux, uy, uz, vx, vy, vz)
+
+
+@njit(cache=True, inline="always")
+def _slot_of(vr_lab, lo, hi, lab):
+    for k in range(lo, hi):
+        if vr_lab[k] == lab:
+            return k - lo
+    return -1
+
+
+@njit(cache=True)
+def _normals(P, v, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, base):
+    """
+    ``N_R`` of v's regions into rows ``base + k`` of S (k: the region's place among
+    v's regions; columns 0-2) with the summed ``|A_f|`` of their faces (column 6);
+    columns 3-5 and 7 set to zero.
+    Returns the number of regions and the summed lengths of all of v's face area
+    vectors.
+    """
+    lo, hi = vr_off[v], vr_off[v + 1]
+    for k in range(hi - lo):
+        for c in range(8):
+            S[base + k, c] = 0.0
+    asum = 0.0
+    for s in range(vf_off[v], vf_off[v + 1]):
+        f = vf_faces[s]
+        ax, ay, az = _area(P, faces, f)
+        alen = np.sqrt(ax * ax + ay * ay + az * az)
+        asum += alen
+        for side in range(2):
+            lab = ridx[f, side]
+            if lab == L:
+                continue
+            k = base + _slot_of(vr_lab, lo, hi, lab)
+            sign = 1.0 if side == 1 else -1.0
+            S[k, 0] += sign * ax
+            S[k, 1] += sign * ay
+            S[k, 2] += sign * az
+            S[k, 6] += alen
+    return hi - lo, asum
+
+
+@njit(cache=True, inline="always")
+def _orthonormalise(Q, q0, r, cx, cy, cz, g, rtol):
+    """
+    Remove from the row ``(c, g)`` its parts along the r orthonormal rows
+    ``Q[q0:q0 + r]`` (modified Gram-Schmidt, the right-hand side carried along);
+    keep the remainder as row r when it is longer than ``rtol``. Returns the new r.
+    """
+    for m in range(q0, q0 + r):
+        p = cx * Q[m, 0] + cy * Q[m, 1] + cz * Q[m, 2]
+        cx -= p * Q[m, 0]
+        cy -= p * Q[m, 1]
+        cz -= p * Q[m, 2]
+        g -= p * Q[m, 3]
+    nc = np.sqrt(cx * cx + cy * cy + cz * cz)
+    if nc > rtol and r < 3:
+        Q[q0 + r, 0] = cx / nc
+        Q[q0 + r, 1] = cy / nc
+        Q[q0 + r, 2] = cz / nc
+        Q[q0 + r, 3] = g / nc
+        return r + 1
+    if nc > rtol:
+        return r + 1  # a fourth independent row: round-off can give no more
+    return r
+
+
+@njit(cache=True)
+def _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S, rtol):
+    """
+    Vertex v's unit constraint rows in S (regions in label order, a row that is
+    round-off of its terms set to zero; columns 0-2), their orthonormal basis in
+    rows ``_ROWS - 4 ..`` of S and the rows it kept, as they are, in rows
+    ``_ROWS - 7 ..``. Returns (number of region rows, rank), rank -1 when v has more
+    regions than the scratch holds.
+    """
+    q0 = _ROWS - 4
+    if vr_off[v + 1] - vr_off[v] > KMAX:
+        return 0, -1
+    count, asum = _normals(P, v, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
+    r = 0
+    k0 = _ROWS - 7
+    for k in range(count):
+        nk = np.sqrt(S[k, 0] ** 2 + S[k, 1] ** 2 + S[k, 2] ** 2)
+        if nk > TINY * asum:
+            S[k, 0] /= nk
+            S[k, 1] /= nk
+            S[k, 2] /= nk
+            before = r
+            r = _orthonormalise(S, q0, r, S[k, 0], S[k, 1], S[k, 2], 0.0, rtol)
+            if r > before and before < 3:  # keep the row itself too
+                S[k0 + before, 0], S[k0 + before, 1] = S[k, 0], S[k, 1]
+                S[k0 + before, 2] = S[k, 2]
+        else:
+            S[k, 0] = S[k, 1] = S[k, 2] = 0.0
+    for a in range(3):
+        if box[v, a]:
+            ex, ey, ez = 1.0 if a == 0 else 0.0, 1.0 if a == 1 else 0.0, 1.0 if a == 2 else 0.0
+            before = r
+            r = _orthonormalise(S, q0, r, ex, ey, ez, 0.0, rtol)
+            if r > before and before < 3:
+                S[k0 + before, 0], S[k0 + before, 1], S[k0 + before, 2] = ex, ey, ez
+    return count, r
+
+
+@njit(cache=True, parallel=True)
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol, rank):
+    """The numerical rank of every vertex's constraints (``rank``, written; 3 for a
+    vertex with more regions than the kernels hold)."""
+    scratch = np.zeros((_CHUNKS, _ROWS, 8))
+    for c in prange(_CHUNKS):
+        start, stop = _piece(0, len(P), c)
+        for v in range(start, stop):
+            _, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab,
+                                scratch[c], rtol)
+            rank[v] = 3 if r < 0 else min(r, 3)

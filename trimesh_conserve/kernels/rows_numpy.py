@@ -1,0 +1,101 @@
+"""
+The numpy twin of ``rows_numba.py``: the constraint rows of the multi-region
+operations and their small solves, vectorised over a batch, in the same order and
+the same way (unit rows in label order then box order, orthonormalised one by one
+with the right-hand sides carried along; moves built from the kept rows by cross
+products).
+"""
+
+import numpy as np
+
+from ..arrays import gather
+from .tolerances import KMAX, TINY
+
+__all__ = ["region_ranks"]
+
+
+def _area_vectors(P, faces):
+    a = P[faces[:, 0]]
+    return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+
+
+def _orthonormal(C, G, rtol):
+    """
+    Modified Gram-Schmidt of the rows ``(C[:, m], G[:, m])`` in order, per operation:
+    a row whose remainder is no longer than ``rtol`` is dropped. Returns the
+    orthonormal rows Q (B, 3, 3) and their right-hand sides H (B, 3) (zero beyond
+    the rank), the rank (B,) (more than 3 only by round-off) and the kept rows as
+    they are (B, 3, 3) with their right-hand sides (B, 3).
+    """
+    B, m = C.shape[:2]
+    Q = np.zeros((B, 3, 3))
+    K = np.zeros((B, 3, 3))
+    KG = np.zeros((B, 3))
+    H = np.zeros((B, 3))
+    r = np.zeros(B, dtype=np.int64)
+    rows = np.arange(B)
+    for k in range(m):
+        c = C[:, k].copy()
+        g = G[:, k].copy()
+        for q in range(3):  # rows of Q beyond the rank are zero: no change
+            p = c[:, 0] * Q[:, q, 0] + c[:, 1] * Q[:, q, 1] + c[:, 2] * Q[:, q, 2]
+            c -= p[:, None] * Q[:, q]
+            g -= p * H[:, q]
+        nc = np.sqrt(c[:, 0] ** 2 + c[:, 1] ** 2 + c[:, 2] ** 2)
+        add = nc > rtol
+        put = add & (r < 3)
+        Q[rows[put], r[put]] = c[put] / nc[put, None]
+        H[rows[put], r[put]] = g[put] / nc[put]
+        K[rows[put], r[put]] = C[put, k]
+        KG[rows[put], r[put]] = G[put, k]
+        r += add
+    return Q, H, r, K, KG
+
+
+def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
+    """
+    (B, k + 3, 3) unit constraint rows of every vertex: its regions' N_R (in label
+    order), then the normals of its box planes; zero rows as padding. A region
+    normal no larger than ``TINY`` times the summed lengths of the vertex's face area
+    vectors is round-off of terms that cancel: no constraint, a zero row (both twins
+    decide this the same way, whatever the order of their sums).
+    """
+    flat, seg, counts = gather(vf_off, V)
+    f = vf_faces[flat]
+    A = _area_vectors(P, faces[f])
+    asum = np.bincount(np.repeat(np.arange(len(V)), counts),
+                       weights=np.linalg.norm(A, axis=1), minlength=len(V))
+    owner = np.repeat(V.astype(np.int64), counts)
+    # every vertex-face slot adds +A_f to (v, back) and -A_f to (v, front)
+    ids = np.concatenate((owner * (L + 1) + ridx[f, 1], owner * (L + 1) + ridx[f, 0]))
+    side_real = np.concatenate((ridx[f, 1] != L, ridx[f, 0] != L))
+    vals = np.concatenate((A, -A))
+    uniq, local = np.unique(ids[side_real], return_inverse=True)
+    local = local.reshape(-1)
+    N = np.column_stack([np.bincount(local, weights=vals[side_real, c], minlength=len(uniq))
+                         for c in range(3)])
+    vert = uniq // (L + 1)
+    row = np.searchsorted(np.sort(V), vert)
+    pos = np.argsort(V)[row]
+    rank_in = np.arange(len(uniq)) - np.searchsorted(vert, vert, side="left")
+    M = np.zeros((len(V), k + 3, 3))
+    norm = np.linalg.norm(N, axis=1)
+    real = norm > TINY * asum[pos]
+    M[pos, rank_in] = np.where(real[:, None], N / np.where(real, norm, 1.0)[:, None], 0.0)
+    b = box[V]
+    for a in range(3):
+        M[b[:, a], k + a, a] = 1.0
+    return M
+
+
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol, rank):
+    """The numerical rank of every vertex's constraints (``rank``, written; 3 for a
+    vertex with more regions than the kernels hold)."""
+    k = int(np.diff(vr_off).max(initial=0))
+    V = np.arange(len(P))
+    many = np.diff(vr_off) > KMAX
+    for lo in range(0, len(V), 1 << 18):  # in pieces: bounds the (B, k + 3, 3) rows
+        part = V[lo:lo + (1 << 18)]
+        M = _constraints(P, part, faces, ridx, L, vf_off, vf_faces, box, k)
+        _, _, r, _, _ = _orthonormal(M, np.zeros(M.shape[:2]), rtol)
+        rank[part] = np.where(many[part], 3, np.minimum(r, 3))
