@@ -95,16 +95,19 @@ class RegionGeometry:
         self.edges = edges
         self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
         self.degree = np.diff(self.vv_offsets)
-        # (vertex, region) pairs, regions without `outside`
+        # (vertex, region) pairs, regions without `outside`, as one int64 key each
+        L1 = len(self.labels) + 1
+        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.vf_offsets))
         slot_face = self.vf_faces
-        slot_vertex = np.repeat(np.arange(n), np.diff(self.vf_offsets))
-        pv = np.concatenate((slot_vertex, slot_vertex))
-        pr = np.concatenate((r[slot_face, 1], r[slot_face, 0]))
-        keep = pr != self.outside
-        pairs = unique_rows(np.column_stack((pv[keep], pr[keep])))
-        self.pair_vertex, self.pair_label = pairs[:, 0], pairs[:, 1]
+        key = np.concatenate((slot_vertex * L1 + self.ridx[slot_face, 1],
+                              slot_vertex * L1 + self.ridx[slot_face, 0]))
+        key = np.unique(key[(key % L1) != L1 - 1])
+        del slot_vertex
+        self.pair_vertex = key // L1
+        self.vr_labels = key % L1  # label indices, as in ridx
+        self.pair_label = self.labels[self.vr_labels]
+        del key
         self.vr_offsets = csr_offsets(self.pair_vertex, n)
-        self.vr_labels = np.searchsorted(self.labels, self.pair_label)  # as in ridx
         # outer box planes: the axes of the vertex's faces that border `outside`
         A0 = _area_vectors(self.positions, faces)
         on_box = (r == self.outside).any(axis=1)
@@ -115,14 +118,19 @@ class RegionGeometry:
             box[faces[bf, c], axis[bf]] = True
         self.box_axes = box
         self.face_ref = A0 / np.maximum(np.linalg.norm(A0, axis=1), 1e-300)[:, None]
-        # labels around every edge: line edges have three or more
-        fe = halfedge_edge.reshape(-1, 3)  # (F, 3): the edges 01, 12, 20 of every face
-        edge_slot_e = fe.reshape(-1)
-        edge_slot_f = np.repeat(np.arange(len(faces)), 3)
-        lab_e = np.concatenate((edge_slot_e, edge_slot_e))
-        lab_l = np.concatenate((r[edge_slot_f, 0], r[edge_slot_f, 1]))
-        el = unique_rows(np.column_stack((lab_e, lab_l)))
-        n_labels = np.bincount(el[:, 0], minlength=len(edges))
+        # labels around every edge: line edges have three or more; a label met more
+        # than twice at an edge is a region touching itself there
+        he_edge = halfedge_edge.astype(np.int64)
+        key = np.concatenate((he_edge * L1 + np.repeat(self.ridx[:, 0], 3),
+                              he_edge * L1 + np.repeat(self.ridx[:, 1], 3)))
+        del he_edge
+        el, el_count = np.unique(key, return_counts=True)
+        del key
+        el_edge = el // L1
+        n_labels = np.bincount(el_edge, minlength=len(edges))
+        contact = np.zeros(len(edges), dtype=bool)
+        contact[el_edge[el_count > 2]] = True
+        del el, el_count, el_edge
         shared_box = (box[edges[:, 0]] & box[edges[:, 1]]).sum(axis=1) >= 2
         line_edge = (n_labels >= 3) | shared_box
         self.line_edges = line_edge
@@ -141,15 +149,8 @@ class RegionGeometry:
         line_nb[sel, 1] = lw[first[sel] + 1]
         self.line_nb = line_nb
         movable = (self.rank == 1) | ((self.rank == 2) & two)
-        # where a sheet (faces of one label pair) is non-manifold, a region touches
-        # itself across an edge: the two sides are not one surface, so those vertices
-        # stay (as single surfaces pin their non-manifold edges)
-        lo = np.minimum(r[:, 0], r[:, 1])[edge_slot_f]
-        hi = np.maximum(r[:, 0], r[:, 1])[edge_slot_f]
-        _, grp, cnt = unique_rows(np.column_stack((edge_slot_e, lo, hi)),
-                                  return_inverse=True, return_counts=True)
-        contact = np.zeros(len(edges), dtype=bool)
-        contact[edge_slot_e[cnt[grp.reshape(-1)] > 2]] = True
+        # where a region touches itself across an edge, its two sides are not one
+        # surface: those vertices stay (as single surfaces pin their non-manifold edges)
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
         movable &= ~self.contact_vertices
@@ -223,12 +224,12 @@ class RegionGeometry:
             self._pairs = (faces2, np.where(same, 1.0, -1.0))
         return self._pairs
 
-    def roughness(self):
+    def roughness(self, positions=None):
         """Mean dihedral angle (degrees) between neighbouring faces of one sheet."""
         pairs, sign = self._sheet_pairs()
         if len(pairs) == 0:
             return 0.0
-        n = _area_vectors(self.positions, self.faces)
+        n = _area_vectors(self.positions if positions is None else positions, self.faces)
         n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
         c = np.einsum("ij,ij->i", n[pairs[:, 0]], n[pairs[:, 1]]) * sign
         return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).mean())

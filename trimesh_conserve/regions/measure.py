@@ -40,7 +40,7 @@ def check_regions(mesh, regions, closed=True):
         raise ValueError(f"{len(same)} faces have the same region on both sides (e.g. face "
                          f"{int(same[0])}, region {int(r[same[0], 0])}): an interface face "
                          "separates two different regions")
-    if closed and n_faces:
+    if closed and n_faces and not _closes(np.asarray(mesh.faces, dtype=np.int64), r):
         f = np.asarray(mesh.faces, dtype=np.int64)
         a = f.reshape(-1)
         b = np.roll(f, -1, axis=1).reshape(-1)
@@ -52,16 +52,37 @@ def check_regions(mesh, regions, closed=True):
         keys = np.column_stack((label, np.tile(lo, 2), np.tile(hi, 2)))
         _, inverse = unique_rows(keys, return_inverse=True)
         total = np.bincount(inverse.reshape(-1), weights=s)
-        if np.any(total != 0):
-            bad = keys[np.flatnonzero(total[inverse.reshape(-1)] != 0)[0]]
-            raise ValueError(
-                f"the regions disagree with the faces: region {int(bad[0])} is not closed "
-                f"with consistent orientation at the edge {int(bad[1])}-{int(bad[2])} (a "
-                "face's front and back swapped, or faces missing)")
+        bad = keys[np.flatnonzero(total[inverse.reshape(-1)] != 0)[0]]
+        raise ValueError(
+            f"the regions disagree with the faces: region {int(bad[0])} is not closed "
+            f"with consistent orientation at the edge {int(bad[1])}-{int(bad[2])} (a "
+            "face's front and back swapped, or faces missing)")
     return r
 
 
 _CHUNK = 1 << 20
+
+
+def _closes(faces, regions):
+    """
+    True when every region's faces close up with consistent orientation: at every
+    edge, the directed half-edges of each region cancel. Checked as two checksums
+    per edge (the signed sums of two 30-bit hashes of the labels, exact in float64),
+    which any region that does not close breaks but with a chance of about 2^-60;
+    the exact check (:func:`check_regions`) runs only to name the edge that fails.
+    """
+    n = int(faces.max()) + 1
+    a = faces.reshape(-1)
+    b = faces[:, [1, 2, 0]].reshape(-1)
+    _, edge = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
+    edge = edge.reshape(-1)
+    sign = np.where(a < b, 1.0, -1.0)
+    for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
+        h = (regions * mult) % (1 << 30)
+        w = sign * (np.repeat(h[:, 1], 3) - np.repeat(h[:, 0], 3)).astype(np.float64)
+        if np.any(np.bincount(edge, weights=w) != 0):
+            return False
+    return True
 
 
 def region_volumes(mesh, regions, outside=-1):

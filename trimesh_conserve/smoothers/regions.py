@@ -61,7 +61,13 @@ class _RegionSmoother(Smoother):
         self.schedule = node_schedule(g, g.movable, backend="auto")
         self.skipped = 0
         self._last_skipped = 0
-        self._rough0 = g.roughness()
+
+    @property
+    def _rough0(self):
+        """The roughness of the input (measured when first asked for)."""
+        if getattr(self, "_rough_input", None) is None:
+            self._rough_input = self.geometry.roughness(self.geometry._initial)
+        return self._rough_input
 
     def _node_sweep(self):
         """The node operations; returns (max move, rejected, skipped)."""
