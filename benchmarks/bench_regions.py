@@ -1,118 +1,243 @@
 """
-Multi-region smoothing of a Potts grain structure: ms per sweep of the exact
-region smoother next to the single-surface ``volume-edge`` on a mesh of the same
-face count, peak memory, the DREAM.3D-like Laplacian baseline, the distribution of
-per-grain volume change for both, and how much the interfaces smooth (mean dihedral
-angle within sheets, triple-line turning angle). Writes a histogram PNG.
+Multi-region smoothing, labels to smooth exact grains, side by side with VTK's
+SurfaceNets: every configuration in a fresh process (interleaved), one run.
 
-    python benchmarks/bench_regions.py [--size 128] [--grains 200] [--sweeps 20]
+For a Voronoi volume (and a Potts volume) it reports:
+
+* ours (``volume-edge`` with regions): extraction, set-up, ms per sweep, the
+  sweeps (and seconds from labels) to a mean sheet dihedral within 1.5x of what
+  VTK's default smoothing reaches, peak memory, worst per-grain drift;
+* the single-surface ``volume-edge`` on an icosphere of about the same face count:
+  set-up and ms per sweep, per face;
+* the DREAM.3D-like Laplacian with regions (conserves nothing);
+* VTK ``vtkSurfaceNets3D`` with its default smoothing (what pyvista's
+  ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
+  per-grain volume change (median, worst, smallest grain) and mean sheet dihedral.
+
+    python benchmarks/bench_regions.py [--size 128] [--grains 300] [--sweeps 10]
+        [--potts]
 """
 
 import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
 import time
 
 import numpy as np
-import trimesh
 
-from _common import PeakRSS, print_table
-
-import trimesh_conserve as tc
-from trimesh_conserve.smoothers.regions import RegionEdgeSmoother, RegionLaplacianSmoother
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, ".."))
 
 
-def turning(g, P):
-    line = np.flatnonzero((g.rank == 2) & (g.line_nb[:, 1] >= 0)
-                          & (g.box_axes.sum(axis=1) < 2))
-    a = P[line] - P[g.line_nb[line, 0]]
-    b = P[g.line_nb[line, 1]] - P[line]
-    c = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))).mean())
+def peak_mib():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def volume(size, grains, potts):
+    if potts:
+        import trimesh_conserve as tc
+
+        return tc.potts_grains((size,) * 3, seeds=grains, sweeps=10, seed=0)
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(0)
+    seeds = rng.random((grains, 3)) * size
+    c = np.stack(np.meshgrid(*(np.arange(size) + 0.5,) * 3, indexing="ij"), -1)
+    return cKDTree(seeds).query(c.reshape(-1, 3))[1].reshape((size,) * 3) + 1
+
+
+def run_ours(labels, sweeps, method, target):
+    import trimesh_conserve as tc
+    from trimesh_conserve.api import make_smoother
+
+    small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
+    tc.smooth(small, method, regions=small_regions, sweeps=1)  # load the compiled kernels
+    base = peak_mib()
+    t0 = time.perf_counter()
+    mesh, regions = tc.interfaces_from_labels(labels)
+    extract = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    s = make_smoother(mesh, method, regions=regions)
+    setup = time.perf_counter() - t0
+    rough = []
+    s.run(sweeps, callback=lambda entry, sm: rough.append(sm.geometry.roughness()))
+    secs = [h["seconds"] for h in s.history]
+    out = s.to_trimesh()
+    counts = dict(zip(*np.unique(labels, return_counts=True)))
+    vols = tc.region_volumes(out, regions)
+    change = np.array([vols[k] / counts[k] - 1 for k in counts])
+    reach = next((i + 1 for i, r in enumerate(rough) if target and r <= target), None)
+    return {"faces": len(mesh.faces), "extract": extract, "setup": setup,
+            "ms_sweep": 1e3 * float(np.median(secs)), "dihedral": rough,
+            "sweeps_to_quality": reach,
+            "time_to_quality": (extract + setup + sum(secs[:reach])) if reach else None,
+            "total": extract + setup + sum(secs), "peak_added": peak_mib() - base,
+            "worst_drift": float(np.abs(change).max()),
+            "median_change": float(np.median(change))}
+
+
+def run_single(faces, sweeps):
+    import trimesh
+
+    import trimesh_conserve as tc
+
+    sub = int(np.round(np.log(faces / 20) / np.log(4)))
+    m = trimesh.creation.icosphere(sub)
+    rng = np.random.default_rng(0)
+    m.vertices += rng.normal(size=m.vertices.shape) * 0.1 * m.edges_unique_length.mean()
+    tc.VolumeEdgeSmoother(trimesh.creation.icosphere(2)).run(1)  # compile
+    t0 = time.perf_counter()
+    s = tc.VolumeEdgeSmoother(m)
+    setup = time.perf_counter() - t0
+    s.run(sweeps)
+    return {"faces": len(m.faces), "setup": setup,
+            "ms_sweep": 1e3 * float(np.median([h["seconds"] for h in s.history]))}
+
+
+def run_vtk(labels):
+    import vtk
+    from vtk.util import numpy_support
+
+    vtk.vtkMultiThreader.SetGlobalMaximumNumberOfThreads(1)
+    # a layer of background (0) around, so that the grains at the border close
+    labels = np.pad(labels, 1)
+    base = peak_mib()
+    t0 = time.perf_counter()
+    img = vtk.vtkImageData()
+    img.SetDimensions(*labels.shape)
+    arr = numpy_support.numpy_to_vtk(labels.ravel(order="F").astype(np.int32), deep=True)
+    img.GetPointData().SetScalars(arr)
+    nets = vtk.vtkSurfaceNets3D()
+    nets.SetInputData(img)
+    nets.GenerateLabels(int(labels.max()), 1, int(labels.max()))
+    nets.SetOutputMeshTypeToTriangles()
+    nets.Update()  # default smoothing on
+    seconds = time.perf_counter() - t0
+    out = nets.GetOutput()
+    pts = numpy_support.vtk_to_numpy(out.GetPoints().GetData()).astype(np.float64)
+    faces = numpy_support.vtk_to_numpy(out.GetPolys().GetConnectivityArray()).reshape(-1, 3)
+    faces = faces.astype(np.int64)
+    lab2 = numpy_support.vtk_to_numpy(out.GetCellData().GetArray("BoundaryLabels"))
+    lab2 = lab2.astype(np.int64)
+    # every grain's closed surface, its winding made consistent by trimesh: its
+    # volume, and the dihedrals between its neighbouring faces of one sheet (each
+    # sheet from the grain with the smaller label, the outer box from the grain)
+    import trimesh
+
+    counts = dict(zip(*np.unique(labels[labels > 0], return_counts=True)))
+    vols, angles = {}, []
+    for k in counts:
+        sel = np.flatnonzero((lab2 == k).any(axis=1))
+        m = trimesh.Trimesh(pts, faces[sel], process=False)
+        trimesh.repair.fix_winding(m)
+        vols[k] = abs(m.volume)
+        other = np.where(lab2[sel, 0] == k, lab2[sel, 1], lab2[sel, 0])
+        adj = m.face_adjacency
+        same = other[adj[:, 0]] == other[adj[:, 1]]
+        mine = (other[adj[:, 0]] > k) | (other[adj[:, 0]] == 0)
+        angles.append(np.degrees(m.face_adjacency_angles[same & mine]))
+    change = np.array([vols[k] / counts[k] - 1 for k in counts])
+    small = min(counts, key=counts.get)
+    return {"faces": len(faces), "seconds": seconds, "peak_added": peak_mib() - base,
+            "median_change": float(np.median(change)),
+            "worst_change": float(change[np.argmax(np.abs(change))]),
+            "smallest_grain_change": float(vols[small] / counts[small] - 1),
+            "dihedral": float(np.concatenate(angles).mean())}
+
+
+def child(args):
+    labels = volume(args.size, args.grains, args.potts)
+    if args.one == "vtk":
+        out = run_vtk(labels)
+    elif args.one == "single":
+        out = run_single(args.faces, 5)
+    else:
+        out = run_ours(labels, args.sweeps, args.one, args.target)
+    print(json.dumps(out))
+
+
+def fresh(args, one, **extra):
+    cmd = [sys.executable, os.path.abspath(__file__), "--one", one, "--size", str(args.size),
+           "--grains", str(args.grains), "--sweeps", str(args.sweeps)]
+    if args.potts:
+        cmd.append("--potts")
+    for k, v in extra.items():
+        cmd += [f"--{k}", str(v)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode:
+        print(res.stderr[-2000:])
+        return None
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, default=128)
-    ap.add_argument("--grains", type=int, default=200)
-    ap.add_argument("--sweeps", type=int, default=20)
-    ap.add_argument("--png", default="bench_regions.png")
+    ap.add_argument("--grains", type=int, default=300)
+    ap.add_argument("--sweeps", type=int, default=10)
+    ap.add_argument("--potts", action="store_true")
+    ap.add_argument("--one", default=None)
+    ap.add_argument("--faces", type=int, default=0)
+    ap.add_argument("--target", type=float, default=0.0)
     args = ap.parse_args()
-    n = args.size
-    labels = tc.potts_grains((n, n, n), seeds=args.grains, sweeps=10, seed=0)
-    mesh, regions = tc.interfaces_from_labels(labels)
-    counts = dict(zip(*np.unique(labels, return_counts=True)))
-    print(f"Potts {n}^3, {len(counts)} grains, {len(mesh.faces)} interface faces, "
-          f"{args.sweeps} sweeps\n")
-    rows, change = [], {}
-    for name, cls in (("volume-edge with regions (exact)", RegionEdgeSmoother),
-                      ("laplacian with regions (DREAM.3D-like)", RegionLaplacianSmoother)):
-        with PeakRSS() as mem:
-            t0 = time.perf_counter()
-            s = cls(mesh, regions=regions)
-            setup = time.perf_counter() - t0
-            g = s.geometry
-            r0, t0_line = g.roughness(), turning(g, g.positions)
-            s.run(sweeps=args.sweeps)
-        ms = 1e3 * np.mean([h["seconds"] for h in s.history])
-        after = tc.region_volumes(s.to_trimesh(), regions)
-        change[name] = np.array([after[k] / counts[k] - 1 for k in counts])
-        line_moved = (np.linalg.norm(g.positions - g._initial, axis=1) > 1e-9)[
-            (g.rank == 2) & (g.box_axes.sum(axis=1) < 2)].mean()
-        rows.append({"method": name, "ms / sweep": f"{ms:.0f}", "set-up s": f"{setup:.2f}",
-                     "peak MiB (added)": f"{mem.delta:.0f}",
-                     "worst grain drift": f"{np.abs(change[name]).max():.1e}",
-                     "dihedral (deg)": f"{r0:.2f} -> {g.roughness():.2f}",
-                     "triple-line turning (deg)": f"{t0_line:.1f} -> "
-                                                  f"{turning(g, g.positions):.1f}",
-                     "triple-line vertices moved": f"{100 * line_moved:.0f}%",
-                     "rejected / skipped": f"{sum(h['rejected'] for h in s.history)} / "
-                                           f"{getattr(s, 'skipped', 0)}"})
-    # the single-surface edge relaxation on a mesh with about as many faces
-    sub = int(np.round(np.log(len(mesh.faces) / 20) / np.log(4)))
-    sphere = trimesh.creation.icosphere(sub)
-    ss = tc.VolumeEdgeSmoother(sphere)
-    ss.run(sweeps=3)
-    ms_single = 1e3 * np.mean([h["seconds"] for h in ss.history])
-    rows.append({"method": f"volume-edge, one surface ({len(sphere.faces)} faces)",
-                 "ms / sweep": f"{ms_single:.0f}"})
-    cols = ["method", "ms / sweep", "set-up s", "peak MiB (added)", "worst grain drift",
-            "dihedral (deg)", "triple-line turning (deg)", "triple-line vertices moved",
-            "rejected / skipped"]
-    print_table(rows, cols)
-    per_face = [float(r["ms / sweep"]) / f for r, f in
-                zip(rows, (len(mesh.faces), len(mesh.faces), len(sphere.faces)))]
-    print(f"\nus per face and sweep: exact regions {1e3 * per_face[0]:.2f}, "
-          f"one surface {1e3 * per_face[2]:.3f}")
-    print("\nper-grain relative volume change, by grain size (voxels)")
-    sizes = np.array([counts[k] for k in counts])
-    edges = [0, 100, 300, 1000, 3000, 10 ** 9]
-    table = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        sel = (sizes >= lo) & (sizes < hi)
-        if not sel.any():
-            continue
-        row = {"grains": f"{lo}-{hi if hi < 10 ** 9 else 'max'} voxels ({sel.sum()})"}
-        for name, c in change.items():
-            row[name.split(" (")[0]] = f"median {np.median(c[sel]):+.2e}, worst " \
-                                       f"{c[sel][np.argmax(np.abs(c[sel]))]:+.2e}"
-        table.append(row)
-    print_table(table, ["grains"] + [k.split(" (")[0] for k in change])
+    if args.one:
+        return child(args)
+    kind = "Potts" if args.potts else "Voronoi"
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7, 4))
-        lap = change["laplacian with regions (DREAM.3D-like)"]
-        ax.hist(100 * lap, bins=40, color="C1", label="laplacian with regions")
-        ax.axvline(0, color="C0", lw=2, label="volume-edge with regions (all exact)")
-        ax.set_xlabel("grain volume change after smoothing (%)")
-        ax.set_ylabel("grains")
-        ax.legend()
-        fig.savefig(args.png, dpi=110, bbox_inches="tight")
-        print(f"\nhistogram: {args.png}")
+        import vtk  # noqa: F401  (the peer runs only where it is installed)
+        have_vtk = True
     except ImportError:
-        pass
+        have_vtk = False
+    v = fresh(args, "vtk") if have_vtk else None
+    target = 1.5 * v["dihedral"] if v else 0.0
+    ours = fresh(args, "volume-edge", target=target)
+    lap = fresh(args, "laplacian", target=target)
+    single = fresh(args, "single", faces=ours["faces"])
+    print(f"{kind} {args.size}^3, {args.grains} grains, {ours['faces']} interface faces, "
+          f"{args.sweeps} sweeps; fresh process each\n")
+    rows = []
+    for name, r in (("ours: volume-edge with regions", ours),
+                    ("laplacian with regions (DREAM.3D-like)", lap)):
+        rows.append({"method": name, "extract s": f"{r['extract']:.2f}",
+                     "set-up s": f"{r['setup']:.2f}", "ms / sweep": f"{r['ms_sweep']:.0f}",
+                     "total s": f"{r['total']:.1f}",
+                     "sweeps to quality": r["sweeps_to_quality"] or "not reached",
+                     "s to quality": (f"{r['time_to_quality']:.1f}"
+                                      if r["time_to_quality"] else "-"),
+                     "peak MiB added": f"{r['peak_added']:.0f}",
+                     "dihedral after": f"{r['dihedral'][-1]:.2f}",
+                     "grain change": f"worst {r['worst_drift']:.1e}"})
+    if v:
+        rows.append({"method": "VTK SurfaceNets, default smoothing, 1 thread",
+                     "total s": f"{v['seconds']:.2f}", "s to quality": f"{v['seconds']:.2f}",
+                     "peak MiB added": f"{v['peak_added']:.0f}",
+                     "dihedral after": f"{v['dihedral']:.2f}",
+                     "grain change": f"median {100 * v['median_change']:+.2f} %, worst "
+                                     f"{100 * v['worst_change']:+.2f} %, smallest grain "
+                                     f"{100 * v['smallest_grain_change']:+.2f} %"})
+    rows.append({"method": f"volume-edge, one surface ({single['faces']} faces)",
+                 "set-up s": f"{single['setup']:.2f}", "ms / sweep": f"{single['ms_sweep']:.0f}"})
+    from _common import print_table
+
+    print_table(rows, ["method", "extract s", "set-up s", "ms / sweep", "total s",
+                       "sweeps to quality", "s to quality", "peak MiB added",
+                       "dihedral after", "grain change"])
+    pf = lambda r, key: 1e3 * r[key] / r["faces"]  # noqa: E731
+    print(f"\nper face: sweep {pf(ours, 'ms_sweep'):.2f} us (one surface "
+          f"{pf(single, 'ms_sweep'):.2f} us, ratio "
+          f"{pf(ours, 'ms_sweep') / pf(single, 'ms_sweep'):.1f}x); set-up "
+          f"{1e3 * pf(ours, 'setup'):.2f} us (one surface {1e3 * pf(single, 'setup'):.2f} us, "
+          f"ratio {ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.1f}x)")
+    if v:
+        print(f"labels -> result: {ours['total'] / v['seconds']:.0f}x VTK's time; memory "
+              f"{ours['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "
+              f"{target:.2f} deg: "
+              + (f"{ours['time_to_quality'] / v['seconds']:.0f}x VTK's time"
+                 if ours["time_to_quality"] else "not reached"))
+    print("dihedral per sweep, ours:", " ".join(f"{x:.2f}" for x in ours["dihedral"]))
 
 
 if __name__ == "__main__":

@@ -56,24 +56,34 @@ def loop_interfaces(labels, outside=-1):
 def test_faces_and_regions_match_a_loop_over_voxels(seed):
     labels = random_labels(seed=seed)
     mesh, regions = tc.interfaces_from_labels(labels)
-    v = np.rint(mesh.vertices).astype(int)
-    f = mesh.faces.reshape(-1, 2, 3)  # two triangles per voxel face
-    r = regions.reshape(-1, 2, 2)
-    assert (r[:, 0] == r[:, 1]).all()
-    got = set()
-    for quad, (front, back) in zip(f, r[:, 0]):
-        corners = np.unique(v[quad.ravel()], axis=0)
-        assert len(corners) == 4
-        got.add((tuple(sorted(map(tuple, corners))), int(front), int(back)))
+    v = np.asarray(mesh.vertices)
+    tri = v[mesh.faces]
+    n = mesh.face_normals
+    axis = np.argmax(np.abs(n), axis=1)
+    centre = tri.mean(axis=1)
+    got, area = set(), {}
+    for t in range(len(mesh.faces)):  # the voxel face of every triangle (a face is
+        a = axis[t]  # two triangles, or three where a neck got a middle vertex)
+        lo = np.floor(centre[t]).astype(int)
+        lo[a] = int(round(tri[t, 0, a]))
+        corners = []
+        for du in (0, 1):
+            for dv in (0, 1):
+                c = lo.copy()
+                c[(a + 1) % 3] += du
+                c[(a + 2) % 3] += dv
+                corners.append(tuple(c))
+        k = (tuple(sorted(corners)), int(regions[t, 0]), int(regions[t, 1]))
+        got.add(k)
+        area[k] = area.get(k, 0.0) + mesh.area_faces[t]
     assert got == loop_interfaces(labels)
+    np.testing.assert_allclose(list(area.values()), 1.0, rtol=1e-12)
     # the normal points from back into front
-    centre = v[f[:, 0]].mean(axis=1)
-    n = mesh.face_normals.reshape(-1, 2, 3)[:, 0]
     into = np.floor(centre + 0.5 * n).astype(int)
     inside = (into >= 0).all(axis=1) & (into < labels.shape).all(axis=1)
     front = np.where(inside, labels[tuple(np.clip(into, 0, np.array(labels.shape) - 1).T)],
                      -1)
-    np.testing.assert_array_equal(front, r[:, 0, 0])
+    np.testing.assert_array_equal(front, regions[:, 0])
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -117,14 +127,16 @@ def test_checkerboard_comes_out_as_it_is():
     mesh, regions = tc.interfaces_from_labels(cb)
     assert tc.region_volumes(mesh, regions) == {0: pytest.approx(4.0, rel=1e-15),
                                                  1: pytest.approx(4.0, rel=1e-15)}
-    # regions touch themselves across edges: non-manifold edges, no relabelling
+    # regions touch themselves across edges: those edges are split into coincident
+    # copies (no relabelling), so every region is a closed 2-manifold
+    assert len(mesh.vertices) > 27
     edges = np.sort(mesh.edges, axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
-    assert counts.max() == 4
+    assert counts.max() <= 3
     meshes = tc.region_meshes(mesh, regions)
     for m in meshes.values():
         assert m.volume == pytest.approx(4.0, rel=1e-14)
-        assert not m.is_watertight  # closed, but non-manifold where cubes touch
+        assert m.is_watertight
     check_regions(mesh, regions)
 
 

@@ -5,6 +5,8 @@ interface meshes between their labels: checking, extraction, junction counts.
 
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..options import check_origin, check_outside, check_spacing
 
@@ -77,8 +79,10 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     Returns
     -------
     mesh : trimesh.Trimesh
-      ``process=False``; non-manifold where three or more regions meet, and where a
-      region touches itself across a voxel edge or corner.
+      ``process=False``; non-manifold where three or more regions meet. Where a
+      region touches itself across a voxel edge or at a corner, the corner is
+      split into one vertex per side (coincident copies), so that every region's
+      own boundary is a closed 2-manifold (:func:`region_meshes` are watertight).
     regions : (F, 2) int64
       ``(front, back)`` of every face: its normal points into ``front``.
 
@@ -86,6 +90,13 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     -----
     Every region's staircase volume (:func:`region_volumes`) equals its voxel count
     times the voxel volume to round-off (``|det|`` of the affine's 3 x 3 part).
+
+    Around a voxel edge where a label holds two diagonal voxels and the other two
+    hold other labels, that label passes through the edge (its two voxels are
+    joined) and the edge is split in two, one copy for each of the other voxels;
+    where both diagonals hold one label each (a checkerboard), the smaller label
+    passes through. A corner then gets one vertex for each group of its faces that
+    share edges: also where a label's voxels meet only at that corner.
     """
     if affine is not None:
         A = _check_affine(affine)
@@ -138,27 +149,271 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
         # (base, base+u, base+u+v, base+v) turns about +axis
         keys.append(np.stack((base, base + du, base + du + dv, base + dv), axis=1))
         del base
+    normal_axis = np.repeat(np.arange(3, dtype=np.int8), [len(k) for k in keys])
     key = np.concatenate(keys)                           # (q, 4) corner keys
     del keys
     front = np.concatenate(fronts).astype(np.int64)
     back = np.concatenate(backs).astype(np.int64)
-    used = np.zeros(int(np.prod(corner_shape)), dtype=bool)
-    used[key.reshape(-1)] = True
-    cells = np.flatnonzero(used)
-    compact = np.zeros(len(used), dtype=np.int32 if len(cells) < 2 ** 31 else np.int64)
-    compact[cells] = np.arange(len(cells), dtype=compact.dtype)
-    del used
-    ids = compact[key]
-    del key, compact
-    faces = np.zeros((2 * len(ids), 3), np.int64)
-    faces[0::2] = ids[:, [0, 1, 2]]
-    faces[1::2] = ids[:, [0, 2, 3]]
-    del ids
+    ids, cells, mids, mid_ends = _corner_copies(p, key, normal_axis, cstride)
+    del key, normal_axis
+    faces, per_quad = _triangles(ids, mids)
+    del ids, mids
     grid = np.column_stack(np.unravel_index(cells, corner_shape)).astype(np.float64)
+    grid = np.concatenate((grid, 0.5 * (grid[mid_ends[:, 0]] + grid[mid_ends[:, 1]])))
     vertices = origin + grid * spacing
-    regions = np.repeat(np.column_stack((front, back)), 2, axis=0)
+    regions = np.repeat(np.column_stack((front, back)), per_quad, axis=0)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     return mesh, regions
+
+
+#: the edge copy of a quad side (0-3 in order) when the side's edge is split: the
+#: place (2 d1 + d2) of the one of the quad's two voxels that is on the separated
+#: diagonal, for sep = 1 (separated: (0, 0), (1, 1)) and sep = 2 ((0, 1), (1, 0))
+_COPY = np.array([[4, 3, 2], [4, 0, 2], [4, 0, 1], [4, 3, 1]], dtype=np.int64)
+
+
+def _split_edges(p, cstride):
+    """
+    The grid edges where a label touches itself across the edge: sorted keys
+    ``3 * corner + axis`` (the edge from ``corner`` along ``axis``) and which
+    diagonal of the four voxels around each is separated (1: the voxels (0, 0) and
+    (1, 1) in the offsets along the axes ``axis + 1`` and ``axis + 2``; 2: the others).
+    """
+    keys, seps = [], []
+    n = [s - 2 for s in p.shape]
+    for b in range(3):
+        f, t = (b + 1) % 3, (b + 2) % 3
+        v = {}
+        for d1 in (0, 1):
+            for d2 in (0, 1):
+                sl = [None] * 3
+                sl[b] = slice(1, n[b] + 1)
+                sl[f] = slice(d1, d1 + n[f] + 1)
+                sl[t] = slice(d2, d2 + n[t] + 1)
+                v[d1, d2] = p[tuple(sl)]
+        a, c, d, e = v[0, 0], v[1, 1], v[0, 1], v[1, 0]
+        one = (a == c) & (a != d) & (a != e)     # (0, 0) and (1, 1) one label
+        two = (d == e) & (d != a) & (d != c)     # (0, 1) and (1, 0) one label
+        hit = np.flatnonzero(one | two)
+        if not len(hit):
+            continue
+        a, d = a.reshape(-1)[hit], d.reshape(-1)[hit]
+        one, two = one.reshape(-1)[hit], two.reshape(-1)[hit]
+        # the label that passes through the edge keeps its diagonal joined; in a
+        # checkerboard the smaller one does
+        sep = np.where(one & two, np.where(a < d, 2, 1), np.where(one, 2, 1))
+        idx = np.unravel_index(hit, v[0, 0].shape)  # = the edge's start corner
+        corner = idx[0] * cstride[0] + idx[1] * cstride[1] + idx[2] * cstride[2]
+        keys.append(3 * corner.astype(np.int64) + b)
+        seps.append(sep)
+    if not keys:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    key = np.concatenate(keys)
+    order = np.argsort(key)
+    return key[order], np.concatenate(seps)[order]
+
+
+def _pinch_corners(p, used):
+    """
+    Grid corners (flat bool) where a region may touch itself at a point: two
+    opposite voxels of the eight around are each alone among them (no face
+    neighbour of their label), or have one label that no path of face neighbours
+    of that label joins there.
+    """
+    n = [s - 1 for s in p.shape]
+    stride = np.array([p.shape[1] * p.shape[2], p.shape[2], 1])
+    flat = p.reshape(-1)
+    out = np.zeros(len(used), dtype=bool)
+
+    def view(d):
+        return p[d[0]:d[0] + n[0], d[1]:d[1] + n[1], d[2]:d[2] + n[2]]
+    def alone(d):
+        """Where voxel d of the eight has no face neighbour of its label among them."""
+        v = view(d)
+        same = np.zeros(v.shape, dtype=bool)
+        for axis in range(3):
+            e = list(d)
+            e[axis] = 1 - e[axis]
+            same |= view(e) == v
+        return ~same
+    for a in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)):
+        b = tuple(1 - x for x in a)
+        # two opposite voxels that are each alone (their faces are two cones)
+        out |= (alone(a) & alone(b)).reshape(-1)
+        # or of one label, not joined by a path of face neighbours of that label
+        hit = np.flatnonzero((view(a) == view(b)).reshape(-1) & used)
+        if not len(hit):
+            continue
+        c = np.unravel_index(hit, n)
+        base = c[0] * stride[0] + c[1] * stride[1] + c[2] * stride[2]
+        lab = flat[base + int(np.dot(a, stride))]
+        joined = np.zeros(len(hit), dtype=bool)
+        for order in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
+            m1 = list(a)
+            m1[order[0]] = 1 - m1[order[0]]
+            m2 = list(m1)
+            m2[order[1]] = 1 - m2[order[1]]
+            joined |= ((flat[base + int(np.dot(m1, stride))] == lab)
+                       & (flat[base + int(np.dot(m2, stride))] == lab))
+        out[hit[~joined]] = True
+    return out
+
+
+def _corner_copies(p, key, normal_axis, cstride):
+    """
+    The vertex of every quad corner, and the grid corner of every vertex: one vertex
+    per used grid corner, and where a region touches itself (at the ends of split
+    edges, :func:`_split_edges`, and at corners where a label holds two opposite
+    voxels) one per group of the corner's quads that share edges.
+
+    Returns
+    -------
+    ids : (q, 4) int
+    cells : (m,) int64, the grid corner (flat) of every vertex: the used corners
+      ascending, then the further copies.
+    """
+    q = len(key)
+    n_corners = int(np.prod([s - 1 for s in p.shape]))
+    used = np.zeros(n_corners, dtype=bool)
+    used[key.reshape(-1)] = True
+    cells = np.flatnonzero(used)
+    compact = np.zeros(n_corners, dtype=np.int32 if len(cells) < 2 ** 31 else np.int64)
+    compact[cells] = np.arange(len(cells), dtype=compact.dtype)
+    ids = compact[key].astype(np.int64)
+    del compact
+    split, sep = _split_edges(p, cstride)
+    cand = _pinch_corners(p, used) & used
+    del used
+    ends = split // 3
+    cand[ends] = True
+    cand[ends + cstride[split % 3]] = True
+    del ends
+    slot_corner = key.reshape(-1).astype(np.int64)
+    cslot = np.flatnonzero(cand[slot_corner])
+    if not len(cslot):
+        return ids, cells, np.full((q, 4), -1, np.int64), np.zeros((0, 2), np.int64)
+    local = np.full(4 * q, -1, dtype=np.int64)
+    local[cslot] = np.arange(len(cslot))
+    # the four sides of the quads at those corners: corners s -> s + 1, along
+    # u = a + 1 (sides 0, 2) or v = a + 2 (sides 1, 3), each an edge
+    # `3 * lower corner + axis`
+    quads = cslot // 4  # ascending
+    quads = quads[np.concatenate(([True], quads[1:] != quads[:-1]))]
+    k = key[quads].astype(np.int64)
+    a = normal_axis[quads].astype(np.int64)
+    side_axis = np.stack(((a + 1) % 3, (a + 2) % 3, (a + 1) % 3, (a + 2) % 3), axis=1)
+    lo = np.stack((k[:, 0], k[:, 1], k[:, 3], k[:, 0]), axis=1)
+    edge = 3 * lo + side_axis
+    del side_axis, lo, a
+    if len(split):
+        pos = np.minimum(np.searchsorted(split, edge), len(split) - 1)
+        hit = split[pos] == edge
+        copy = np.where(hit, _COPY[np.arange(4)[None, :], np.where(hit, sep[pos], 0)], 4)
+        del pos, hit
+    else:
+        copy = np.full(edge.shape, 4, dtype=np.int64)
+    side_key = (5 * edge + copy).reshape(-1)
+    # a side joins its corners' slots with those of the next side of the same edge
+    # copy, endpoint by endpoint (the lower grid corner first), at candidate corners
+    slot = 4 * quads[:, None] + np.arange(4)[None, :]
+    s0, s1 = slot, np.roll(slot, -1, axis=1)
+    c0, c1 = k, np.roll(k, -1, axis=1)
+    first = local[np.where(c0 <= c1, s0, s1).reshape(-1)]
+    second = local[np.where(c0 <= c1, s1, s0).reshape(-1)]
+    del s0, s1, c0, c1, slot, k
+    order = np.argsort(side_key, kind="stable")
+    same = side_key[order[1:]] == side_key[order[:-1]]
+    i, j = order[:-1][same], order[1:][same]
+    del order, same, side_key
+    rows = np.concatenate((first[i], second[i]))
+    cols = np.concatenate((first[j], second[j]))
+    keep = (rows >= 0) & (cols >= 0)
+    rows, cols = rows[keep], cols[keep]
+    del i, j, first, second, keep
+    m = len(cslot)
+    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(m, m))
+    del rows, cols
+    n_comp, comp = connected_components(graph, directed=False)
+    del graph
+    # components never span corners: the first of a corner's components (by its
+    # first slot) keeps the corner's vertex, every further one is a new vertex
+    corner_of = np.zeros(n_comp, dtype=np.int64)
+    corner_of[comp] = slot_corner[cslot]
+    _, minslot = np.unique(comp, return_index=True)
+    order = np.lexsort((minslot, corner_of))
+    extra = np.zeros(n_comp, dtype=bool)
+    extra[order[1:]] = corner_of[order[1:]] == corner_of[order[:-1]]
+    new_id = np.full(n_comp, -1, dtype=np.int64)
+    new_id[np.flatnonzero(extra)] = len(cells) + np.arange(int(extra.sum()))
+    flat = ids.reshape(-1)
+    moved = new_id[comp] >= 0
+    flat[cslot[moved]] = new_id[comp][moved]
+    cells = np.concatenate((cells, corner_of[extra]))
+    ids = flat.reshape(q, 4)
+    mids, mid_ends = _open_necks(ids, quads, edge, copy, len(cells))
+    return ids, cells, mids, mid_ends
+
+
+def _open_necks(ids, quads, edge, copy, n_vertices):
+    """
+    Where the two copies of a split edge still share both end vertices (a neck of
+    one voxel edge, closed at both ends), a new vertex in the middle of each copy
+    keeps them apart. Returns the middle vertex on every quad side (-1: none) and
+    the end vertices of every middle vertex (ids from ``n_vertices`` on). A quad
+    with two such sides keeps both edges as they are.
+    """
+    q = len(ids)
+    mids = np.full((q, 4), -1, dtype=np.int64)
+    rows, cols = np.nonzero(copy < 4)
+    if not len(rows):
+        return mids, np.zeros((0, 2), np.int64)
+    qi = quads[rows]
+    u, w = ids[qi, cols], ids[qi, (cols + 1) % 4]
+    lo, hi = np.minimum(u, w), np.maximum(u, w)
+    e = edge[rows, cols]
+    pair = lo * n_vertices + hi
+    order = np.argsort(e, kind="stable")
+    e, pair = e[order], pair[order]
+    qi, cols, cp = qi[order], cols[order], copy[rows, cols][order]
+    lo, hi = lo[order], hi[order]
+    start = np.flatnonzero(np.concatenate(([True], e[1:] != e[:-1])))
+    neck = np.minimum.reduceat(pair, start) == np.maximum.reduceat(pair, start)
+    group = np.cumsum(np.concatenate(([False], e[1:] != e[:-1])))
+    sel = neck[group]
+    # a quad may hold one middle vertex (three triangles), not two
+    per_quad = np.bincount(qi[sel], minlength=q)
+    crowded = np.zeros(len(start), dtype=bool)
+    np.logical_or.at(crowded, group[sel], per_quad[qi[sel]] > 1)
+    sel &= ~crowded[group]
+    if not sel.any():
+        return mids, np.zeros((0, 2), np.int64)
+    copy_key = 5 * e[sel] + cp[sel]
+    uniq, first, inverse = np.unique(copy_key, return_index=True, return_inverse=True)
+    mids[qi[sel], cols[sel]] = n_vertices + inverse.reshape(-1)
+    ends = np.column_stack((lo[sel][first], hi[sel][first]))
+    return mids, ends
+
+
+def _triangles(ids, mids):
+    """Two triangles per quad, three where a side has a middle vertex (in quad order);
+    returns the faces and the triangles of every quad."""
+    q = len(ids)
+    has = mids.max(axis=1) >= 0
+    tri = np.full((q, 3, 3), -1, dtype=np.int64)
+    tri[:, 0] = ids[:, [0, 1, 2]]
+    tri[:, 1] = ids[:, [0, 2, 3]]
+    hq = np.flatnonzero(has)
+    if len(hq):
+        side = np.argmax(mids[hq] >= 0, axis=1)
+        m = mids[hq, side]
+        r = np.take_along_axis(ids[hq], (side[:, None] + np.arange(4)[None, :]) % 4, axis=1)
+        tri[hq, 0] = np.column_stack((r[:, 0], m, r[:, 3]))
+        tri[hq, 1] = np.column_stack((m, r[:, 1], r[:, 2]))
+        tri[hq, 2] = np.column_stack((m, r[:, 2], r[:, 3]))
+    per_quad = 2 + has.astype(np.int64)
+    keep = np.ones((q, 3), dtype=bool)
+    keep[:, 2] = has
+    return tri[keep], per_quad
 
 
 def _check_affine(affine):

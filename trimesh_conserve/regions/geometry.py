@@ -36,6 +36,18 @@ def _area_vectors(P, faces):
     return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
 
 
+def _coincident(P):
+    """Vertices at exactly the position of another vertex."""
+    if len(P) < 2:
+        return np.zeros(len(P), dtype=bool)
+    order = np.lexsort((P[:, 2], P[:, 1], P[:, 0]))
+    same = (P[order[1:]] == P[order[:-1]]).all(axis=1)
+    out = np.zeros(len(P), dtype=bool)
+    out[order[1:][same]] = True
+    out[order[:-1][same]] = True
+    return out
+
+
 class RegionGeometry:
     """
     An interface mesh with regions, ready for smoothing.
@@ -150,9 +162,12 @@ class RegionGeometry:
         self.line_nb = line_nb
         movable = (self.rank == 1) | ((self.rank == 2) & two)
         # where a region touches itself across an edge, its two sides are not one
-        # surface: those vertices stay (as single surfaces pin their non-manifold edges)
+        # surface: those vertices stay (as single surfaces pin their non-manifold
+        # edges); so do the coincident copies of a corner split where a region
+        # touches itself (interfaces_from_labels), which could otherwise cross
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
+        self.contact_vertices |= _coincident(P0)
         movable &= ~self.contact_vertices
         if fixed is not None:
             movable[check_indices(fixed, n)] = False

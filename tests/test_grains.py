@@ -1,0 +1,167 @@
+"""
+Every grain a closed 2-manifold: where a region touches itself across a voxel edge
+or at a corner, the extraction splits the corner per side, so every region's own
+mesh is watertight with its exact volume, before and after smoothing. The
+splitting is checked against a plain reference (every corner's faces grouped
+through shared edges, on all corners).
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import trimesh_conserve as tc
+from trimesh_conserve.regions import extract
+
+from _helpers import needs_numba
+
+
+def voronoi(n, grains, seed):
+    rng = np.random.default_rng(seed)
+    seeds = rng.random((grains, 3)) * n
+    centres = np.stack(np.meshgrid(*(np.arange(n) + 0.5,) * 3, indexing="ij"), -1)
+    return cKDTree(seeds).query(centres.reshape(-1, 3))[1].reshape(n, n, n)
+
+
+def diagonal_edge():
+    d = np.zeros((4, 4, 5), int)
+    d[1, 1, 1:4] = 1
+    d[2, 2, 1:4] = 1
+    return d
+
+
+def diagonal_corner():
+    d = np.zeros((4, 4, 4), int)
+    d[1, 1, 1] = d[2, 2, 2] = 1
+    return d
+
+
+def three_around_an_edge():
+    d = np.zeros((4, 4, 3), int)
+    d[1, 1, 1] = 1
+    d[2, 2, 1] = 1
+    d[1, 2, 1] = 2
+    return d
+
+
+def two_cones():  # two other labels at opposite corners of one grain's block
+    d = np.ones((4, 4, 4), int)
+    d[1, 1, 1] = 2
+    d[2, 2, 2] = 3
+    return d
+
+
+CASES = {
+    "voronoi-0": lambda: voronoi(24, 30, 0),
+    "voronoi-3": lambda: voronoi(32, 30, 3),
+    "voronoi-2": lambda: voronoi(20, 40, 2),
+    "checkerboard": lambda: np.indices((4, 4, 4)).sum(axis=0) % 2,
+    "diagonal-edge": diagonal_edge,
+    "diagonal-edge-to-the-box": lambda: np.pad(np.eye(2, dtype=int)[:, :, None]
+                                               .repeat(3, axis=2) + 1, 1)[:, :, 1:-1],
+    "diagonal-corner": diagonal_corner,
+    "two-cones": two_cones,
+    "one-edge-neck": three_around_an_edge,
+}
+
+
+#: where a checkerboard of two labels meets the outer box, the label that does not
+#: pass through its edge still touches itself at the box corner: watertight (every
+#: edge has two faces) but not split at that vertex (that would need a new edge of
+#: zero length); every other case is a manifold at every vertex too
+SADDLES = {"checkerboard", "diagonal-edge-to-the-box"}
+
+
+def _vertex_manifold(m):
+    """Every vertex's faces form one fan (one cycle of edges around it)."""
+    import networkx as nx
+
+    f = np.asarray(m.faces)
+    for v in np.unique(f):
+        rows = f[(f == v).any(axis=1)]
+        g = nx.Graph()
+        for row in rows:
+            others = [int(u) for u in row if u != v]
+            g.add_edge(*others)
+        if nx.number_connected_components(g) != 1:
+            return False
+    return True
+
+
+def _check_grains(mesh, regions, counts, vertex_check=True):
+    meshes = tc.region_meshes(mesh, regions)
+    assert set(meshes) == set(counts)
+    for label, m in meshes.items():
+        assert m.is_watertight, label
+        assert m.volume == pytest.approx(counts[label], rel=1e-12, abs=1e-12), label
+        if vertex_check:
+            assert _vertex_manifold(m), label
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_grain_is_a_closed_manifold_with_its_volume(case):
+    lab = CASES[case]()
+    mesh, regions = tc.interfaces_from_labels(lab)
+    counts = extract.label_counts(lab)
+    _check_grains(mesh, regions, counts, vertex_check=case not in SADDLES)
+    # the coincident copies are where grains touch themselves, nowhere else
+    if case.startswith(("diagonal", "checkerboard", "one", "two")):
+        u, c = np.unique(mesh.vertices, axis=0, return_counts=True)
+        # a checkerboard's inner corner: one vertex per voxel of the separated label
+        assert c.max() == (4 if case == "checkerboard" else 2)
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
+@pytest.mark.parametrize("case", ["voronoi-0", "checkerboard", "diagonal-edge",
+                                  "two-cones"])
+def test_grains_stay_closed_and_exact_after_smoothing(case, method):
+    lab = CASES[case]()
+    mesh, regions = tc.interfaces_from_labels(lab)
+    out = tc.smooth(mesh, method, regions=regions, sweeps=10)
+    counts = extract.label_counts(lab)
+    _check_grains(out, regions, counts, vertex_check=False)
+    # the copies of a split corner stay together: the sides cannot cross
+    P0, P1 = np.asarray(mesh.vertices), np.asarray(out.vertices)
+    order = np.lexsort(P0.T[::-1])
+    same = (P0[order[1:]] == P0[order[:-1]]).all(axis=1)
+    a, b = order[1:][same], order[:-1][same]
+    np.testing.assert_array_equal(P1[a], P1[b])
+    if case == "voronoi-0":
+        assert np.abs(P1 - P0).max() > 0.1  # and the grains did smooth
+
+
+def test_grains_of_many_volumes_are_closed():
+    """Over several Voronoi and Potts volumes (before the splitting, 85 of 150 and
+    80 of 450 grains of such volumes were not watertight), necks of one voxel edge
+    included (their two sides get a middle vertex each)."""
+    for lab in ([voronoi(24, 30, s) for s in range(4)]
+                + [tc.potts_grains((24, 24, 24), seeds=60, sweeps=5, seed=s,
+                                   backend="numpy") for s in range(3)]):
+        mesh, regions = tc.interfaces_from_labels(lab)
+        counts = extract.label_counts(lab)
+        for label, m in tc.region_meshes(mesh, regions).items():
+            assert m.is_watertight, label
+            assert m.volume == pytest.approx(counts[label], rel=1e-12)
+
+
+def _split_everywhere(p, used):
+    return np.ones(len(used), dtype=bool)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_candidate_corners_miss_no_split(seed, monkeypatch):
+    """The corners looked at (ends of split edges, pinches) give the same mesh as
+    grouping the faces at every corner."""
+    rng = np.random.default_rng(seed)
+    lab = (rng.integers(0, 2 + seed, (8, 8, 8)) if seed % 2
+           else voronoi(16, 12 + 4 * seed, seed))
+    fast, regions = tc.interfaces_from_labels(lab)
+    monkeypatch.setattr(extract, "_pinch_corners", _split_everywhere)
+    full, regions_full = tc.interfaces_from_labels(lab)
+    assert len(fast.vertices) == len(full.vertices)
+    np.testing.assert_array_equal(regions, regions_full)
+    # the same faces, vertex for vertex, up to the numbering of the copies
+    key = lambda m: np.sort(np.round(np.asarray(m.vertices)[m.faces] * 2).astype(int)
+                            .reshape(len(m.faces), -1), axis=0)
+    np.testing.assert_array_equal(key(fast), key(full))
