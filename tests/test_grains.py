@@ -162,6 +162,8 @@ def test_the_candidate_corners_miss_no_split(seed, monkeypatch):
     assert len(fast.vertices) == len(full.vertices)
     np.testing.assert_array_equal(regions, regions_full)
     # the same faces, vertex for vertex, up to the numbering of the copies
-    key = lambda m: np.sort(np.round(np.asarray(m.vertices)[m.faces] * 2).astype(int)
-                            .reshape(len(m.faces), -1), axis=0)
+    def key(m):
+        corners = np.round(np.asarray(m.vertices)[m.faces] * 2).astype(int)
+        return np.sort(corners.reshape(len(m.faces), -1), axis=0)
+
     np.testing.assert_array_equal(key(fast), key(full))

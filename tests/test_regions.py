@@ -196,7 +196,7 @@ def test_the_channels_facies_volume():
 def test_numba_and_numpy_agree(case, method):
     mesh, regions = tc.interfaces_from_labels(CASES[case]())
     cls = tc.REGISTRY[(method, "regions")]
-    outs = []
+    outs, counts = [], []
     for backend in ("numba", "numpy"):
         s = cls(mesh, regions=regions, backend=backend)
         s.run(sweeps=10)
@@ -204,7 +204,37 @@ def test_numba_and_numpy_agree(case, method):
         before = tc.region_volumes(mesh, regions)
         assert max(abs(v[k] / before[k] - 1) for k in before) < 1e-11
         outs.append(s.to_trimesh().vertices)
+        counts.append([(h["rejected"], h["skipped"]) for h in s.history])
+    # the compiled sweeps take the single-surface moves on the sheets (one
+    # constraint), the numpy twin the general rows: the same moves and decisions
+    assert s.geometry.sheet_edges.any() and s.geometry.sheet.any()
     np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-10)
+    assert counts[0] == counts[1]
+
+
+def test_sheet_slots_give_every_sheet_vertex_its_region_normal():
+    """The turned slots of a sheet vertex sum to N_A (A its smaller region) and the
+    wings of a sheet edge are the third corners of its two faces."""
+    mesh, regions = tc.interfaces_from_labels(CASES["potts-24"]())
+    g = RegionEdgeSmoother(mesh, regions=regions).geometry
+    P, f = g.positions, g.faces
+    owner = np.repeat(np.arange(g.n_points), np.diff(g.vf_offsets))
+    v = P[owner]
+    turned = np.cross(P[g.slot_next] - v, P[g.slot_prev] - v)
+    lo = g.vr_labels[g.vr_offsets[:-1].clip(max=len(g.vr_labels) - 1)]
+    A = np.cross(P[f[:, 1]] - P[f[:, 0]], P[f[:, 2]] - P[f[:, 0]])
+    sigma = np.where(g.ridx[g.vf_faces, 1] == lo[owner], 1.0, -1.0)
+    for k in range(3):
+        via_slots = np.bincount(owner, weights=turned[:, k], minlength=g.n_points)
+        direct = np.bincount(owner, weights=sigma * A[g.vf_faces, k], minlength=g.n_points)
+        np.testing.assert_allclose(via_slots[g.sheet], direct[g.sheet], rtol=0, atol=1e-9)
+    faces = {tuple(sorted(t)) for t in f.tolist()}
+    for e in np.flatnonzero(g.sheet_edges)[::7]:
+        i, j = g.edges[e]
+        for w in g.wings[e]:
+            assert tuple(sorted((i, j, w))) in faces
+        assert g.wings[e, 0] != g.wings[e, 1]
+    assert g.sheet.sum() > 0.3 * g.movable.sum()  # all but the box and the lines
 
 
 def test_history_has_the_worst_drift_and_region_volumes_on_request():

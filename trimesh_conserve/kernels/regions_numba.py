@@ -16,7 +16,8 @@ from numba import njit, prange
 from .guard_numba import _cross
 from .rows_numba import _CHUNKS, _ROWS, _area, _normals, _orthonormalise, _piece, _slot_of
 from .rows_numba import _vertex_rows
-from .surface_numba import _weighted_ring, _tsur_lift
+from .guard_numba import _area_and_ring
+from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
@@ -98,14 +99,56 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True)
+def _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, relax,
+                   weighted, guard, moved, rejected, skipped):
+    """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
+    slots): the single-surface node move, checked as every other."""
+    ax, ay, az, sx, sy, sz = _area_and_ring(P, v, vf_off, s_next, s_prev)
+    aa = ax * ax + ay * ay + az * az
+    if not aa > 0.0:
+        skipped[t] = 1
+        return
+    if weighted:
+        deg, sx, sy, sz, _ = _weighted_ring(P, v, vf_off, s_next, -1)
+    else:
+        deg = float(vf_off[v + 1] - vf_off[v])
+    dx = relax * (sx / deg - P[v, 0])
+    dy = relax * (sy / deg - P[v, 1])
+    dz = relax * (sz / deg - P[v, 2])
+    sn = np.sqrt(dx * dx + dy * dy + dz * dz)
+    p = (dx * ax + dy * ay + dz * az) / aa
+    dx -= p * ax
+    dy -= p * ay
+    dz -= p * az
+    dn = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if dn <= TINY * sn:
+        return
+    if (abs(dx * ax + dy * ay + dz * az) > (EXACT_RTOL * dn + ROUNDOFF * sn) * np.sqrt(aa)
+            or not np.isfinite(dx + dy + dz)):
+        skipped[t] = 1
+        return
+    nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
+    if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, nx, ny, nz, -1, nx, ny,
+                        nz):
+        rejected[t] = 1
+        return
+    P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
+    moved[t] = dn
+
+
+@njit(cache=True)
 def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
-             face_ref, vr_off, vr_lab, relax, weighted, rtol, guard, moved, rejected, skipped,
-             S):
+             face_ref, vr_off, vr_lab, sheet, s_next, s_prev, relax, weighted, rtol, guard,
+             moved, rejected, skipped, S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
     q0 = _ROWS - 4
     moved[t] = 0.0
     rejected[t] = 0
     skipped[t] = 0
+    if sheet[v]:
+        _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, relax,
+                       weighted, guard, moved, rejected, skipped)
+        return
     count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
                             rtol)
     # the rank must be the set-up's: what the move keeps is what it was planned for
@@ -161,8 +204,8 @@ def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, ran
 
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
-                      guard, moved, rejected, skipped):
+                      box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
+                      relax, weighted, rtol, guard, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
@@ -170,8 +213,8 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
             start, stop = _piece(offsets[bt], offsets[bt + 1], c)
             for t in range(start, stop):
                 _node_op(P, t, order[t], faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                         box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
-                         guard, moved, rejected, skipped, scratch[c])
+                         box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
+                         relax, weighted, rtol, guard, moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)
@@ -383,8 +426,9 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
 
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, relax, weighted,
-                      rtol, guard, moved, rejected, skipped):
+                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
+                      wings, s_next, s_prev, relax, weighted, rtol, guard, moved, rejected,
+                      skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
@@ -396,6 +440,16 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 rejected[t] = 0
                 skipped[t] = 0
                 i, j = edges[e, 0], edges[e, 1]
+                if sheet_edges[e]:  # one constraint: the single-surface pair move
+                    status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
+                        P, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev, relax,
+                        weighted)
+                    if status == _NO_SHIFT:
+                        skipped[t] = 1
+                    elif status == 0:
+                        _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y,
+                                   d1z, d2x, d2y, d2z, t, moved, rejected)
+                    continue
                 if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
                     skipped[t] = 1
                     continue

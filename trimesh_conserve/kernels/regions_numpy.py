@@ -6,6 +6,11 @@ solves (``rows_numpy.py``, the twin of ``rows_numba.py``).
 Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 (``ridx[f] = (front, back)``). Every function writes ``moved``, ``rejected`` and
 ``skipped`` per operation (``moved`` only for ``region_laplacian_sweep``).
+
+The compiled twin runs the operations of sheet vertices and edges (``sheet``,
+``sheet_edges``, ``wings``, ``s_next``, ``s_prev``: one constraint) through the
+single-surface moves; here every operation takes the general rows, which give the
+same moves to round-off, so those arguments are accepted and not read.
 """
 
 import numpy as np
@@ -79,8 +84,8 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
 
 
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol,
-                      guard, moved, rejected, skipped):
+                      box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
+                      relax, weighted, rtol, guard, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     k = int(np.diff(vr_off).max(initial=0))
     for b, V in _batches(order, offsets):
@@ -290,8 +295,9 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
 
 
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, relax, weighted,
-                      rtol, guard, moved, rejected, skipped):
+                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
+                      wings, s_next, s_prev, relax, weighted, rtol, guard, moved, rejected,
+                      skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]

@@ -201,6 +201,64 @@ def _apply_pair(P, G, i, j, d1x, d1y, d1z, d2x, d2y, d2z, guard, vf_off, vf_next
                    np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
 
 
+#: why `_joint_moves` gives no move: an almost collapsed edge has no target; an edge
+#: whose constraint vanishes has no shift
+_NO_TARGET, _NO_SHIFT = 1, 2
+
+
+@njit(cache=True, inline="always")
+def _joint_moves(P, i, j, pa, pb, vf_off, vf_next, vf_prev, relax, weighted):
+    """
+    The exact pair moves d1, d2 of the edge (i, j) of interior vertices with wings pa,
+    pb (see ``sweep_volume_edge``): the under-relaxed joint Laplacian moves plus the
+    common shift. Returns ``(status, d1, d2)``, status 0 when there is a move, else
+    ``_NO_TARGET`` or ``_NO_SHIFT``.
+    """
+    deg1 = vf_off[i + 1] - vf_off[i]
+    deg2 = vf_off[j + 1] - vf_off[j]
+    a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+    a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+    if weighted:  # inverse-edge-length weights
+        w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
+        w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
+    else:  # umbrella: unit weights, sums of the other neighbours
+        w1 = float(deg1)
+        w2 = float(deg2)
+        w = 1.0
+        s1x -= P[j, 0]
+        s1y -= P[j, 1]
+        s1z -= P[j, 2]
+        s2x -= P[i, 0]
+        s2y -= P[i, 1]
+        s2z -= P[i, 2]
+    # joint targets X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2 (thesis eq.
+    # 4.3-4.4 for unit weights: X1 = (n2 S1 + S2) / (n1 n2 - 1))
+    den = w1 * w2 - w * w
+    # a very short edge dominates both weight totals: the 2x2 system is then
+    # singular to round-off, and its solution is noise (or not finite)
+    if not den > TINY * w1 * w2:
+        return _NO_TARGET, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    x1x = (w2 * s1x + w * s2x) / den
+    x1y = (w2 * s1y + w * s2y) / den
+    x1z = (w2 * s1z + w * s2z) / den
+    x2x = (s2x + w * x1x) / w2
+    x2y = (s2y + w * x1y) / w2
+    x2z = (s2z + w * x1z) / w2
+    # under-relaxed moves, thesis eq. 4.5
+    d1x = relax * (x1x - P[i, 0])
+    d1y = relax * (x1y - P[i, 1])
+    d1z = relax * (x1z - P[i, 2])
+    d2x = relax * (x2x - P[j, 0])
+    d2y = relax * (x2y - P[j, 1])
+    d2z = relax * (x2z - P[j, 2])
+    ok, h, ux, uy, uz = _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z,
+                                      d2x, d2y, d2z)
+    if not ok:
+        return _NO_SHIFT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return (0, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux, d2y + h * uy,
+            d2z + h * uz)
+
+
 @njit(cache=True, parallel=True)
 def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref, G,
                       relax, weighted, guard, moved, rejected):
@@ -225,50 +283,12 @@ def sweep_volume_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev,
             rejected[t] = 0
             i = edges[e, 0]
             j = edges[e, 1]
-            deg1 = vf_off[i + 1] - vf_off[i]
-            deg2 = vf_off[j + 1] - vf_off[j]
-            a1x, a1y, a1z, s1x, s1y, s1z = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
-            a2x, a2y, a2z, s2x, s2y, s2z = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
-            if weighted:  # inverse-edge-length weights
-                w1, s1x, s1y, s1z, w = _weighted_ring(P, i, vf_off, vf_next, j)
-                w2, s2x, s2y, s2z, _ = _weighted_ring(P, j, vf_off, vf_next, i)
-            else:  # umbrella: unit weights, sums of the other neighbours
-                w1 = float(deg1)
-                w2 = float(deg2)
-                w = 1.0
-                s1x -= P[j, 0]
-                s1y -= P[j, 1]
-                s1z -= P[j, 2]
-                s2x -= P[i, 0]
-                s2y -= P[i, 1]
-                s2z -= P[i, 2]
-            # joint targets X1 = (S1 + w X2) / W1, X2 = (S2 + w X1) / W2 (thesis eq.
-            # 4.3-4.4 for unit weights: X1 = (n2 S1 + S2) / (n1 n2 - 1))
-            den = w1 * w2 - w * w
-            # a very short edge dominates both weight totals: the 2x2 system is then
-            # singular to round-off, and its solution is noise (or not finite)
-            if not den > TINY * w1 * w2:
+            status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
+                P, i, j, wings[e, 0], wings[e, 1], vf_off, vf_next, vf_prev, relax, weighted)
+            if status:
                 continue
-            x1x = (w2 * s1x + w * s2x) / den
-            x1y = (w2 * s1y + w * s2y) / den
-            x1z = (w2 * s1z + w * s2z) / den
-            x2x = (s2x + w * x1x) / w2
-            x2y = (s2y + w * x1y) / w2
-            x2z = (s2z + w * x1z) / w2
-            # under-relaxed moves, thesis eq. 4.5
-            d1x = relax * (x1x - P[i, 0])
-            d1y = relax * (x1y - P[i, 1])
-            d1z = relax * (x1z - P[i, 2])
-            d2x = relax * (x2x - P[j, 0])
-            d2y = relax * (x2y - P[j, 1])
-            d2z = relax * (x2z - P[j, 2])
-            ok, h, ux, uy, uz = _common_shift(P, wings[e, 0], wings[e, 1], a1x, a1y, a1z,
-                                              a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
-            if not ok:
-                continue
-            _apply_pair(P, G, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
-                        d2y + h * uy, d2z + h * uz, guard, vf_off, vf_next, vf_prev, vf_ref,
-                        moved, rejected, t)
+            _apply_pair(P, G, i, j, d1x, d1y, d1z, d2x, d2y, d2z, guard, vf_off, vf_next,
+                        vf_prev, vf_ref, moved, rejected, t)
 
 
 @njit(cache=True, inline="always")

@@ -103,7 +103,7 @@ class RegionGeometry:
         # the table code of single surfaces: vertex -> faces, unique edges and the
         # edge of every half-edge, vertex -> neighbours (ascending)
         self.vf_offsets, self.vf_faces, _ = vertex_faces(faces, n)
-        edges, halfedge_edge, _, _ = triangle_edges(faces, n)
+        edges, halfedge_edge, edge_faces, _ = triangle_edges(faces, n)
         self.edges = edges
         self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
         self.degree = np.diff(self.vv_offsets)
@@ -185,11 +185,62 @@ class RegionGeometry:
                            & two_regions[a] & two_regions[b])
         first_face = self.vf_faces[self.vf_offsets[a]]
         self.tsur_label = np.ascontiguousarray(self.ridx[first_face].min(axis=1))
+        self._sheet_tables(halfedge_edge)
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + (box.any(axis=1)) >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
         el = np.linalg.norm(self.positions[edges[:, 0]] - self.positions[edges[:, 1]], axis=1)
         self.mean_edge_length = float(el.mean()) if len(el) else 0.0
+
+    def _sheet_tables(self, halfedge_edge):
+        """
+        The tables of the fast path: a *sheet* vertex is a movable interface vertex of
+        exactly two regions, off the box, whose faces form one consistently oriented
+        fan; a *sheet* edge joins two of them. Around a sheet vertex v with regions
+        A < B, ``N_A(v)`` is the sum over its slots of ``(x_next - v) x (x_prev - v)``
+        with every face turned so that A is its back, and ``N_B = -N_A``: one
+        constraint, so its operations are the single-surface ones on these slots.
+
+        Sets ``sheet`` (n,) bool, ``sheet_edges`` (e,) bool, ``slot_next`` and
+        ``slot_prev`` (3F,) int32 (aligned with ``vf_faces``), ``wings`` (e, 2) int32
+        (the third vertex of the face holding ``edges[e, 0] -> edges[e, 1]`` turned
+        so, then of the one holding the reverse; -1 off the sheet edges).
+        """
+        faces, n = self.faces, self.n_points
+        counts = np.diff(self.vf_offsets)
+        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), counts)
+        f = self.vf_faces
+        pos = np.argmax(faces[f] == slot_vertex[:, None], axis=1)
+        nxt = faces[f, (pos + 1) % 3]
+        prv = faces[f, (pos + 2) % 3]
+        nreg = np.diff(self.vr_offsets)
+        lo = np.where(nreg > 0, self.vr_labels[np.minimum(self.vr_offsets[:-1],
+                                                          len(self.vr_labels) - 1)], -1)
+        flip = self.ridx[f, 1] != lo[slot_vertex]
+        self.slot_next = np.where(flip, prv, nxt).astype(np.int32)
+        self.slot_prev = np.where(flip, nxt, prv).astype(np.int32)
+        sheet = ((nreg == 2) & ~self.box_axes.any(axis=1) & self.movable & (self.rank == 1)
+                 & (counts == self.degree))
+        # one oriented fan: every neighbour once as next and once as prev (by an
+        # integer checksum, exact in float64: hashes below 2**40, few terms)
+        h = np.random.default_rng(12345).integers(0, 2 ** 40, n).astype(np.float64)
+        bal = (np.bincount(slot_vertex, weights=h[self.slot_next], minlength=n)
+               - np.bincount(slot_vertex, weights=h[self.slot_prev], minlength=n))
+        sheet &= bal == 0.0
+        del h, bal
+        self.sheet = sheet
+        # the edge of every slot's (v, next) half-edge, and the wings of the edges
+        hes = 3 * f + np.where(flip, (pos + 2) % 3, pos)
+        e_of = halfedge_edge[hes]
+        on = sheet[slot_vertex]
+        e_of, v_of, w_of = e_of[on], slot_vertex[on], self.slot_prev[on]
+        wings = np.full((len(self.edges), 2), -1, dtype=np.int32)
+        end = (self.edges[e_of, 0] != v_of).astype(np.int64)
+        wings[e_of, end] = w_of
+        a, b = self.edges[:, 0], self.edges[:, 1]
+        self.wings = wings
+        self.sheet_edges = (self.interface_edges & sheet[a] & sheet[b]
+                            & (wings >= 0).all(axis=1))
 
     def _ranks(self, P):
         """The numerical rank of every vertex's constraints (the compiled rows where

@@ -76,8 +76,8 @@ class _RegionSmoother(Smoother):
         self.kernels.region_node_sweep(
             g.positions, sch.order, sch.offsets, g.faces, g.ridx, len(g.labels),
             g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
-            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, self.relax, self._weighted,
-            RANK_RTOL, self.guard, moved, rej, skip)
+            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
+            g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, moved, rej, skip)
         return _summary(moved, rej, skip)
 
     def _sweep(self):
@@ -258,8 +258,9 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         self.kernels.region_edge_sweep(
             g.positions, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, self.relax, self._weighted,
-            RANK_RTOL, self.guard, moved, rej, skip)
+            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
+            g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, moved,
+            rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
