@@ -237,7 +237,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
 
 
 @njit(cache=True, parallel=True)
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
     """
     Take the guard's step budgets: for every vertex, its position now (``G[:, :3]``)
     and its squared budget (``G[:, 3]``). While every vertex stays within the square
@@ -255,6 +255,10 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
     ``sqrt(3 (|ab|^2 + |bc|^2 + |ca|^2))``, which needs no square root. Folded faces
     (``o . r <= 0``) may change freely and set no budget; a vertex's budget is the
     least of its faces'.
+
+    With ``floor >= 0`` (the region sweeps, whose exact check refuses ``new . r <=
+    TINY |o|``), a face with ``o . r <= floor |o|``, folded ones included, gives its
+    corners no budget: every move of theirs is checked exactly.
     """
     m = len(faces)
     q = np.zeros(m)
@@ -262,6 +266,9 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
         ux, uy, uz, wx, wy, wz = _face_edges(P, faces, f)
         ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
         orr = ox * face_ref[f, 0] + oy * face_ref[f, 1] + oz * face_ref[f, 2]
+        if floor >= 0.0 and orr <= floor * np.sqrt(ox * ox + oy * oy + oz * oz):
+            q[f] = 0.0
+            continue
         if orr <= 0.0:
             q[f] = np.inf
             continue

@@ -61,7 +61,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
 
 
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
     """
     The guard's step budgets, as the numba twin (which explains the bound): the
     numpy sweeps check every move exactly and do not read them, but the budgets
@@ -71,11 +71,14 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G):
     u = b - a
     w = c - a
     v = w - u
-    orr = _dot(np.cross(u, w), face_ref)
+    o = np.cross(u, w)
+    orr = _dot(o, face_ref)
     per2 = 3.0 * (_dot(u, u) + _dot(w, w) + _dot(v, v))
     good = orr > 0.0
     q = np.full(len(faces), np.inf)
     q[good] = _BUDGET * _BUDGET * orr[good] * orr[good] / per2[good]
+    if floor >= 0.0:
+        q[orr <= floor * np.sqrt(_dot(o, o))] = 0.0
     G[:, :3] = P
     G[:, 3] = np.inf
     counts = np.diff(vf_off)

@@ -16,7 +16,7 @@ from numba import njit, prange
 from .guard_numba import _cross
 from .rows_numba import _CHUNKS, _ROWS, _area, _normals, _orthonormalise, _piece, _slot_of
 from .rows_numba import _vertex_rows
-from .guard_numba import _area_and_ring
+from .guard_numba import _area_and_ring, _spend, _within
 from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
 
@@ -53,14 +53,36 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz
 
 
 @njit(cache=True)
-def _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y, d1z, d2x, d2y,
-               d2z, t, moved, rejected):
+def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx,
+             jy, jz):
+    """
+    The guard for a move of i (and of j, or -1) to the given positions: True if it may
+    be applied. Inside the step budgets (``guard_budgets`` with a floor, so that every
+    face of a budgeted vertex is well oriented with a margin) the check would pass and
+    is not made; otherwise every face around the moved vertices is checked exactly and
+    a taken move spends their budgets and their neighbours' (``guard_numba._spend``).
+    """
+    if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
+        return True
+    if _turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz):
+        return False
+    if j >= 0 and _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
+                         jz):
+        return False
+    _spend(G, i, ix, iy, iz, vv_off, vv_idx)
+    if j >= 0:
+        _spend(G, j, jx, jy, jz, vv_off, vv_idx)
+    return True
+
+
+@njit(cache=True)
+def _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
+               d1z, d2x, d2y, d2z, t, moved, rejected):
     """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
     ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
     jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
-    if guard and (_turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz)
-                  or _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
-                            jz)):
+    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix,
+                              iy, iz, j, jx, jy, jz):
         rejected[t] = 1
         return
     P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz
@@ -99,8 +121,8 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True)
-def _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, relax,
-                   weighted, guard, moved, rejected, skipped):
+def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, s_next, s_prev,
+                   face_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
     slots): the single-surface node move, checked as every other."""
     ax, ay, az, sx, sy, sz = _area_and_ring(P, v, vf_off, s_next, s_prev)
@@ -128,8 +150,8 @@ def _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, r
         skipped[t] = 1
         return
     nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, nx, ny, nz, -1, nx, ny,
-                        nz):
+    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
+                              ny, nz, -1, nx, ny, nz):
         rejected[t] = 1
         return
     P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
@@ -137,7 +159,7 @@ def _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, r
 
 
 @njit(cache=True)
-def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
+def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
              face_ref, vr_off, vr_lab, sheet, s_next, s_prev, relax, weighted, rtol, guard,
              moved, rejected, skipped, S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
@@ -146,8 +168,8 @@ def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, ran
     rejected[t] = 0
     skipped[t] = 0
     if sheet[v]:
-        _sheet_node_op(P, t, v, faces, vf_off, vf_faces, s_next, s_prev, face_ref, relax,
-                       weighted, guard, moved, rejected, skipped)
+        _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, s_next, s_prev,
+                       face_ref, relax, weighted, guard, moved, rejected, skipped)
         return
     count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
                             rtol)
@@ -194,8 +216,8 @@ def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, ran
         skipped[t] = 1
         return
     nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and _turns(P, faces, vf_off, vf_faces, face_ref, v, v, nx, ny, nz, -1, nx, ny,
-                        nz):
+    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
+                              ny, nz, -1, nx, ny, nz):
         rejected[t] = 1
         return
     P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
@@ -205,14 +227,14 @@ def _node_op(P, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, ran
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                       box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      relax, weighted, rtol, guard, moved, rejected, skipped):
+                      relax, weighted, rtol, guard, G, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
         for c in prange(_CHUNKS):
             start, stop = _piece(offsets[bt], offsets[bt + 1], c)
             for t in range(start, stop):
-                _node_op(P, t, order[t], faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                _node_op(P, G, t, order[t], faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                          box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
                          relax, weighted, rtol, guard, moved, rejected, skipped, scratch[c])
 
@@ -427,7 +449,7 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, relax, weighted, rtol, guard, moved, rejected,
+                      wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
@@ -447,8 +469,9 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                     if status == _NO_SHIFT:
                         skipped[t] = 1
                     elif status == 0:
-                        _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y,
-                                   d1z, d2x, d2y, d2z, t, moved, rejected)
+                        _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
+                                   guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
+                                   rejected)
                     continue
                 if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
                     skipped[t] = 1
@@ -459,8 +482,8 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                 if not ok:
                     skipped[t] = 1
                     continue
-                _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, d1x, d1y, d1z,
-                           d2x, d2y, d2z, t, moved, rejected)
+                _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i,
+                           j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved, rejected)
 
 
 @njit(cache=True, inline="always")
@@ -478,7 +501,7 @@ def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
 
 @njit(cache=True, parallel=True)
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      face_ref, relax, guard, moved, rejected, skipped):
+                      vv_off, vv_idx, face_ref, relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
@@ -495,5 +518,6 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             if not ok:
                 skipped[t] = 1
                 continue
-            _move_pair(P, faces, vf_off, vf_faces, face_ref, guard, i, j, s1 * nx, s1 * ny,
-                       s1 * nz, s2 * nx, s2 * ny, s2 * nz, t, moved, rejected)
+            _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j,
+                       s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, t, moved,
+                       rejected)

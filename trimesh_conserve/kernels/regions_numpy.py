@@ -10,7 +10,9 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 The compiled twin runs the operations of sheet vertices and edges (``sheet``,
 ``sheet_edges``, ``wings``, ``s_next``, ``s_prev``: one constraint) through the
 single-surface moves; here every operation takes the general rows, which give the
-same moves to round-off, so those arguments are accepted and not read.
+same moves to round-off, so those arguments are accepted and not read. ``G``, the
+guard's step budgets of the compiled sweeps, is not read either: here every move is
+checked exactly, which gives the same decisions.
 """
 
 import numpy as np
@@ -85,7 +87,7 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
 
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                       box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      relax, weighted, rtol, guard, moved, rejected, skipped):
+                      relax, weighted, rtol, guard, G, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     k = int(np.diff(vr_off).max(initial=0))
     for b, V in _batches(order, offsets):
@@ -296,7 +298,7 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
 
 def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, relax, weighted, rtol, guard, moved, rejected,
+                      wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Pair operations on interface and triple-line edges, every region exact."""
     for b, E in _batches(order, offsets):
@@ -318,7 +320,7 @@ def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
 
 
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      face_ref, relax, guard, moved, rejected, skipped):
+                      vv_off, vv_idx, face_ref, relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]

@@ -25,7 +25,7 @@ incident face (of any label pair) past its input orientation.
 
 import numpy as np
 
-from ..kernels.tolerances import RANK_RTOL
+from ..kernels.tolerances import RANK_RTOL, TINY
 from ..options import check_bool, check_outside, check_positive, check_relax, check_taubin
 from ..options import check_weights
 from ..regions.geometry import RegionGeometry
@@ -35,6 +35,12 @@ from .base import Smoother
 
 __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
            "RegionLaplacianSmoother", "RegionTaubinSmoother"]
+
+
+#: budgets only for faces with ``o . r > _FLOOR |o|``: inside the budgets a face's
+#: ``o . r`` keeps more than 0.44 of its value and ``|o|`` grows by at most 1.56x,
+#: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 3.6 TINY |o|``
+_FLOOR = 4.5 * TINY
 
 
 def _outputs(n):
@@ -61,6 +67,20 @@ class _RegionSmoother(Smoother):
         self.schedule = node_schedule(g, g.movable, backend="auto")
         self.skipped = 0
         self._last_skipped = 0
+        self._G = np.zeros((g.n_points, 4))
+
+    def _budgets(self):
+        """
+        The guard's step budgets for this sweep (``guard_numba.guard_budgets``): the
+        compiled sweeps take a move whose vertices stay inside them unchecked. Taken
+        at every sweep from the positions as they are; the floor ``4.5 TINY`` keeps a
+        budget only where the exact check (``new . r > TINY |o|``) must pass.
+        """
+        if self.guard:
+            g = self.geometry
+            self.kernels.guard_budgets(g.positions, g.faces, g.face_ref, g.vf_offsets,
+                                       g.vf_faces, self._G, _FLOOR)
+        return self._G
 
     @property
     def _rough0(self):
@@ -77,10 +97,12 @@ class _RegionSmoother(Smoother):
             g.positions, sch.order, sch.offsets, g.faces, g.ridx, len(g.labels),
             g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
             g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
-            g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, moved, rej, skip)
+            g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G, moved, rej,
+            skip)
         return _summary(moved, rej, skip)
 
     def _sweep(self):
+        self._budgets()
         moved_max, rejected, skipped = self._node_sweep()
         self.skipped += skipped
         self._last_skipped = skipped
@@ -252,6 +274,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         self.schedule = node_schedule(g, g.movable & ~covered, backend="auto")
 
     def _sweep(self):
+        self._budgets()
         m1, r1, s1 = self._node_sweep()  # node operations of the uncovered vertices
         g, sch = self.geometry, self.edge_plan
         moved, rej, skip = _outputs(len(sch.order))
@@ -259,8 +282,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
             g.positions, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
             g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
-            g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, moved,
-            rej, skip)
+            g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
+            moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
@@ -286,12 +309,14 @@ class RegionTsurSmoother(RegionNodeSmoother):
         self.edge_plan = edge_schedule(self.geometry, self.geometry.tsur_edges, backend="auto")
 
     def _sweep(self):
+        self._budgets()
         m1, r1, s1 = self._node_sweep()  # vertex balance
         g, sch = self.geometry, self.edge_plan
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_tsur_sweep(
             g.positions, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces, g.ridx,
-            g.vf_offsets, g.vf_faces, g.face_ref, self.relax, self.guard, moved, rej, skip)
+            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.face_ref, self.relax,
+            self.guard, self._G, moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
