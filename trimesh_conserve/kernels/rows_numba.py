@@ -22,7 +22,7 @@ from numba import njit, prange
 from .guard_numba import _cross, _face_edges
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks"]
+__all__ = ["region_ranks", "sheet_references", "face_cones"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -160,3 +160,46 @@ def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol,
             _, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab,
                                 scratch[c], rtol)
             rank[v] = 3 if r < 0 else min(r, 3)
+
+
+@njit(cache=True, parallel=True)
+def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
+    """
+    The guard's reference of every face (``out``, unit, written): the sum over its
+    three corners of their ring area vectors within its sheet, the faces there of
+    its label pair, each turned to its orientation (``A``: the area vectors). A
+    local orientation of the sheet that a single folded face does not spoil, as
+    the single surfaces take; zero where the sum vanishes.
+    """
+    for f in prange(len(faces)):
+        a, b = ridx[f, 0], ridx[f, 1]
+        rx = ry = rz = 0.0
+        for c in range(3):
+            v = faces[f, c]
+            for s in range(vf_off[v], vf_off[v + 1]):
+                g = vf_faces[s]
+                if ridx[g, 0] == a and ridx[g, 1] == b:
+                    rx += A[g, 0]
+                    ry += A[g, 1]
+                    rz += A[g, 2]
+                elif ridx[g, 0] == b and ridx[g, 1] == a:
+                    rx -= A[g, 0]
+                    ry -= A[g, 1]
+                    rz -= A[g, 2]
+        r = np.sqrt(rx * rx + ry * ry + rz * rz)
+        if r > 0.0:
+            out[f, 0] = rx / r
+            out[f, 1] = ry / r
+            out[f, 2] = rz / r
+        else:
+            out[f, 0] = out[f, 1] = out[f, 2] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def face_cones(P, faces, out):
+    """Six times the signed volume of every face's cone from the origin (``out``)."""
+    for f in prange(len(faces)):
+        ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
+        cx, cy, cz = _cross(ux, uy, uz, vx, vy, vz)
+        a = faces[f, 0]
+        out[f] = P[a, 0] * cx + P[a, 1] * cy + P[a, 2] * cz

@@ -11,7 +11,7 @@ import numpy as np
 from ..arrays import gather
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks"]
+__all__ = ["region_ranks", "sheet_references", "face_cones"]
 
 
 def _area_vectors(P, faces):
@@ -99,3 +99,29 @@ def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol,
         M = _constraints(P, part, faces, ridx, L, vf_off, vf_faces, box, k)
         _, _, r, _, _ = _orthonormal(M, np.zeros(M.shape[:2]), rtol)
         rank[part] = np.where(many[part], 3, np.minimum(r, 3))
+
+
+def sheet_references(A, faces, ridx, vf_off, vf_faces, out, chunk=65536):
+    """The guard's reference of every face, as the numba twin (``out``, written), in
+    chunks of faces: every (face, corner, slot) triple of a chunk at once."""
+    counts = np.diff(vf_off)
+    for lo in range(0, len(faces), chunk):
+        F = np.arange(lo, min(lo + chunk, len(faces)))
+        V = faces[F].ravel()
+        n = counts[V]
+        owner = np.repeat(np.repeat(F, 3), n)
+        start = np.repeat(vf_off[V] - np.concatenate(([0], np.cumsum(n)[:-1])), n)
+        g = vf_faces[start + np.arange(len(owner))]
+        same = (ridx[g, 0] == ridx[owner, 0]) & (ridx[g, 1] == ridx[owner, 1])
+        swap = (ridx[g, 0] == ridx[owner, 1]) & (ridx[g, 1] == ridx[owner, 0])
+        w = same.astype(np.float64) - swap
+        r = np.stack([np.bincount(owner - lo, weights=w * A[g, k], minlength=len(F))
+                      for k in range(3)], axis=1)
+        norm = np.sqrt(np.einsum("ij,ij->i", r, r))
+        out[F] = np.where(norm[:, None] > 0, r / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
+
+
+def face_cones(P, faces, out):
+    """Six times the signed volume of every face's cone from the origin (``out``)."""
+    a = P[faces[:, 0]]
+    out[:] = np.einsum("ij,ij->i", a, np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a))

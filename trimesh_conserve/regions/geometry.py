@@ -129,7 +129,6 @@ class RegionGeometry:
         for c in range(3):
             box[faces[bf, c], axis[bf]] = True
         self.box_axes = box
-        self.face_ref = A0 / np.maximum(np.linalg.norm(A0, axis=1), 1e-300)[:, None]
         # labels around every edge: line edges have three or more; a label met more
         # than twice at an edge is a region touching itself there
         he_edge = halfedge_edge.astype(np.int64)
@@ -186,6 +185,11 @@ class RegionGeometry:
         first_face = self.vf_faces[self.vf_offsets[a]]
         self.tsur_label = np.ascontiguousarray(self.ridx[first_face].min(axis=1))
         self._sheet_tables(halfedge_edge)
+        # the guard's reference: the orientation of the sheet around every face
+        self.face_ref = np.zeros((len(faces), 3))
+        layer("rows").sheet_references(A0, faces, self.ridx, self.vf_offsets, self.vf_faces,
+                                       self.face_ref)
+        del A0
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + (box.any(axis=1)) >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
@@ -258,16 +262,12 @@ class RegionGeometry:
 
     def quantity(self, kernels=None, positions=None):
         """Every real region's volume, by the sigma-sum, in ``labels`` order."""
-        P = self.positions if positions is None else positions
-        f, r = self.faces, self.regions
-        p = P[f[:, 0]]
-        cone6 = np.einsum("ij,ij->i", p, np.cross(P[f[:, 1]] - p, P[f[:, 2]] - p))
-        idx = np.searchsorted(self.labels, r)
-        vol = np.zeros(len(self.labels) + 1)
-        real = r != self.outside
-        idx = np.where(real, idx, len(self.labels))
-        vol += np.bincount(idx[:, 1], weights=cone6, minlength=len(vol))
-        vol -= np.bincount(idx[:, 0], weights=cone6, minlength=len(vol))
+        P = self.positions if positions is None else np.ascontiguousarray(positions)
+        cone6 = np.zeros(len(self.faces))
+        layer("rows").face_cones(P, self.faces, cone6)
+        L1 = len(self.labels) + 1
+        vol = (np.bincount(self.ridx[:, 1], weights=cone6, minlength=L1)
+               - np.bincount(self.ridx[:, 0], weights=cone6, minlength=L1))
         return vol[:-1] / 6.0
 
     def region_volumes(self):

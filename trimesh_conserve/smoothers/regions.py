@@ -20,7 +20,9 @@ Every move is orthogonal to every constraint at the current positions, so every
 region keeps its volume to round-off and the outer box stays a box. A move whose
 current constraints have gained rank since the set-up is skipped (counted in
 ``history`` as ``skipped``), and the guard refuses a move that would turn any
-incident face (of any label pair) past its input orientation.
+incident face (of any label pair) past the input orientation of its sheet around it
+(the sum of its corners' ring area vectors over the faces of its label pair, as
+single surfaces take it), or collapse it.
 """
 
 import numpy as np
@@ -218,7 +220,8 @@ class RegionNodeSmoother(_RegionSmoother):
       Targets of interface vertices: the centroid of the neighbours, or their
       inverse-edge-length weighted mean (line vertices always take the midpoint).
     guard : bool
-      Refuse a move that would turn an incident face past its input orientation.
+      Refuse a move that would turn an incident face past the input orientation of
+      its sheet (see the module notes).
     backend : {"auto", "numba", "numpy"}
       Compiled sweeps (``kernels/regions_numba.py``) or their numpy twin; the same
       batches for both.
