@@ -52,7 +52,7 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx,
              jy, jz):
     """
@@ -75,7 +75,7 @@ def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy,
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
                d1z, d2x, d2y, d2z, t, moved, rejected):
     """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
@@ -121,7 +121,7 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True)
-def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, s_next, s_prev,
+def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev,
                    face_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
     slots): the single-surface node move, checked as every other."""
@@ -142,6 +142,12 @@ def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, s_next, 
     dx -= p * ax
     dy -= p * ay
     dz -= p * az
+    if box[v, 0]:  # inside a face of the box: in its plane
+        dx = 0.0
+    if box[v, 1]:
+        dy = 0.0
+    if box[v, 2]:
+        dz = 0.0
     dn = np.sqrt(dx * dx + dy * dy + dz * dz)
     if dn <= TINY * sn:
         return
@@ -168,8 +174,8 @@ def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, 
     rejected[t] = 0
     skipped[t] = 0
     if sheet[v]:
-        _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, s_next, s_prev,
-                       face_ref, relax, weighted, guard, moved, rejected, skipped)
+        _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next,
+                       s_prev, face_ref, relax, weighted, guard, moved, rejected, skipped)
         return
     count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
                             rtol)
@@ -469,6 +475,13 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                     if status == _NO_SHIFT:
                         skipped[t] = 1
                     elif status == 0:
+                        # inside a face of the box: in its plane (the shift is round-off)
+                        if box[i, 0]:
+                            d1x = d2x = 0.0
+                        if box[i, 1]:
+                            d1y = d2y = 0.0
+                        if box[i, 2]:
+                            d1z = d2z = 0.0
                         _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
                                    guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
                                    rejected)

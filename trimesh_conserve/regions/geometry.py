@@ -198,12 +198,15 @@ class RegionGeometry:
 
     def _sheet_tables(self, halfedge_edge):
         """
-        The tables of the fast path: a *sheet* vertex is a movable interface vertex of
-        exactly two regions, off the box, whose faces form one consistently oriented
-        fan; a *sheet* edge joins two of them. Around a sheet vertex v with regions
-        A < B, ``N_A(v)`` is the sum over its slots of ``(x_next - v) x (x_prev - v)``
-        with every face turned so that A is its back, and ``N_B = -N_A``: one
-        constraint, so its operations are the single-surface ones on these slots.
+        The tables of the fast path: a *sheet* vertex is a movable rank-1 vertex whose
+        faces form one consistently oriented fan, of exactly two regions off the box,
+        or of one region inside one face of the box; a *sheet* edge joins two of them.
+        Around a sheet vertex v with regions A < B, ``N_A(v)`` is the sum over its
+        slots of ``(x_next - v) x (x_prev - v)`` with every face turned so that A is
+        its back, and ``N_B = -N_A``: one constraint, so its operations are the
+        single-surface ones on these slots. Inside a box face, ``N_A`` is normal to
+        the face's plane, the moves stay in it (their component along the plane's
+        axis set to zero) and keep every volume exactly.
 
         Sets ``sheet`` (n,) bool, ``sheet_edges`` (e,) bool, ``slot_next`` and
         ``slot_prev`` (3F,) int32 (aligned with ``vf_faces``), ``wings`` (e, 2) int32
@@ -223,8 +226,9 @@ class RegionGeometry:
         flip = self.ridx[f, 1] != lo[slot_vertex]
         self.slot_next = np.where(flip, prv, nxt).astype(np.int32)
         self.slot_prev = np.where(flip, nxt, prv).astype(np.int32)
-        sheet = ((nreg == 2) & ~self.box_axes.any(axis=1) & self.movable & (self.rank == 1)
-                 & (counts == self.degree))
+        nbox = self.box_axes.sum(axis=1)
+        sheet = ((((nreg == 2) & (nbox == 0)) | ((nreg == 1) & (nbox == 1)))
+                 & self.movable & (self.rank == 1) & (counts == self.degree))
         # one oriented fan: every neighbour once as next and once as prev (by an
         # integer checksum, exact in float64: hashes below 2**40, few terms)
         h = np.random.default_rng(12345).integers(0, 2 ** 40, n).astype(np.float64)
