@@ -22,7 +22,7 @@ from numba import njit, prange
 from .guard_numba import _cross, _face_edges
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones"]
+__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -203,3 +203,52 @@ def face_cones(P, faces, out):
         cx, cy, cz = _cross(ux, uy, uz, vx, vy, vz)
         a = faces[f, 0]
         out[f] = P[a, 0] * cx + P[a, 1] * cy + P[a, 2] * cz
+
+
+@njit(cache=True, parallel=True)
+def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate,
+                halfedge_edge, edges, s_next, s_prev, sheet, wings):
+    """
+    The turned slots of every vertex (``s_next``, ``s_prev``: the face of each slot
+    turned so that the vertex's smallest region is its back), which candidates are
+    sheet vertices (``sheet``: every neighbour once as a next and once as a prev
+    corner) and the wings of their edges (``wings``; see
+    ``RegionGeometry._sheet_tables``). All outputs written, ``wings`` only where a
+    sheet vertex has an edge.
+    """
+    n = len(vf_off) - 1
+    for v in prange(n):
+        lo = vr_lab[vr_off[v]] if vr_off[v + 1] > vr_off[v] else -1
+        for s in range(vf_off[v], vf_off[v + 1]):
+            f = vf_faces[s]
+            p = corner[s] % 3
+            a = faces[f, (p + 1) % 3]
+            b = faces[f, (p + 2) % 3]
+            if ridx[f, 1] != lo:
+                a, b = b, a
+            s_next[s] = a
+            s_prev[s] = b
+        ok = candidate[v]
+        if ok:
+            for s in range(vf_off[v], vf_off[v + 1]):
+                x = s_next[s]
+                as_next = 0
+                as_prev = 0
+                for s2 in range(vf_off[v], vf_off[v + 1]):
+                    if s_next[s2] == x:
+                        as_next += 1
+                    if s_prev[s2] == x:
+                        as_prev += 1
+                if as_next != 1 or as_prev != 1:
+                    ok = False
+                    break
+        sheet[v] = ok
+    for v in prange(n):
+        if not sheet[v]:
+            continue
+        for s in range(vf_off[v], vf_off[v + 1]):
+            f = vf_faces[s]
+            p = corner[s] % 3
+            k = p if s_next[s] == faces[f, (p + 1) % 3] else (p + 2) % 3
+            e = halfedge_edge[3 * f + k]
+            wings[e, 0 if edges[e, 0] == v else 1] = s_prev[s]

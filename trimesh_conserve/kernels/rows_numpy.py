@@ -11,7 +11,7 @@ import numpy as np
 from ..arrays import gather
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones"]
+__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots"]
 
 
 def _area_vectors(P, faces):
@@ -125,3 +125,38 @@ def face_cones(P, faces, out):
     """Six times the signed volume of every face's cone from the origin (``out``)."""
     a = P[faces[:, 0]]
     out[:] = np.einsum("ij,ij->i", a, np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a))
+
+
+def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate,
+                halfedge_edge, edges, s_next, s_prev, sheet, wings):
+    """The turned slots, the sheet vertices and the wings of their edges, as the
+    numba twin: the fan checked by sorting every candidate's (vertex, next) and
+    (vertex, prev) pairs."""
+    n = len(vf_off) - 1
+    counts = np.diff(vf_off)
+    owner = np.repeat(np.arange(n, dtype=np.int64), counts)
+    pos = corner % 3
+    flat = faces.reshape(-1)
+    base = 3 * vf_faces.astype(np.int64)
+    nxt = flat[base + (pos + 1) % 3]
+    prv = flat[base + (pos + 2) % 3]
+    nreg = np.diff(vr_off)
+    lo = np.full(n, -1, dtype=np.int64)
+    lo[nreg > 0] = vr_lab[vr_off[:-1][nreg > 0]]
+    flip = ridx[vf_faces, 1] != lo[owner]
+    s_next[:] = np.where(flip, prv, nxt)
+    s_prev[:] = np.where(flip, nxt, prv)
+    on = candidate[owner]
+    kn = np.sort(owner[on] * n + s_next[on])
+    kp = np.sort(owner[on] * n + s_prev[on])
+    bad = np.zeros(n, dtype=bool)
+    bad[kn[kn != kp] // n] = True
+    bad[kp[kn != kp] // n] = True
+    dup = kn[1:] == kn[:-1]
+    bad[kn[1:][dup] // n] = True
+    sheet[:] = candidate & ~bad
+    on = sheet[owner]
+    k = np.where(flip, (pos + 2) % 3, pos)[on]
+    e = halfedge_edge[base[on] + k]
+    v = owner[on]
+    wings[e, (edges[e, 0] != v).astype(np.int64)] = s_prev[on]

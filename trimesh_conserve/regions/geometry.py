@@ -26,7 +26,7 @@ from ..arrays import (
 from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
-from .measure import check_regions
+from .measure import _closes, check_regions
 
 __all__ = ["RegionGeometry"]
 
@@ -41,7 +41,8 @@ def _coincident(P):
     if len(P) < 2:
         return np.zeros(len(P), dtype=bool)
     order = np.lexsort((P[:, 2], P[:, 1], P[:, 0]))
-    same = (P[order[1:]] == P[order[:-1]]).all(axis=1)
+    a, b = P[order[1:]], P[order[:-1]]
+    same = (a[:, 0] == b[:, 0]) & (a[:, 1] == b[:, 1]) & (a[:, 2] == b[:, 2])
     out = np.zeros(len(P), dtype=bool)
     out[order[1:][same]] = True
     out[order[:-1][same]] = True
@@ -79,7 +80,7 @@ class RegionGeometry:
                              f"{type(mesh).__name__}")
         self.mesh = mesh
         self.outside = check_outside(outside)
-        r = check_regions(mesh, regions)
+        r = check_regions(mesh, regions, closed=False)
         P0 = np.asarray(mesh.vertices, dtype=np.float64)
         if not np.isfinite(P0).all():
             raise ValueError("mesh vertices contain NaN or inf: repair them first")
@@ -102,19 +103,42 @@ class RegionGeometry:
         # vertex -> face slots (every corner of every face)
         # the table code of single surfaces: vertex -> faces, unique edges and the
         # edge of every half-edge, vertex -> neighbours (ascending)
-        self.vf_offsets, self.vf_faces, _ = vertex_faces(faces, n)
+        self.vf_offsets, self.vf_faces, corner = vertex_faces(faces, n)
         edges, halfedge_edge, edge_faces, _ = triangle_edges(faces, n)
+        if len(faces) and not _closes(faces, r, halfedge_edge):
+            check_regions(mesh, regions)  # names the edge where a region does not close
         self.edges = edges
         self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
         self.degree = np.diff(self.vv_offsets)
-        # (vertex, region) pairs, regions without `outside`, as one int64 key each
+        # (vertex, region) pairs, regions without `outside`: a vertex whose faces all
+        # have one label pair has those two; the others (lines, corners) by one
+        # int64 key pass over their slots
         L1 = len(self.labels) + 1
-        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.vf_offsets))
-        slot_face = self.vf_faces
-        key = np.concatenate((slot_vertex * L1 + self.ridx[slot_face, 1],
-                              slot_vertex * L1 + self.ridx[slot_face, 0]))
-        key = np.unique(key[(key % L1) != L1 - 1])
-        del slot_vertex
+        counts = np.diff(self.vf_offsets)
+        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), counts)
+        lo_f = np.minimum(self.ridx[:, 0], self.ridx[:, 1])[self.vf_faces]
+        hi_f = np.maximum(self.ridx[:, 0], self.ridx[:, 1])[self.vf_faces]
+        has = counts > 0
+        starts = self.vf_offsets[:-1][has]
+        one = np.zeros(n, dtype=bool)
+        lo_v = np.zeros(n, dtype=np.int64)
+        hi_v = np.zeros(n, dtype=np.int64)
+        if has.any():
+            lo_v[has] = np.minimum.reduceat(lo_f, starts)
+            hi_v[has] = np.maximum.reduceat(hi_f, starts)
+            one[has] = ((np.maximum.reduceat(lo_f, starts) == lo_v[has])
+                        & (np.minimum.reduceat(hi_f, starts) == hi_v[has]))
+        del lo_f, hi_f
+        v1 = np.flatnonzero(one)
+        key1 = np.concatenate((v1 * L1 + lo_v[v1], v1 * L1 + hi_v[v1]))
+        del lo_v, hi_v, v1
+        many = ~one[slot_vertex]
+        sv, sf = slot_vertex[many], self.vf_faces[many]
+        key2 = np.unique(np.concatenate((sv * L1 + self.ridx[sf, 1], sv * L1 + self.ridx[sf, 0])))
+        del sv, sf, many, slot_vertex
+        key = np.concatenate((key1, key2))
+        key = np.sort(key[(key % L1) != L1 - 1])
+        del key1, key2
         self.pair_vertex = key // L1
         self.vr_labels = key % L1  # label indices, as in ridx
         self.pair_label = self.labels[self.vr_labels]
@@ -122,27 +146,36 @@ class RegionGeometry:
         self.vr_offsets = csr_offsets(self.pair_vertex, n)
         # outer box planes: the axes of the vertex's faces that border `outside`
         A0 = _area_vectors(self.positions, faces)
-        on_box = (r == self.outside).any(axis=1)
-        axis = np.argmax(np.abs(A0), axis=1)
+        on_box = (r[:, 0] == self.outside) | (r[:, 1] == self.outside)
         box = np.zeros((n, 3), dtype=bool)
         bf = np.flatnonzero(on_box)
+        axis = np.argmax(np.abs(A0[bf]), axis=1)
         for c in range(3):
-            box[faces[bf, c], axis[bf]] = True
+            box[faces[bf, c], axis] = True
         self.box_axes = box
         # labels around every edge: line edges have three or more; a label met more
-        # than twice at an edge is a region touching itself there
-        he_edge = halfedge_edge.astype(np.int64)
-        key = np.concatenate((he_edge * L1 + np.repeat(self.ridx[:, 0], 3),
-                              he_edge * L1 + np.repeat(self.ridx[:, 1], 3)))
-        del he_edge
-        el, el_count = np.unique(key, return_counts=True)
-        del key
-        el_edge = el // L1
-        n_labels = np.bincount(el_edge, minlength=len(edges))
+        # than twice at an edge is a region touching itself there. An edge of two
+        # faces has their two labels (every region closes), so only the edges of
+        # more faces are counted, by one int64 key pass over their half-edges
+        n_labels = np.full(len(edges), 2, dtype=np.int64)
         contact = np.zeros(len(edges), dtype=bool)
-        contact[el_edge[el_count > 2]] = True
-        del el, el_count, el_edge
-        shared_box = (box[edges[:, 0]] & box[edges[:, 1]]).sum(axis=1) >= 2
+        busy = edge_faces[halfedge_edge] > 2
+        if busy.any():
+            he_edge = halfedge_edge[busy].astype(np.int64)
+            hf = np.flatnonzero(busy) // 3
+            key = np.concatenate((he_edge * L1 + self.ridx[hf, 0], he_edge * L1 + self.ridx[hf, 1]))
+            del he_edge, hf
+            el, el_count = np.unique(key, return_counts=True)
+            del key
+            el_edge = el // L1
+            many_edges = np.unique(el_edge)
+            n_labels[many_edges] = np.bincount(el_edge, minlength=len(edges))[many_edges]
+            contact[el_edge[el_count > 2]] = True
+            del el, el_count, el_edge
+        del busy
+        both = box[edges[:, 0]] & box[edges[:, 1]]
+        shared_box = (both[:, 0].astype(np.int8) + both[:, 1] + both[:, 2]) >= 2
+        del both
         line_edge = (n_labels >= 3) | shared_box
         self.line_edges = line_edge
         self.rank = self._ranks(self.positions)
@@ -175,28 +208,31 @@ class RegionGeometry:
         a, b = edges[:, 0], edges[:, 1]
         both = movable[a] & movable[b]
         self.interface_edges = both & (self.rank[a] == 1) & (self.rank[b] == 1) & ~line_edge
-        mutual = ((line_nb[a] == b[:, None]).any(axis=1)
-                  & (line_nb[b] == a[:, None]).any(axis=1))
+        mutual = (((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
+                  & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a)))
         self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
         # TSUR undulation removal: interface edges inside the box between two regions
         two_regions = np.diff(self.vr_offsets) == 2
-        self.tsur_edges = (self.interface_edges & ~box[a].any(axis=1) & ~box[b].any(axis=1)
+        any_box = box[:, 0] | box[:, 1] | box[:, 2]
+        self.tsur_edges = (self.interface_edges & ~any_box[a] & ~any_box[b]
                            & two_regions[a] & two_regions[b])
         first_face = self.vf_faces[self.vf_offsets[a]]
-        self.tsur_label = np.ascontiguousarray(self.ridx[first_face].min(axis=1))
-        self._sheet_tables(halfedge_edge)
+        self.tsur_label = np.ascontiguousarray(np.minimum(self.ridx[first_face, 0],
+                                                          self.ridx[first_face, 1]))
+        self._sheet_tables(halfedge_edge, corner)
+        del corner
         # the guard's reference: the orientation of the sheet around every face
         self.face_ref = np.zeros((len(faces), 3))
         layer("rows").sheet_references(A0, faces, self.ridx, self.vf_offsets, self.vf_faces,
                                        self.face_ref)
         del A0
         self.quadruple_points = int(np.count_nonzero(
-            np.diff(self.vr_offsets) + (box.any(axis=1)) >= 4))
+            np.diff(self.vr_offsets) + any_box >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
         el = np.linalg.norm(self.positions[edges[:, 0]] - self.positions[edges[:, 1]], axis=1)
         self.mean_edge_length = float(el.mean()) if len(el) else 0.0
 
-    def _sheet_tables(self, halfedge_edge):
+    def _sheet_tables(self, halfedge_edge, corner):
         """
         The tables of the fast path: a *sheet* vertex is a movable rank-1 vertex whose
         faces form one consistently oriented fan, of exactly two regions off the box,
@@ -213,42 +249,24 @@ class RegionGeometry:
         (the third vertex of the face holding ``edges[e, 0] -> edges[e, 1]`` turned
         so, then of the one holding the reverse; -1 off the sheet edges).
         """
-        faces, n = self.faces, self.n_points
-        counts = np.diff(self.vf_offsets)
-        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), counts)
-        f = self.vf_faces
-        pos = np.argmax(faces[f] == slot_vertex[:, None], axis=1)
-        nxt = faces[f, (pos + 1) % 3]
-        prv = faces[f, (pos + 2) % 3]
+        n = self.n_points
         nreg = np.diff(self.vr_offsets)
-        lo = np.where(nreg > 0, self.vr_labels[np.minimum(self.vr_offsets[:-1],
-                                                          len(self.vr_labels) - 1)], -1)
-        flip = self.ridx[f, 1] != lo[slot_vertex]
-        self.slot_next = np.where(flip, prv, nxt).astype(np.int32)
-        self.slot_prev = np.where(flip, nxt, prv).astype(np.int32)
-        nbox = self.box_axes.sum(axis=1)
-        sheet = ((((nreg == 2) & (nbox == 0)) | ((nreg == 1) & (nbox == 1)))
-                 & self.movable & (self.rank == 1) & (counts == self.degree))
-        # one oriented fan: every neighbour once as next and once as prev (by an
-        # integer checksum, exact in float64: hashes below 2**40, few terms)
-        h = np.random.default_rng(12345).integers(0, 2 ** 40, n).astype(np.float64)
-        bal = (np.bincount(slot_vertex, weights=h[self.slot_next], minlength=n)
-               - np.bincount(slot_vertex, weights=h[self.slot_prev], minlength=n))
-        sheet &= bal == 0.0
-        del h, bal
-        self.sheet = sheet
-        # the edge of every slot's (v, next) half-edge, and the wings of the edges
-        hes = 3 * f + np.where(flip, (pos + 2) % 3, pos)
-        e_of = halfedge_edge[hes]
-        on = sheet[slot_vertex]
-        e_of, v_of, w_of = e_of[on], slot_vertex[on], self.slot_prev[on]
-        wings = np.full((len(self.edges), 2), -1, dtype=np.int32)
-        end = (self.edges[e_of, 0] != v_of).astype(np.int64)
-        wings[e_of, end] = w_of
+        bx = self.box_axes
+        nbox = bx[:, 0].astype(np.int8) + bx[:, 1] + bx[:, 2]
+        candidate = ((((nreg == 2) & (nbox == 0)) | ((nreg == 1) & (nbox == 1)))
+                     & self.movable & (self.rank == 1)
+                     & (np.diff(self.vf_offsets) == self.degree))
+        self.slot_next = np.zeros(len(self.vf_faces), dtype=np.int32)
+        self.slot_prev = np.zeros(len(self.vf_faces), dtype=np.int32)
+        self.sheet = np.zeros(n, dtype=bool)
+        self.wings = np.full((len(self.edges), 2), -1, dtype=np.int32)
+        layer("rows").sheet_slots(self.faces, self.ridx, self.vf_offsets, self.vf_faces, corner,
+                                  self.vr_offsets, self.vr_labels, candidate, halfedge_edge,
+                                  self.edges, self.slot_next, self.slot_prev, self.sheet,
+                                  self.wings)
         a, b = self.edges[:, 0], self.edges[:, 1]
-        self.wings = wings
-        self.sheet_edges = (self.interface_edges & sheet[a] & sheet[b]
-                            & (wings >= 0).all(axis=1))
+        self.sheet_edges = (self.interface_edges & self.sheet[a] & self.sheet[b]
+                            & (self.wings[:, 0] >= 0) & (self.wings[:, 1] >= 0))
 
     def _ranks(self, P):
         """The numerical rank of every vertex's constraints (the compiled rows where

@@ -63,7 +63,7 @@ def check_regions(mesh, regions, closed=True):
 _CHUNK = 1 << 20
 
 
-def _closes(faces, regions):
+def _closes(faces, regions, edge=None):
     """
     True when every region's faces close up with consistent orientation: at every
     edge, the directed half-edges of each region cancel. Checked as two checksums
@@ -74,7 +74,8 @@ def _closes(faces, regions):
     n = int(faces.max()) + 1
     a = faces.reshape(-1)
     b = faces[:, [1, 2, 0]].reshape(-1)
-    _, edge = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
+    if edge is None:  # the edge of every half-edge 3 f + k (else as given)
+        _, edge = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
     edge = edge.reshape(-1)
     sign = np.where(a < b, 1.0, -1.0)
     for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
