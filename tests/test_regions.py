@@ -9,6 +9,7 @@ import trimesh
 
 import trimesh_conserve as tc
 from trimesh_conserve import samples
+from trimesh_conserve.arrays import triangle_edges
 from trimesh_conserve.regions import RegionGeometry
 from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.smoothers.regions import RegionEdgeSmoother
@@ -292,3 +293,46 @@ def test_edge_weights_with_regions(method):
     assert not np.allclose(umbrella.vertices, outs[0])
     with pytest.raises(ValueError, match="weights"):
         tc.smooth(mesh, method, regions=regions, weights="cotangent")
+
+
+@needs_numba
+@pytest.mark.parametrize("case", ["potts-24", "ball"])
+def test_set_up_and_measure_twins_agree(case):
+    """The compiled set-up tables and measures (kernels/rows_*) and their numpy twins."""
+    from trimesh_conserve.kernels import layer
+
+    mesh, regions = tc.interfaces_from_labels(CASES[case]())
+    g = RegionGeometry(mesh, regions)
+    nb, npy = layer("rows", "numba"), layer("rows", "numpy")
+    A = face_normals(g.positions, g.faces)
+    refs = []
+    for k in (nb, npy):
+        out = np.zeros((len(g.faces), 3), dtype=np.float32)
+        k.sheet_references(A, g.faces, g.ridx, g.vf_offsets, g.vf_faces, out)
+        refs.append(out)
+    np.testing.assert_allclose(refs[0], refs[1], atol=1e-6)
+    np.testing.assert_array_equal(refs[0], g.face_ref)
+    cones = []
+    for k in (nb, npy):
+        out = np.zeros(len(g.faces))
+        k.face_cones(g.positions, g.faces, out)
+        cones.append(out)
+    np.testing.assert_allclose(cones[0], cones[1], rtol=0, atol=1e-9)
+    tables = []
+    nreg = np.diff(g.vr_offsets)
+    candidate = (nreg >= 1) & g.movable
+    _, halfedge_edge, _, _ = triangle_edges(g.faces, g.n_points)
+    corner = np.argsort(g.faces.ravel(), kind="stable")
+    for k in (nb, npy):
+        out = (np.zeros(len(g.vf_faces), np.int32), np.zeros(len(g.vf_faces), np.int32),
+               np.zeros(g.n_points, bool), np.full((len(g.edges), 2), -1, np.int32))
+        k.sheet_slots(g.faces, g.ridx, g.vf_offsets, g.vf_faces, corner, g.vr_offsets,
+                      g.vr_labels, candidate, halfedge_edge, g.edges, *out)
+        tables.append(out)
+    for a, b in zip(*tables):
+        np.testing.assert_array_equal(a, b)
+    assert tables[0][2].any()
+    f0, f1, sign = g._sheet_pairs()
+    P = g.positions + 0.1 * np.sin(7 * g.positions)
+    assert nb.sheet_dihedral(P, g.faces, f0, f1, sign) == pytest.approx(
+        npy.sheet_dihedral(P, g.faces, f0, f1, sign), rel=1e-12)

@@ -1,5 +1,6 @@
 """
-Compiled ring primitives and the guard, shared by the surface sweeps.
+Compiled ring primitives and the guard, shared by the surface sweeps (and, at the
+end, the guard of the region sweeps: faces by their corners, a reference per face).
 
 The area vector of vertex i, ``A_i = sum over its faces (i, b, c) of (b - i) x (c - i)``
 (twice the sum of the incident face area vectors), and the sum of its ring come
@@ -23,6 +24,8 @@ every move exactly and makes the same decisions.
 
 import numpy as np
 from numba import njit, prange
+
+from .tolerances import TINY
 
 __all__ = ["slot_references", "guard_budgets", "guard_state"]
 
@@ -307,3 +310,82 @@ def guard_state(P, G):
         acc += (B[i, 0] ^ (B[i, 1] * np.uint64(3)) ^ (B[i, 2] * np.uint64(5))) * m
         spent += G[i, 3] < 0.0
     return acc, spent
+
+
+@njit(cache=True, inline="always")
+def _area(P, faces, f):
+    ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
+    return _cross(ux, uy, uz, vx, vy, vz)
+
+
+# -- the guard of the region sweeps (regions_numba.py): faces by their corners, one
+# reference per face (RegionGeometry.face_ref)
+
+@njit(cache=True, inline="always")
+def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
+    if w == i:
+        return ix, iy, iz
+    if w == j:
+        return jx, jy, jz
+    return P[w, 0], P[w, 1], P[w, 2]
+
+
+@njit(cache=True)
+def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz):
+    """True if a face around v turns past its reference once i and j move to their
+    new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)``."""
+    for s in range(vf_off[v], vf_off[v + 1]):
+        f = vf_faces[s]
+        ox, oy, oz = _area(P, faces, f)
+        rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
+        if ox * rx + oy * ry + oz * rz <= 0.0:
+            continue  # already turned: may unfold
+        x0, y0, z0 = _at(P, faces[f, 0], i, ix, iy, iz, j, jx, jy, jz)
+        x1, y1, z1 = _at(P, faces[f, 1], i, ix, iy, iz, j, jx, jy, jz)
+        x2, y2, z2 = _at(P, faces[f, 2], i, ix, iy, iz, j, jx, jy, jz)
+        ax, ay, az = _cross(x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0)
+        norm = np.sqrt(ox * ox + oy * oy + oz * oz)
+        if ax * rx + ay * ry + az * rz <= TINY * norm:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx,
+             jy, jz):
+    """
+    The guard for a move of i (and of j, or -1) to the given positions: True if it may
+    be applied. Inside the step budgets (``guard_budgets`` with a floor, so that every
+    face of a budgeted vertex is well oriented with a margin) the check would pass and
+    is not made; otherwise every face around the moved vertices is checked exactly and
+    a taken move spends their budgets and their neighbours' (``guard_numba._spend``).
+    """
+    if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
+        return True
+    if _turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz):
+        return False
+    if j >= 0 and _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
+                         jz):
+        return False
+    _spend(G, i, ix, iy, iz, vv_off, vv_idx)
+    if j >= 0:
+        _spend(G, j, jx, jy, jz, vv_off, vv_idx)
+    return True
+
+
+@njit(cache=True, inline="always")
+def _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
+               d1z, d2x, d2y, d2z, t, moved, rejected):
+    """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
+    ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
+    jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
+    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix,
+                              iy, iz, j, jx, jy, jz):
+        rejected[t] = 1
+        return
+    P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz
+    P[j, 0], P[j, 1], P[j, 2] = jx, jy, jz
+    moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                   np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+
+

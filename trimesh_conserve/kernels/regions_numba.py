@@ -13,83 +13,14 @@ per operation.
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import _cross
-from .rows_numba import _CHUNKS, _ROWS, _area, _normals, _orthonormalise, _piece, _slot_of
+from .guard_numba import _allowed, _area, _area_and_ring, _cross, _move_pair
+from .rows_numba import _CHUNKS, _ROWS, _normals, _orthonormalise, _piece, _slot_of
 from .rows_numba import _vertex_rows
-from .guard_numba import _area_and_ring, _spend, _within
 from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
            "region_laplacian_sweep"]
-
-@njit(cache=True, inline="always")
-def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
-    if w == i:
-        return ix, iy, iz
-    if w == j:
-        return jx, jy, jz
-    return P[w, 0], P[w, 1], P[w, 2]
-
-
-@njit(cache=True)
-def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz):
-    """True if a face around v turns past its reference once i and j move to their
-    new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)``."""
-    for s in range(vf_off[v], vf_off[v + 1]):
-        f = vf_faces[s]
-        ox, oy, oz = _area(P, faces, f)
-        rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
-        if ox * rx + oy * ry + oz * rz <= 0.0:
-            continue  # already turned: may unfold
-        x0, y0, z0 = _at(P, faces[f, 0], i, ix, iy, iz, j, jx, jy, jz)
-        x1, y1, z1 = _at(P, faces[f, 1], i, ix, iy, iz, j, jx, jy, jz)
-        x2, y2, z2 = _at(P, faces[f, 2], i, ix, iy, iz, j, jx, jy, jz)
-        ax, ay, az = _cross(x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0)
-        norm = np.sqrt(ox * ox + oy * oy + oz * oz)
-        if ax * rx + ay * ry + az * rz <= TINY * norm:
-            return True
-    return False
-
-
-@njit(cache=True, inline="always")
-def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx,
-             jy, jz):
-    """
-    The guard for a move of i (and of j, or -1) to the given positions: True if it may
-    be applied. Inside the step budgets (``guard_budgets`` with a floor, so that every
-    face of a budgeted vertex is well oriented with a margin) the check would pass and
-    is not made; otherwise every face around the moved vertices is checked exactly and
-    a taken move spends their budgets and their neighbours' (``guard_numba._spend``).
-    """
-    if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
-        return True
-    if _turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz):
-        return False
-    if j >= 0 and _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
-                         jz):
-        return False
-    _spend(G, i, ix, iy, iz, vv_off, vv_idx)
-    if j >= 0:
-        _spend(G, j, jx, jy, jz, vv_off, vv_idx)
-    return True
-
-
-@njit(cache=True, inline="always")
-def _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
-               d1z, d2x, d2y, d2z, t, moved, rejected):
-    """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
-    ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
-    jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
-    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix,
-                              iy, iz, j, jx, jy, jz):
-        rejected[t] = 1
-        return
-    P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz
-    P[j, 0], P[j, 1], P[j, 2] = jx, jy, jz
-    moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
-                   np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
-
 
 @njit(cache=True)
 def _ring(P, v, vv_off, vv_idx, weighted, skip):

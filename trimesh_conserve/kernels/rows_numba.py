@@ -19,10 +19,11 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``;
 import numpy as np
 from numba import njit, prange
 
-from .guard_numba import _cross, _face_edges
+from .guard_numba import _area, _cross, _face_edges
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots"]
+__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots",
+           "sheet_dihedral"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -38,12 +39,6 @@ def _piece(lo, hi, c):
     """The operations ``[start, stop)`` of piece c of the batch ``[lo, hi)``."""
     n = hi - lo
     return lo + (n * c) // _CHUNKS, lo + (n * (c + 1)) // _CHUNKS
-
-
-@njit(cache=True, inline="always")
-def _area(P, faces, f):
-    ux, uy, uz, vx, vy, vz = _face_edges(P, faces, f)
-    return _cross(ux, uy, uz, vx, vy, vz)
 
 
 @njit(cache=True, inline="always")
@@ -252,3 +247,25 @@ def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate
             k = p if s_next[s] == faces[f, (p + 1) % 3] else (p + 2) % 3
             e = halfedge_edge[3 * f + k]
             wings[e, 0 if edges[e, 0] == v else 1] = s_prev[s]
+
+
+@njit(cache=True, inline="always")
+def _unit(P, faces, f):
+    ax, ay, az = _area(P, faces, f)
+    n = np.sqrt(ax * ax + ay * ay + az * az)
+    if n > 0.0:
+        return ax / n, ay / n, az / n
+    return ax, ay, az
+
+
+@njit(cache=True, parallel=True)
+def sheet_dihedral(P, faces, f0, f1, sign):
+    """Mean angle in degrees between the normals of the face pairs ``(f0[k], f1[k])``,
+    the second turned by ``sign[k]``; a face of no area counts as 90 degrees."""
+    total = 0.0
+    for k in prange(len(f0)):
+        ax, ay, az = _unit(P, faces, f0[k])
+        bx, by, bz = _unit(P, faces, f1[k])
+        c = sign[k] * (ax * bx + ay * by + az * bz)
+        total += np.arccos(min(max(c, -1.0), 1.0))
+    return np.degrees(total / len(f0)) if len(f0) else 0.0

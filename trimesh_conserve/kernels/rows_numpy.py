@@ -11,7 +11,13 @@ import numpy as np
 from ..arrays import gather
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots"]
+__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots",
+           "sheet_dihedral"]
+
+#: faces (sheet_references) and face pairs (sheet_dihedral) taken at once: bounds the
+#: memory of the (face, corner, slot) triples and of the normals
+_FACE_CHUNK = 65536
+_PAIR_CHUNK = 1 << 20
 
 
 def _area_vectors(P, faces):
@@ -101,12 +107,12 @@ def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol,
         rank[part] = np.where(many[part], 3, np.minimum(r, 3))
 
 
-def sheet_references(A, faces, ridx, vf_off, vf_faces, out, chunk=65536):
+def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
     """The guard's reference of every face, as the numba twin (``out``, written), in
     chunks of faces: every (face, corner, slot) triple of a chunk at once."""
     counts = np.diff(vf_off)
-    for lo in range(0, len(faces), chunk):
-        F = np.arange(lo, min(lo + chunk, len(faces)))
+    for lo in range(0, len(faces), _FACE_CHUNK):
+        F = np.arange(lo, min(lo + _FACE_CHUNK, len(faces)))
         V = faces[F].ravel()
         n = counts[V]
         owner = np.repeat(np.repeat(F, 3), n)
@@ -160,3 +166,21 @@ def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate
     e = halfedge_edge[base[on] + k]
     v = owner[on]
     wings[e, (edges[e, 0] != v).astype(np.int64)] = s_prev[on]
+
+
+def sheet_dihedral(P, faces, f0, f1, sign):
+    """Mean angle in degrees between the normals of the face pairs, the second turned
+    by ``sign``, as the numba twin (in chunks of pairs)."""
+    if len(f0) == 0:
+        return 0.0
+    total = 0.0
+    for lo in range(0, len(f0), _PAIR_CHUNK):
+        k = slice(lo, lo + _PAIR_CHUNK)
+        unit = []
+        for f in (f0[k], f1[k]):
+            a = _area_vectors(P, faces[f])
+            n = np.sqrt(np.einsum("ij,ij->i", a, a))
+            unit.append(a / np.where(n > 0, n, 1.0)[:, None])
+        c = sign[k] * np.einsum("ij,ij->i", unit[0], unit[1])
+        total += np.arccos(np.clip(c, -1.0, 1.0)).sum()
+    return float(np.degrees(total / len(f0)))

@@ -65,7 +65,7 @@ class RegionGeometry:
       Numerical rank of every vertex's constraints at the input.
     movable : (n,) bool
       Rank 1 or 2 (with two line neighbours), not ``fixed``.
-    line_nb : (n, 2) int64
+    line_nb : (n, 2) int32
       The two line neighbours of a line vertex, else -1.
     box_axes : (n, 3) bool
       The outer box planes (by axis) that a vertex lies on.
@@ -139,11 +139,9 @@ class RegionGeometry:
         key = np.concatenate((key1, key2))
         key = np.sort(key[(key % L1) != L1 - 1])
         del key1, key2
-        self.pair_vertex = key // L1
-        self.vr_labels = key % L1  # label indices, as in ridx
-        self.pair_label = self.labels[self.vr_labels]
+        self.vr_labels = (key % L1).astype(np.int32)  # label indices, as in ridx
+        self.vr_offsets = csr_offsets(key // L1, n)
         del key
-        self.vr_offsets = csr_offsets(self.pair_vertex, n)
         # outer box planes: the axes of the vertex's faces that border `outside`
         A0 = _area_vectors(self.positions, faces)
         on_box = (r[:, 0] == self.outside) | (r[:, 1] == self.outside)
@@ -183,7 +181,7 @@ class RegionGeometry:
         lv = np.concatenate((edges[line_edge, 0], edges[line_edge, 1]))
         lw = np.concatenate((edges[line_edge, 1], edges[line_edge, 0]))
         count = np.bincount(lv, minlength=n)
-        line_nb = np.full((n, 2), -1, dtype=np.int64)
+        line_nb = np.full((n, 2), -1, dtype=np.int32)
         two = count == 2
         order = np.argsort(lv, kind="stable")
         lv, lw = lv[order], lw[order]
@@ -217,12 +215,12 @@ class RegionGeometry:
         self.tsur_edges = (self.interface_edges & ~any_box[a] & ~any_box[b]
                            & two_regions[a] & two_regions[b])
         first_face = self.vf_faces[self.vf_offsets[a]]
-        self.tsur_label = np.ascontiguousarray(np.minimum(self.ridx[first_face, 0],
-                                                          self.ridx[first_face, 1]))
+        self.tsur_label = np.minimum(self.ridx[first_face, 0],
+                                     self.ridx[first_face, 1]).astype(np.int32)
         self._sheet_tables(halfedge_edge, corner)
         del corner
         # the guard's reference: the orientation of the sheet around every face
-        self.face_ref = np.zeros((len(faces), 3))
+        self.face_ref = np.zeros((len(faces), 3), dtype=np.float32)
         layer("rows").sheet_references(A0, faces, self.ridx, self.vf_offsets, self.vf_faces,
                                        self.face_ref)
         del A0
@@ -296,31 +294,45 @@ class RegionGeometry:
         return dict(zip(self.labels.tolist(), self.quantity().tolist()))
 
     def _sheet_pairs(self):
-        """Pairs of faces of one sheet (the same two labels) that share an edge."""
+        """Pairs of faces of one sheet (the same two labels) that share an edge, and
+        +1 where the two are oriented alike, -1 where they are not: the two faces of
+        an edge of two faces (one sheet, as every region closes), and at an edge of
+        more the two of a label pair when there are exactly two."""
         if getattr(self, "_pairs", None) is None:
             f, r = self.faces, self.regions
-            e = np.sort(np.concatenate((f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]])), axis=1)
-            face = np.tile(np.arange(len(f)), 3)
-            lo, hi = r.min(axis=1)[face], r.max(axis=1)[face]
-            keys = np.column_stack((e, lo, hi))
-            _, group, counts = unique_rows(keys, return_inverse=True, return_counts=True)
-            group = group.reshape(-1)
-            two = counts[group] == 2
-            order = np.argsort(group[two], kind="stable")
-            faces2 = face[two][order].reshape(-1, 2)
-            same = (r[faces2[:, 0], 0] == r[faces2[:, 1], 0])
-            self._pairs = (faces2, np.where(same, 1.0, -1.0))
+            _, _, counts, order = triangle_edges(f, self.n_points)
+            first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+            two = first[counts == 2]
+            f0 = (order[two] // 3).astype(np.int32)
+            f1 = (order[two + 1] // 3).astype(np.int32)
+            busy = np.flatnonzero(counts > 2)
+            if len(busy):
+                n_he = counts[busy]
+                pos = np.repeat(first[busy] - np.concatenate(([0], np.cumsum(n_he)[:-1])),
+                                n_he) + np.arange(int(n_he.sum()))
+                face = order[pos] // 3
+                edge = np.repeat(busy, n_he)
+                lo = np.minimum(r[face, 0], r[face, 1])
+                hi = np.maximum(r[face, 0], r[face, 1])
+                _, group, gcount = unique_rows(np.column_stack((edge, lo, hi)),
+                                               return_inverse=True, return_counts=True)
+                group = group.reshape(-1)
+                keep = gcount[group] == 2
+                k = np.argsort(group[keep], kind="stable")
+                pairs = face[keep][k].reshape(-1, 2).astype(np.int32)
+                f0 = np.concatenate((f0, pairs[:, 0]))
+                f1 = np.concatenate((f1, pairs[:, 1]))
+            sign = np.where(r[f0, 0] == r[f1, 0], 1, -1).astype(np.int8)
+            self._pairs = (np.ascontiguousarray(f0), np.ascontiguousarray(f1), sign)
         return self._pairs
 
     def roughness(self, positions=None):
         """Mean dihedral angle (degrees) between neighbouring faces of one sheet."""
-        pairs, sign = self._sheet_pairs()
-        if len(pairs) == 0:
+        f0, f1, sign = self._sheet_pairs()
+        if len(f0) == 0:
             return 0.0
-        n = _area_vectors(self.positions if positions is None else positions, self.faces)
-        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-        c = np.einsum("ij,ij->i", n[pairs[:, 0]], n[pairs[:, 1]]) * sign
-        return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).mean())
+        P = self.positions if positions is None else np.ascontiguousarray(positions)
+        return float(layer("rows").sheet_dihedral(P, self.faces, f0, f1, sign))
 
     def absolute(self):
         return self._source + (self.positions - self._initial)
