@@ -167,3 +167,42 @@ def test_the_candidate_corners_miss_no_split(seed, monkeypatch):
         return np.sort(corners.reshape(len(m.faces), -1), axis=0)
 
     np.testing.assert_array_equal(key(fast), key(full))
+
+
+def _line_sides(mesh, regions):
+    """Faces with two sides on lines (three consecutive line vertices: a triangle the
+    straightening line folds flat), counted on the mesh: edges with three or more
+    labels around them, or on two box planes."""
+    f = np.asarray(mesh.faces)
+    v = np.asarray(mesh.vertices)
+    e = np.sort(np.stack((f, np.roll(f, -1, axis=1)), axis=-1).reshape(-1, 2), axis=1)
+    face = np.repeat(np.arange(len(f)), 3)
+    _, edge = np.unique(e, axis=0, return_inverse=True)
+    edge = edge.reshape(-1)
+    labels = [set() for _ in range(edge.max() + 1)]
+    for k, fc in zip(edge.tolist(), face.tolist()):
+        labels[k].update(regions[fc].tolist())
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    ends = v[e]
+    on_planes = ((np.isclose(ends, lo) | np.isclose(ends, hi)).all(axis=1)).sum(axis=1)
+    line = np.array([len(s) >= 3 for s in labels])[edge] | (on_planes >= 2)
+    return int((line.reshape(-1, 3).sum(axis=1) >= 2).sum())
+
+
+def test_staircase_lines_are_not_split_into_flat_triangles():
+    """At the inner corner of a staircase line a quad is split through that corner, so
+    that the line straightens without folding triangles flat: fewer faces with two
+    line sides (only quads with three line sides keep one), fewer moves refused, a
+    smoother result."""
+    lab = voronoi(32, 20, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    flat = _line_sides(mesh, regions)
+    assert flat < 0.01 * len(mesh.faces)
+    s = tc.REGISTRY[("volume-edge", "regions")](mesh, regions=regions)
+    s.run(10)
+    rejected = sum(h["rejected"] for h in s.history)
+    # with every quad split along one diagonal: 2.8 % of the faces, 4.6 deg, 3685 refused
+    assert s.geometry.roughness() < 4.0 and rejected < 2000
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    after = tc.region_volumes(s.to_trimesh(), regions)
+    assert max(abs(after[k] / counts[k] - 1) for k in counts) < 1e-12 * 10
