@@ -80,6 +80,8 @@ def run_ours(labels, sweeps, method, target):
 
 
 def run_single(faces, sweeps):
+    """The single-surface smoothers on a noisy icosphere of about ``faces`` faces:
+    set-up of volume-edge, ms per sweep of volume-edge, volume-node and tsur."""
     import trimesh
 
     import trimesh_conserve as tc
@@ -88,12 +90,31 @@ def run_single(faces, sweeps):
     m = trimesh.creation.icosphere(sub)
     rng = np.random.default_rng(0)
     m.vertices += rng.normal(size=m.vertices.shape) * 0.1 * m.edges_unique_length.mean()
-    tc.VolumeEdgeSmoother(trimesh.creation.icosphere(2)).run(1)  # compile
-    t0 = time.perf_counter()
-    s = tc.VolumeEdgeSmoother(m)
-    setup = time.perf_counter() - t0
+    out = {"faces": len(m.faces)}
+    for method in ("volume-edge", "volume-node", "tsur"):
+        cls = tc.REGISTRY[(method, "surface")]
+        cls(trimesh.creation.icosphere(2)).run(1)  # compile
+        t0 = time.perf_counter()
+        s = cls(m)
+        if method == "volume-edge":
+            out["setup"] = time.perf_counter() - t0
+        s.run(sweeps)
+        out[f"ms_{method}"] = 1e3 * float(np.median([h["seconds"] for h in s.history]))
+    out["ms_sweep"] = out["ms_volume-edge"]
+    return out
+
+
+def run_timing(labels, sweeps, method):
+    """ms per sweep of one region method (no quality measured)."""
+    import trimesh_conserve as tc
+    from trimesh_conserve.api import make_smoother
+
+    small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
+    tc.smooth(small, method, regions=small_regions, sweeps=1)  # load the compiled kernels
+    mesh, regions = tc.interfaces_from_labels(labels)
+    s = make_smoother(mesh, method, regions=regions)
     s.run(sweeps)
-    return {"faces": len(m.faces), "setup": setup,
+    return {"faces": len(mesh.faces),
             "ms_sweep": 1e3 * float(np.median([h["seconds"] for h in s.history]))}
 
 
@@ -154,6 +175,8 @@ def child(args):
         out = run_vtk(labels)
     elif args.one == "single":
         out = run_single(args.faces, 5)
+    elif args.one.startswith("time:"):
+        out = run_timing(labels, 3, args.one[5:])
     else:
         out = run_ours(labels, args.sweeps, args.one, args.target)
     print(json.dumps(out))
@@ -196,6 +219,7 @@ def main():
     ours = fresh(args, "volume-edge", target=target)
     lap = fresh(args, "laplacian", target=target)
     single = fresh(args, "single", faces=ours["faces"])
+    other = {m: fresh(args, f"time:{m}") for m in ("volume-node", "tsur")}
     print(f"{kind} {args.size}^3, {args.grains} grains, {ours['faces']} interface faces, "
           f"{args.sweeps} sweeps; fresh process each\n")
     rows = []
@@ -231,6 +255,11 @@ def main():
           f"{pf(ours, 'ms_sweep') / pf(single, 'ms_sweep'):.1f}x); set-up "
           f"{1e3 * pf(ours, 'setup'):.2f} us (one surface {1e3 * pf(single, 'setup'):.2f} us, "
           f"ratio {ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.1f}x)")
+    for m, r in other.items():
+        if r:
+            print(f"{m}: {r['ms_sweep']:.0f} ms / sweep with regions, {pf(r, 'ms_sweep'):.2f} us "
+                  f"per face (one surface {1e3 * single[f'ms_{m}'] / single['faces']:.2f} us, "
+                  f"ratio {pf(r, 'ms_sweep') / (1e3 * single[f'ms_{m}'] / single['faces']):.1f}x)")
     if v:
         print(f"labels -> result: {ours['total'] / v['seconds']:.0f}x VTK's time; memory "
               f"{ours['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "

@@ -51,7 +51,7 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
     return sx / total, sy / total, sz / total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev,
                    face_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
@@ -97,17 +97,13 @@ def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_n
 
 @njit(cache=True)
 def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
-             face_ref, vr_off, vr_lab, sheet, s_next, s_prev, relax, weighted, rtol, guard,
-             moved, rejected, skipped, S):
+             face_ref, vr_off, vr_lab, relax, weighted, rtol, guard, moved, rejected, skipped,
+             S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
     q0 = _ROWS - 4
     moved[t] = 0.0
     rejected[t] = 0
     skipped[t] = 0
-    if sheet[v]:
-        _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next,
-                       s_prev, face_ref, relax, weighted, guard, moved, rejected, skipped)
-        return
     count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
                             rtol)
     # the rank must be the set-up's: what the move keeps is what it was planned for
@@ -171,9 +167,18 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
         for c in prange(_CHUNKS):
             start, stop = _piece(offsets[bt], offsets[bt + 1], c)
             for t in range(start, stop):
-                _node_op(P, G, t, order[t], faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                         box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                         relax, weighted, rtol, guard, moved, rejected, skipped, scratch[c])
+                v = order[t]
+                if sheet[v]:  # one constraint: the single-surface node move
+                    moved[t] = 0.0
+                    rejected[t] = 0
+                    skipped[t] = 0
+                    _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box,
+                                   s_next, s_prev, face_ref, relax, weighted, guard, moved,
+                                   rejected, skipped)
+                    continue
+                _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+                         rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol, guard,
+                         moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)
@@ -445,7 +450,8 @@ def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
 
 @njit(cache=True, parallel=True)
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, face_ref, relax, guard, G, moved, rejected, skipped):
+                      vv_off, vv_idx, sheet, s_next, s_prev, face_ref, relax, guard, G, moved,
+                      rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
@@ -455,8 +461,12 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             skipped[t] = 0
             i, j = edges[e, 0], edges[e, 1]
             lab = tsur_label[e]
-            a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
-            a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
+            if sheet[i] and sheet[j]:  # N of the smaller region from the turned slots
+                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, s_next, s_prev)
+                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, s_next, s_prev)
+            else:
+                a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
+                a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
             ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z,
                                                relax)
             if not ok:

@@ -320,7 +320,8 @@ def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
 
 
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, face_ref, relax, guard, G, moved, rejected, skipped):
+                      vv_off, vv_idx, sheet, s_next, s_prev, face_ref, relax, guard, G, moved,
+                      rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]

@@ -318,8 +318,8 @@ class RegionTsurSmoother(RegionNodeSmoother):
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_tsur_sweep(
             g.positions, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces, g.ridx,
-            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.face_ref, self.relax,
-            self.guard, self._G, moved, rej, skip)
+            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.sheet, g.slot_next,
+            g.slot_prev, g.face_ref, self.relax, self.guard, self._G, moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
