@@ -14,6 +14,12 @@ For a Voronoi volume (and a Potts volume) it reports:
   ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
   per-grain volume change (median, worst, smallest grain) and mean sheet dihedral.
 
+Peak memory is the growth of the process's peak resident size over the run itself
+(extraction, set-up and one sweep for ours; VTK's run and its result as numpy
+arrays), not over the measures taken afterwards. VTK's grain volumes are the
+sigma-sum of its triangles, which face from their first boundary label to the
+second (equal to trimesh's volume of each grain's own mesh with its winding fixed).
+
     python benchmarks/bench_regions.py [--size 128] [--grains 300] [--sweeps 10]
         [--potts]
 """
@@ -62,8 +68,10 @@ def run_ours(labels, sweeps, method, target):
     t0 = time.perf_counter()
     s = make_smoother(mesh, method, regions=regions)
     setup = time.perf_counter() - t0
-    rough = []
-    s.run(sweeps, callback=lambda entry, sm: rough.append(sm.geometry.roughness()))
+    s.run(1)
+    peak = peak_mib() - base  # extraction, set-up and a sweep, not the measures
+    rough = [s.geometry.roughness()]
+    s.run(sweeps - 1, callback=lambda entry, sm: rough.append(sm.geometry.roughness()))
     secs = [h["seconds"] for h in s.history]
     out = s.to_trimesh()
     counts = dict(zip(*np.unique(labels, return_counts=True)))
@@ -74,7 +82,7 @@ def run_ours(labels, sweeps, method, target):
             "ms_sweep": 1e3 * float(np.median(secs)), "dihedral": rough,
             "sweeps_to_quality": reach,
             "time_to_quality": (extract + setup + sum(secs[:reach])) if reach else None,
-            "total": extract + setup + sum(secs), "peak_added": peak_mib() - base,
+            "total": extract + setup + sum(secs), "peak_added": peak,
             "worst_drift": float(np.abs(change).max()),
             "median_change": float(np.median(change))}
 
@@ -143,30 +151,27 @@ def run_vtk(labels):
     faces = faces.astype(np.int64)
     lab2 = numpy_support.vtk_to_numpy(out.GetCellData().GetArray("BoundaryLabels"))
     lab2 = lab2.astype(np.int64)
-    # every grain's closed surface, its winding made consistent by trimesh: its
-    # volume, and the dihedrals between its neighbouring faces of one sheet (each
-    # sheet from the grain with the smaller label, the outer box from the grain)
+    peak = peak_mib() - base  # VTK's run and its result as arrays, not the measures
+    # VTK's triangles face from their first boundary label to the second: in this
+    # package's terms back = first, front = second, the background (0) outside. So
+    # every grain's volume is the sigma-sum (as trimesh's volume of the grain's own
+    # mesh with its winding fixed, to 1e-11 on a 40^3 volume) and the sheet dihedral
+    # is measured as ours: pairs of faces of one label pair sharing an edge
     import trimesh
 
+    from trimesh_conserve.regions import RegionGeometry
+
+    mesh = trimesh.Trimesh(pts, faces, process=False)
+    g = RegionGeometry(mesh, np.column_stack((lab2[:, 1], lab2[:, 0])), outside=0)
+    vols = g.region_volumes()
     counts = dict(zip(*np.unique(labels[labels > 0], return_counts=True)))
-    vols, angles = {}, []
-    for k in counts:
-        sel = np.flatnonzero((lab2 == k).any(axis=1))
-        m = trimesh.Trimesh(pts, faces[sel], process=False)
-        trimesh.repair.fix_winding(m)
-        vols[k] = abs(m.volume)
-        other = np.where(lab2[sel, 0] == k, lab2[sel, 1], lab2[sel, 0])
-        adj = m.face_adjacency
-        same = other[adj[:, 0]] == other[adj[:, 1]]
-        mine = (other[adj[:, 0]] > k) | (other[adj[:, 0]] == 0)
-        angles.append(np.degrees(m.face_adjacency_angles[same & mine]))
     change = np.array([vols[k] / counts[k] - 1 for k in counts])
     small = min(counts, key=counts.get)
-    return {"faces": len(faces), "seconds": seconds, "peak_added": peak_mib() - base,
+    return {"faces": len(faces), "seconds": seconds, "peak_added": peak,
             "median_change": float(np.median(change)),
             "worst_change": float(change[np.argmax(np.abs(change))]),
             "smallest_grain_change": float(vols[small] / counts[small] - 1),
-            "dihedral": float(np.concatenate(angles).mean())}
+            "dihedral": g.roughness()}
 
 
 def child(args):
