@@ -157,13 +157,15 @@ def run_vtk(labels):
     # every grain's volume is the sigma-sum (as trimesh's volume of the grain's own
     # mesh with its winding fixed, to 1e-11 on a 40^3 volume) and the sheet dihedral
     # is measured as ours: pairs of faces of one label pair sharing an edge
+    # (VTK's grains are not always closed with consistent orientation: measured
+    # without that check)
     import trimesh
 
-    from trimesh_conserve.regions import RegionGeometry
+    import trimesh_conserve as tc
 
     mesh = trimesh.Trimesh(pts, faces, process=False)
-    g = RegionGeometry(mesh, np.column_stack((lab2[:, 1], lab2[:, 0])), outside=0)
-    vols = g.region_volumes()
+    regions = np.column_stack((lab2[:, 1], lab2[:, 0]))
+    vols = tc.region_volumes(mesh, regions, outside=0)
     counts = dict(zip(*np.unique(labels[labels > 0], return_counts=True)))
     change = np.array([vols[k] / counts[k] - 1 for k in counts])
     small = min(counts, key=counts.get)
@@ -171,7 +173,29 @@ def run_vtk(labels):
             "median_change": float(np.median(change)),
             "worst_change": float(change[np.argmax(np.abs(change))]),
             "smallest_grain_change": float(vols[small] / counts[small] - 1),
-            "dihedral": g.roughness()}
+            "dihedral": sheet_dihedral(pts, faces, regions)}
+
+
+def sheet_dihedral(pts, faces, regions):
+    """Mean angle (degrees) between the faces of one label pair that share an edge
+    (the pairs of exactly two such faces), the second turned where the two are not
+    oriented alike."""
+    from trimesh_conserve.arrays import triangle_edges, unique_rows
+
+    _, he_edge, _, _ = triangle_edges(faces, len(pts))
+    face = np.repeat(np.arange(len(faces)), 3)
+    lo, hi = regions.min(axis=1)[face], regions.max(axis=1)[face]
+    _, group, count = unique_rows(np.column_stack((he_edge, lo, hi)), return_inverse=True,
+                                  return_counts=True)
+    group = group.reshape(-1)
+    two = count[group] == 2
+    pairs = face[two][np.argsort(group[two], kind="stable")].reshape(-1, 2)
+    a = pts[faces[:, 0]]
+    n = np.cross(pts[faces[:, 1]] - a, pts[faces[:, 2]] - a)
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    sign = np.where(regions[pairs[:, 0], 0] == regions[pairs[:, 1], 0], 1.0, -1.0)
+    c = np.einsum("ij,ij->i", n[pairs[:, 0]], n[pairs[:, 1]]) * sign
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))).mean())
 
 
 def child(args):
