@@ -63,3 +63,23 @@ def open_hemisphere(subdivisions=3, noise=0.1, seed=0):
     scale = noise * h.edges_unique_length.mean()
     v[~boundary] += rng.normal(scale=scale, size=(int((~boundary).sum()), 3))
     return trimesh.Trimesh(v, h.faces, process=False)
+
+
+def sheet_reference(vertices, faces, regions):
+    """The local orientation of the sheet at every face (computed here, apart from
+    the kernels): the sum over its corners of the area vectors of their faces with
+    the same label pair, each turned to the face's orientation."""
+    v = np.asarray(vertices)
+    A = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+    lo, hi = regions.min(axis=1), regions.max(axis=1)
+    turn = np.where(regions[:, 0] == lo, 1.0, -1.0)  # to the (lo, hi) orientation
+    corner = faces.ravel()
+    f = np.repeat(np.arange(len(faces)), 3)
+    _, group = np.unique(np.column_stack((corner, lo[f], hi[f])), axis=0,
+                         return_inverse=True)
+    group = group.reshape(-1)
+    ring = np.zeros((group.max() + 1, 3))
+    np.add.at(ring, group, turn[f, None] * A[f])
+    ref = np.zeros_like(A)
+    np.add.at(ref, f, ring[group] * turn[f, None])
+    return ref

@@ -16,6 +16,8 @@ import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
 from trimesh_conserve.kernels import have_numba
 
+from _helpers import sheet_reference
+
 BACKENDS = ["numpy"] + (["numba"] if have_numba() else [])
 
 STAR9 = np.array([[.725, .147], [-.602, .373], [-.556, .311], [-.895, .263], [-.604, .127],
@@ -227,6 +229,7 @@ def test_region_fuzz(case):
     exact = np.array([np.count_nonzero(lab == k) for k in labels]) * voxel
     n0 = np.cross(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]],
                   mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]])
+    ref = sheet_reference(mesh.vertices, mesh.faces, regions)
     for method in ("volume-edge", "volume-node", "tsur", "laplacian", "taubin"):
         sweeps = int(rng.integers(1, 4))
         relax = {"relax": float(rng.uniform(0.2, 1.0))} if method in (
@@ -247,9 +250,13 @@ def test_region_fuzz(case):
             if method in ("volume-edge", "volume-node", "tsur"):
                 np.testing.assert_allclose(vol, exact, rtol=1e-12 * sweeps * 4,
                                            err_msg=f"{method} {backend}")
+                # no face turned past the input orientation of its sheet (the guard's
+                # reference, computed in the tests apart from the kernels)
                 n1 = np.cross(P[mesh.faces[:, 1]] - P[mesh.faces[:, 0]],
                               P[mesh.faces[:, 2]] - P[mesh.faces[:, 0]])
-                assert (np.einsum("ij,ij->i", n0, n1) > 0).all(), (method, backend)
+                good = np.einsum("ij,ij->i", n0, ref) > 0
+                assert (np.einsum("ij,ij->i", n1[good], ref[good]) > 0).all(), (method,
+                                                                               backend)
         if len(outs) == 2:
             (pa, ha), (pb, hb) = outs["numba"], outs["numpy"]
             np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-9 * spacing.max())

@@ -14,7 +14,7 @@ from trimesh_conserve.regions import RegionGeometry
 from trimesh_conserve.kernels import have_numba
 from trimesh_conserve.smoothers.regions import RegionEdgeSmoother
 
-from _helpers import needs_numba
+from _helpers import needs_numba, sheet_reference
 
 
 def self_touching():
@@ -40,25 +40,6 @@ CASES = {
 def face_normals(vertices, faces):
     v = np.asarray(vertices)
     return np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-
-
-def sheet_reference(vertices, faces, regions):
-    """The local orientation of the sheet at every face (computed here, apart from
-    the kernels): the sum over its corners of the area vectors of their faces with
-    the same label pair, each turned to the face's orientation."""
-    A = face_normals(vertices, faces)
-    lo, hi = regions.min(axis=1), regions.max(axis=1)
-    turn = np.where(regions[:, 0] == lo, 1.0, -1.0)  # to the (lo, hi) orientation
-    corner = faces.ravel()
-    f = np.repeat(np.arange(len(faces)), 3)
-    _, group = np.unique(np.column_stack((corner, lo[f], hi[f])), axis=0,
-                         return_inverse=True)
-    group = group.reshape(-1)
-    ring = np.zeros((group.max() + 1, 3))
-    np.add.at(ring, group, turn[f, None] * A[f])
-    ref = np.zeros_like(A)
-    np.add.at(ref, f, ring[group] * turn[f, None])
-    return ref
 
 
 def triple_turning(g, P):

@@ -9,6 +9,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..options import check_origin, check_outside, check_spacing
+from .triangles import _triangles, _zigzag_quads
 
 __all__ = ["check_labels", "interfaces_from_labels", "label_counts", "junctions"]
 
@@ -393,87 +394,6 @@ def _open_necks(ids, quads, edge, copy, n_vertices):
     mids[qi[sel], cols[sel]] = n_vertices + inverse.reshape(-1)
     ends = np.column_stack((lo[sel][first], hi[sel][first]))
     return mids, ends
-
-
-def _line_edges(p, corner_shape, outside):
-    """
-    For every axis, which grid edges along it (by their start corner, an array of
-    ``corner_shape``) lie on a line: their four voxels (the padded volume ``p``) hold
-    three or more labels, ``outside`` included, or three are outside (an edge of the
-    outer box).
-    """
-    n = [s - 2 for s in p.shape]
-    out = []
-    for b in range(3):
-        f, t = (b + 1) % 3, (b + 2) % 3
-        v = []
-        for d1 in (0, 1):
-            for d2 in (0, 1):
-                sl = [None] * 3
-                sl[b] = slice(1, n[b] + 1)
-                sl[f] = slice(d1, d1 + n[f] + 1)
-                sl[t] = slice(d2, d2 + n[t] + 1)
-                v.append(p[tuple(sl)])
-        a, c, d, e = v
-        three = ((c != a).astype(np.int8) + ((d != a) & (d != c))
-                 + ((e != a) & (e != c) & (e != d))) >= 2
-        three |= ((a == outside).astype(np.int8) + (c == outside) + (d == outside)
-                  + (e == outside)) >= 3
-        line = np.zeros(corner_shape, dtype=bool)
-        sl = [slice(None)] * 3
-        sl[b] = slice(0, n[b])
-        line[tuple(sl)] = three
-        out.append(line.reshape(-1))
-    return out
-
-
-def _zigzag_quads(p, key, normal_axis, corner_shape, outside):
-    """
-    The quads to split along their diagonal 1-3 instead of 0-2: those with a corner
-    where two of their sides lie on one line (the inner corner of a staircase line).
-    Split through that corner, no triangle has three consecutive line vertices,
-    which would fold flat as the line straightens.
-    """
-    line = _line_edges(p, corner_shape, outside)
-    u = (normal_axis.astype(np.int64) + 1) % 3
-    v = (normal_axis.astype(np.int64) + 2) % 3
-    side = np.zeros((len(key), 4), dtype=bool)
-    for a in range(3):
-        q = np.flatnonzero(u == a)
-        side[q, 0] = line[a][key[q, 0]]
-        side[q, 2] = line[a][key[q, 3]]
-        q = np.flatnonzero(v == a)
-        side[q, 1] = line[a][key[q, 1]]
-        side[q, 3] = line[a][key[q, 0]]
-    corner = side & np.roll(side, 1, axis=1)  # corner c: sides c - 1 and c
-    return (corner[:, 1] | corner[:, 3]) & ~(corner[:, 0] | corner[:, 2])
-
-
-def _triangles(ids, mids, turn=None):
-    """Two triangles per quad (along the diagonal 0-2, or 1-3 where ``turn``), three
-    where a side has a middle vertex (in quad order); returns the faces and the
-    triangles of every quad."""
-    q = len(ids)
-    has = mids.max(axis=1) >= 0
-    tri = np.full((q, 3, 3), -1, dtype=np.int64)
-    tri[:, 0] = ids[:, [0, 1, 2]]
-    tri[:, 1] = ids[:, [0, 2, 3]]
-    if turn is not None:
-        tq = np.flatnonzero(turn & ~has)
-        tri[tq, 0] = ids[tq][:, [1, 2, 3]]
-        tri[tq, 1] = ids[tq][:, [1, 3, 0]]
-    hq = np.flatnonzero(has)
-    if len(hq):
-        side = np.argmax(mids[hq] >= 0, axis=1)
-        m = mids[hq, side]
-        r = np.take_along_axis(ids[hq], (side[:, None] + np.arange(4)[None, :]) % 4, axis=1)
-        tri[hq, 0] = np.column_stack((r[:, 0], m, r[:, 3]))
-        tri[hq, 1] = np.column_stack((m, r[:, 1], r[:, 2]))
-        tri[hq, 2] = np.column_stack((m, r[:, 2], r[:, 3]))
-    per_quad = 2 + has.astype(np.int64)
-    keep = np.ones((q, 3), dtype=bool)
-    keep[:, 2] = has
-    return tri[keep], per_quad
 
 
 def _check_affine(affine):
