@@ -52,6 +52,23 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True, inline="always")
+def _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped):
+    """Move v by d (of length dn) unless it is not finite (skipped) or the guard
+    refuses (rejected); record the operation t."""
+    if not np.isfinite(dx + dy + dz):
+        skipped[t] = 1
+        return
+    nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
+    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
+                              ny, nz, -1, nx, ny, nz):
+        rejected[t] = 1
+        return
+    P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
+    moved[t] = dn
+
+
+@njit(cache=True, inline="always")
 def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev,
                    face_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
@@ -82,17 +99,11 @@ def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_n
     dn = np.sqrt(dx * dx + dy * dy + dz * dz)
     if dn <= TINY * sn:
         return
-    if (abs(dx * ax + dy * ay + dz * az) > (EXACT_RTOL * dn + ROUNDOFF * sn) * np.sqrt(aa)
-            or not np.isfinite(dx + dy + dz)):
+    if abs(dx * ax + dy * ay + dz * az) > (EXACT_RTOL * dn + ROUNDOFF * sn) * np.sqrt(aa):
         skipped[t] = 1
         return
-    nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
-                              ny, nz, -1, nx, ny, nz):
-        rejected[t] = 1
-        return
-    P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
-    moved[t] = dn
+    _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped)
 
 
 @njit(cache=True)
@@ -145,16 +156,8 @@ def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, 
         if abs(S[k, 0] * dx + S[k, 1] * dy + S[k, 2] * dz) > allowed:
             skipped[t] = 1
             return
-    if not np.isfinite(dx + dy + dz):
-        skipped[t] = 1
-        return
-    nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
-                              ny, nz, -1, nx, ny, nz):
-        rejected[t] = 1
-        return
-    P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
-    moved[t] = dn
+    _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped)
 
 
 @njit(cache=True, parallel=True)

@@ -9,7 +9,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..options import check_origin, check_outside, check_spacing
-from .triangles import _triangles, _zigzag_quads
+from .triangles import _triangles, _zigzag_quads, edge_voxels
 
 __all__ = ["check_labels", "interfaces_from_labels", "label_counts", "junctions"]
 
@@ -182,18 +182,9 @@ def _split_edges(p, cstride):
     (1, 1) in the offsets along the axes ``axis + 1`` and ``axis + 2``; 2: the others).
     """
     keys, seps = [], []
-    n = [s - 2 for s in p.shape]
     for b in range(3):
-        f, t = (b + 1) % 3, (b + 2) % 3
-        v = {}
-        for d1 in (0, 1):
-            for d2 in (0, 1):
-                sl = [None] * 3
-                sl[b] = slice(1, n[b] + 1)
-                sl[f] = slice(d1, d1 + n[f] + 1)
-                sl[t] = slice(d2, d2 + n[t] + 1)
-                v[d1, d2] = p[tuple(sl)]
-        a, c, d, e = v[0, 0], v[1, 1], v[0, 1], v[1, 0]
+        a, c, d, e = edge_voxels(p, b)
+        shape = a.shape
         one = (a == c) & (a != d) & (a != e)     # (0, 0) and (1, 1) one label
         two = (d == e) & (d != a) & (d != c)     # (0, 1) and (1, 0) one label
         hit = np.flatnonzero(one | two)
@@ -204,7 +195,7 @@ def _split_edges(p, cstride):
         # the label that passes through the edge keeps its diagonal joined; in a
         # checkerboard the smaller one does
         sep = np.where(one & two, np.where(a < d, 2, 1), np.where(one, 2, 1))
-        idx = np.unravel_index(hit, v[0, 0].shape)  # = the edge's start corner
+        idx = np.unravel_index(hit, shape)  # = the edge's start corner
         corner = idx[0] * cstride[0] + idx[1] * cstride[1] + idx[2] * cstride[2]
         keys.append(3 * corner.astype(np.int64) + b)
         seps.append(sep)

@@ -7,6 +7,25 @@ flat, three where a side holds the middle vertex of a neck.
 import numpy as np
 
 
+def edge_voxels(p, b):
+    """
+    The four voxels around every grid edge along axis b, from the padded volume p:
+    the arrays ``v[(d1, d2)]`` of the voxels at offsets d1, d2 along the axes b + 1
+    and b + 2, indexed by the edge's start corner, in the order (0, 0), (1, 1),
+    (0, 1), (1, 0).
+    """
+    n = [s - 2 for s in p.shape]
+    f, t = (b + 1) % 3, (b + 2) % 3
+    out = []
+    for d1, d2 in ((0, 0), (1, 1), (0, 1), (1, 0)):
+        sl = [None] * 3
+        sl[b] = slice(1, n[b] + 1)
+        sl[f] = slice(d1, d1 + n[f] + 1)
+        sl[t] = slice(d2, d2 + n[t] + 1)
+        out.append(p[tuple(sl)])
+    return out
+
+
 def _line_edges(p, corner_shape, outside):
     """
     For every axis, which grid edges along it (by their start corner, an array of
@@ -17,16 +36,7 @@ def _line_edges(p, corner_shape, outside):
     n = [s - 2 for s in p.shape]
     out = []
     for b in range(3):
-        f, t = (b + 1) % 3, (b + 2) % 3
-        v = []
-        for d1 in (0, 1):
-            for d2 in (0, 1):
-                sl = [None] * 3
-                sl[b] = slice(1, n[b] + 1)
-                sl[f] = slice(d1, d1 + n[f] + 1)
-                sl[t] = slice(d2, d2 + n[t] + 1)
-                v.append(p[tuple(sl)])
-        a, c, d, e = v
+        a, c, d, e = edge_voxels(p, b)
         three = ((c != a).astype(np.int8) + ((d != a) & (d != c))
                  + ((e != a) & (e != c) & (e != d))) >= 2
         three |= ((a == outside).astype(np.int8) + (c == outside) + (d == outside)
