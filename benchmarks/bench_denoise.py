@@ -9,9 +9,13 @@ lengths: the mean of (smoothed vertices -> clean surface) and (clean vertices ->
 smoothed surface); the second term keeps a filter that collapses thin parts from
 looking good. Every method gets its best sweep (iteration) count from
 {1, 2, 3, 5, 8, 13, 20, 30, 50}. Prints the table and writes a PNG of error against
-sweeps per mesh. Every conserving method runs at its default options; the
-bilateral method also with ``sweeps="auto"`` (its stopping rule), and "auto ratio"
-is that result over the best filter's.
+sweeps per mesh. Every conserving method runs at its default options. "default
+call" is ``tc.smooth(noisy)`` with no knob (the method picked from the mesh, its
+sweeps by the noise level), and "auto ratio" is that result over the best peer's ("vs taubin": over trimesh's Taubin at its
+best N).
+The peers: trimesh's Laplacian, Taubin and Humphrey filters, Open3D's Taubin when
+installed, and VTK's windowed sinc (``vtkWindowedSincPolyDataFilter``, which
+pyvista's ``smooth_taubin`` calls) at pass bands 0.01, 0.05 and 0.1 when vtk is.
 
     python benchmarks/bench_denoise.py [--meshes fandisk torus ...] [--png FILE]
 """
@@ -28,6 +32,9 @@ import trimesh_conserve as tc
 
 COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
 CONSERVING = ("volume-node", "volume-edge", "tsur", "bilateral")
+PEERS = ("trimesh", "open3d", "vtk")
+#: pass bands of VTK's windowed sinc filter (its own default is 0.1)
+PASS_BANDS = (0.01, 0.05, 0.1)
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared",
                       "meshes")
 SAMPLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "sample_meshes")
@@ -67,7 +74,10 @@ def add_noise(mesh, kind, seed=0, amount=0.25):
 
 
 def distance(a, clean, el):
-    """Symmetric mean surface distance in mean edge lengths."""
+    """Symmetric mean surface distance in mean edge lengths (inf for a blown-up result)."""
+    if not np.isfinite(a.vertices).all() or np.ptp(a.vertices, axis=0).max() > 10 * np.ptp(
+            clean.vertices, axis=0).max():
+        return float("inf")
     _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
     _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
     return 0.5 * (d1.mean() + d2.mean()) / el
@@ -85,10 +95,11 @@ def ours(noisy, method, clean, el):
     return out, drift
 
 
-def auto(noisy, method, clean, el):
-    """Distance, sweeps and drift with ``sweeps="auto"``."""
-    s = tc.api.make_smoother(noisy, method, non_manifold="pin").run("auto")
-    return distance(s.to_trimesh(), clean, el), len(s.history), s.history[-1]["drift"]
+def default_call(noisy, clean, el):
+    """Distance, sweeps, drift and method of the call without knobs, ``tc.smooth(noisy)``."""
+    s = tc.api.make_smoother(noisy, None, non_manifold="pin")  # the bunny needs the pin
+    s.run(tc.api.default_sweeps(s, None))
+    return distance(s.to_trimesh(), clean, el), len(s.history), s.history[-1]["drift"], s.method
 
 
 def trimesh_filter(noisy, name, clean, el):
@@ -124,6 +135,42 @@ def other_taubin(noisy, clean, el):
     return out, vol
 
 
+def vtk_sinc(noisy, clean, el, pass_band):
+    """VTK's windowed sinc filter (pyvista's ``smooth_taubin``), when vtk is importable."""
+    try:
+        from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
+        from vtkmodules.vtkCommonCore import vtkPoints
+        from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+        from vtkmodules.vtkFiltersCore import vtkWindowedSincPolyDataFilter
+    except ImportError:
+        return None
+    pts = vtkPoints()
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(noisy.vertices, dtype=np.float64), deep=True))
+    f = np.asarray(noisy.faces, dtype=np.int64)
+    offsets = np.arange(0, 3 * len(f) + 1, 3, dtype=np.int64)
+    cells = vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
+                  numpy_to_vtkIdTypeArray(f.ravel(), deep=True))
+    poly = vtkPolyData()
+    poly.SetPoints(pts)
+    poly.SetPolys(cells)
+    out, vol = {}, {}
+    for n in COUNTS:
+        filt = vtkWindowedSincPolyDataFilter()
+        filt.SetInputData(poly)
+        filt.SetNumberOfIterations(n)
+        filt.SetPassBand(pass_band)
+        filt.NormalizeCoordinatesOn()  # as VTK's documentation recommends
+        filt.FeatureEdgeSmoothingOff()
+        filt.BoundarySmoothingOn()
+        filt.Update()
+        v = vtk_to_numpy(filt.GetOutput().GetPoints().GetData()).astype(np.float64)
+        smoothed = trimesh.Trimesh(v, noisy.faces, process=False)
+        out[n] = distance(smoothed, clean, el)
+        vol[n] = smoothed.volume / noisy.volume - 1 if noisy.is_watertight else float("nan")
+    return out, vol
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--meshes", nargs="+",
@@ -141,12 +188,16 @@ def main():
             results = {}
             for method in CONSERVING:
                 results[method] = ours(noisy, method, clean, el)
-            a = auto(noisy, "bilateral", clean, el)
+            a = default_call(noisy, clean, el)
             for f in ("laplacian", "taubin", "humphrey"):
                 results["trimesh " + f] = trimesh_filter(noisy, f, clean, el)
             o3d = other_taubin(noisy, clean, el)
             if o3d is not None:
                 results["open3d taubin"] = o3d
+            for band in PASS_BANDS:
+                sinc = vtk_sinc(noisy, clean, el, band)
+                if sinc is not None:
+                    results[f"vtk sinc {band:g}"] = sinc
             curves[(name, kind)] = {k: v[0] for k, v in results.items()}
 
             def best(keys):
@@ -156,21 +207,22 @@ def main():
 
             c = best(list(CONSERVING))
             b = best(["bilateral"])
-            p = best([k for k in results if k.startswith(("trimesh", "open3d"))])
+            p = best([k for k in results if k.startswith(PEERS)])  # the best peer
             rows.append({
                 "mesh": name, "noise": kind, "vertices": len(clean.vertices),
                 "best conserving": f"{c[2]:.3f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
                 "bilateral": f"{b[2]:.3f} (N={b[1]})",
-                "bilateral auto": f"{a[0]:.3f} (N={a[1]}, {a[0] / b[2]:.2f}x best)",
-                "best filter": f"{p[2]:.3f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
+                "default call": f"{a[0]:.3f} ({a[3]}, N={a[1]})",
+                "best peer": f"{p[2]:.3f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
                 "ratio": f"{c[2] / p[2]:.2f}",
                 "auto ratio": f"{a[0] / p[2]:.2f}",
+                "vs taubin": f"{a[0] / min(results['trimesh taubin'][0].values()):.2f}",
             })
             print(f"{name} / {kind}: " + ", ".join(
                 f"{k} {min(v[0].values()):.3f}" for k, v in results.items()), flush=True)
     print()
     print_table(rows, ["mesh", "noise", "vertices", "best conserving", "bilateral",
-                       "bilateral auto", "best filter", "ratio", "auto ratio"])
+                       "default call", "best peer", "ratio", "auto ratio", "vs taubin"])
     try:
         import matplotlib
 

@@ -180,10 +180,11 @@ def test_batch_globs_and_plots(tmp_path, samples_dir):
     run("smooth", str(samples_dir / "noisy_box.ply"), str(tmp_path / "b.ply"), "--plot",
         str(surf), "--quiet", "--report", str(rep))
     assert surf.stat().st_size > 10000
-    hist = json.loads(rep.read_text())["files"][0]["history"]
-    rough = [h["roughness"] for h in hist]  # recorded per sweep for the plot
-    assert len(rough) == 10 and rough[-1] < json.loads(rep.read_text())["files"][0][
-        "roughness_before"]
+    rec = json.loads(rep.read_text())["files"][0]
+    rough = [h["roughness"] for h in rec["history"]]  # recorded per sweep for the plot
+    assert len(rough) == rec["sweeps_done"] >= 2 and rough[-1] < rec["roughness_before"]
+    # no --method: a noisy scan gets the denoiser, and the report says so
+    assert rec["method"] == "bilateral" and "denoiser" in rec["chosen"]
     curve = tmp_path / "curve.png"
     run("smooth", str(samples_dir / "pixel_disk.dxf"), str(tmp_path / "d.dxf"), "--plot",
         str(curve), "--quiet")

@@ -15,6 +15,7 @@ from . import registry, smoothers
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
 from .api import register, smooth, smooth_scene
+from .choice import choose_method
 from .noise import noise_level
 from .potts import potts_grains
 from .regions import (
@@ -47,7 +48,7 @@ __all__ = [
     "SurfaceTable", "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
     "region_meshes", "load_labels", "save_regions", "load_regions", "potts_grains",
-    "noise_level", "RegionGeometry", *smoothers.CLASSES,
+    "noise_level", "choose_method", "RegionGeometry", *smoothers.CLASSES,
 ]
 
 register()

@@ -9,10 +9,11 @@ import inspect
 import trimesh
 from trimesh.path import Path2D
 
+from .choice import choose_method
 from .geometry import input_kind
 from .registry import check_method, default_method, smoother_class
 
-__all__ = ["smooth", "smooth_scene", "make_smoother", "register"]
+__all__ = ["smooth", "smooth_scene", "make_smoother", "default_sweeps", "register"]
 
 
 def make_smoother(obj, method=None, **options):
@@ -28,8 +29,13 @@ def make_smoother(obj, method=None, **options):
     if kind and not isinstance(obj, trimesh.Trimesh):
         raise ValueError(f"`regions` label the faces of a trimesh.Trimesh, not of a "
                          f"{type(obj).__name__}")
+    choice = None
     if method is None:
-        method = default_method(kind or input_kind(obj))
+        if kind is None and input_kind(obj) == "surface":
+            method, sweeps, reason = choose_method(obj)
+            choice = {"method": method, "sweeps": sweeps, "reason": reason}
+        else:
+            method = default_method(kind or input_kind(obj))
     cls = smoother_class(check_method(method), kind or input_kind(obj))
     given = {k: v for k, v in options.items() if v is not None}
     unknown = sorted(set(given) - set(cls.options))
@@ -37,10 +43,12 @@ def make_smoother(obj, method=None, **options):
         raise ValueError(
             f"method {method!r} takes no option {', '.join(map(repr, unknown))}; "
             f"its options are: {', '.join(sorted(cls.options))}")
-    return cls(obj, **given)
+    s = cls(obj, **given)
+    s.choice = choice
+    return s
 
 
-def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
+def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=None,
            weights=None, fixed=None, feature_angle=None, guard=None, backend=None,
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
            laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
@@ -53,12 +61,16 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
     obj : trimesh.Trimesh or trimesh.path.Path2D
       Not modified.
     method : str, optional
-      One of :data:`METHODS`; default ``"volume-edge"`` for meshes and ``"area-edge"``
-      for paths.
-    sweeps : int or "auto"
+      One of :data:`METHODS`. Without it a mesh gets what :func:`choose_method`
+      picks from the mesh itself: ``"volume-edge"`` for voxel and label staircases,
+      the denoiser ``"bilateral"`` with ``sweeps="auto"`` for everything else (a
+      clean mesh then stays nearly as it is); a path gets ``"area-edge"``, a region
+      mesh ``"volume-edge"``.
+    sweeps : int or "auto", optional
       Number of sweeps (every local operation once per sweep); ``"auto"`` (meshes,
       volume-conserving methods) sweeps until the surface has moved by the noise
       level estimated from the input (:func:`noise_level`, :meth:`Smoother.run`).
+      Default: what the chosen method comes with when the method was picked, else 10.
     tol : float, optional
       Stop early when a sweep lowers the roughness by less than ``tol`` times
       itself (or raises it), or moves no point by more than ``tol`` times the mean
@@ -109,11 +121,19 @@ def smooth(obj, method=None, *, sweeps=10, tol=None, progress=False, relax=None,
         return smooth_scene(obj, method, sweeps=sweeps, tol=tol, progress=progress,
                             **options)[0]
     s = make_smoother(obj, method, **options)
-    s.run(sweeps=sweeps, tol=tol, progress=progress)
+    s.run(sweeps=default_sweeps(s, sweeps), tol=tol, progress=progress)
     return s.result()
 
 
-def smooth_scene(scene, method=None, *, sweeps=10, tol=None, progress=False, **options):
+def default_sweeps(smoother, sweeps):
+    """``sweeps`` as given, or the picked method's (``smoother.choice``), or 10."""
+    if sweeps is not None:
+        return sweeps
+    choice = getattr(smoother, "choice", None)
+    return choice["sweeps"] if choice else 10
+
+
+def smooth_scene(scene, method=None, *, sweeps=None, tol=None, progress=False, **options):
     """
     Smooth every mesh of a ``trimesh.Scene`` on its own, in its own coordinates.
 
@@ -137,13 +157,13 @@ def smooth_scene(scene, method=None, *, sweeps=10, tol=None, progress=False, **o
             raise ValueError(f"the scene's geometry {name!r} is a {type(geom).__name__}, "
                              "not a mesh: only meshes can be smoothed in a scene")
         s = make_smoother(geom, method, **options)
-        s.run(sweeps=sweeps, tol=tol, progress=progress)
+        s.run(sweeps=default_sweeps(s, sweeps), tol=tol, progress=progress)
         smoothers[name] = s
         out.geometry[name] = s.result()
     return out, smoothers
 
 
-def _trimesh_smooth_conserving(self, method="volume-edge", **options):
+def _trimesh_smooth_conserving(self, method=None, **options):
     """
     Smooth this mesh without changing its volume (trimesh_conserve).
 
@@ -173,7 +193,7 @@ def _delegate_signature(func, default_method):
     func.__signature__ = inspect.Signature(params)
 
 
-_delegate_signature(_trimesh_smooth_conserving, "volume-edge")
+_delegate_signature(_trimesh_smooth_conserving, None)
 _delegate_signature(_path_smooth_conserving, "area-edge")
 
 

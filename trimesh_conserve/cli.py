@@ -36,11 +36,13 @@ __all__ = ["main"]
 
 def _add_smoothing_options(p):
     p.add_argument("--method", choices=methods(), default=None,
-                   help="smoothing method (default: volume-edge for meshes, area-edge "
-                        "for 2-D drawings)")
-    p.add_argument("--sweeps", type=_sweeps_arg, default=10,
-                   help="number of sweeps (default 10), or 'auto': until the surface has "
-                        "moved by the noise level estimated from the input (meshes)")
+                   help="smoothing method (default: picked from a mesh, volume-edge for "
+                        "voxel staircases and bilateral with --sweeps auto for the rest; "
+                        "area-edge for 2-D drawings, volume-edge for label images)")
+    p.add_argument("--sweeps", type=_sweeps_arg, default=None,
+                   help="number of sweeps (default 10, or 'auto' with the picked "
+                        "denoiser), or 'auto': until the surface has moved by the noise "
+                        "level estimated from the input (meshes)")
     p.add_argument("--relax", type=float, default=None,
                    help="under-relaxation factor in (0, 1] (conserving methods)")
     p.add_argument("--tol", type=float, default=None,
@@ -49,8 +51,9 @@ def _add_smoothing_options(p):
     p.add_argument("--feature-angle", type=float, default=None, metavar="DEG",
                    help="keep creases sharper than DEG degrees (meshes)")
     p.add_argument("--sigma", type=float, default=None,
-                   help="bilateral: range of the normal weights (default 0.35, about 20 "
-                        "degrees); larger smooths more and keeps fewer creases")
+                   help="bilateral: range of the normal weights (default: 0.25, about 15 "
+                        "degrees, up to 0.8 on coarse low-poly meshes); larger smooths "
+                        "more and keeps fewer creases")
     p.add_argument("--allow-rougher", action="store_true",
                    help="keep sweeps that raise the mean dihedral angle (by default such a "
                         "sweep is undone and smoothing stops: a clean mesh never gets "
@@ -180,6 +183,8 @@ def _cmd_smooth(args):
     if not args.quiet:
         print(f"{rec['input']} -> {rec['output']}  [{rec['method']}, "
               f"{rec['sweeps_done']} sweeps, {rec['seconds']:.2f} s]")
+        if rec.get("chosen"):
+            print(f"  method picked: {rec['chosen']}")
         print(f"  {_describe_quantity(rec)}: {rec['before']:.12g} -> {rec['after']:.12g}  "
               f"(relative drift {rec['drift']:.2e})")
         if rec.get("trimesh_volume_before") is not None:
@@ -233,7 +238,7 @@ def _cmd_labels(args):
             raise ValueError(f"--split-dir {args.split_dir} does not exist")
         check_writable(args.split_dir, "--split-dir")
     task = {"input": args.input, "output": args.output, "spacing": args.spacing,
-            "outside": args.outside, "sweeps": args.sweeps, "split_dir": args.split_dir,
+            "outside": args.outside, "sweeps": 10 if args.sweeps is None else args.sweeps, "split_dir": args.split_dir,
             "overwrite": args.overwrite, "method": args.method, "tol": args.tol,
             "options": _options(args), "progress": _progress(args)}
     rec = labels_file(task)

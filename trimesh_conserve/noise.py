@@ -22,7 +22,8 @@ noise was from it.
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["noise_level", "vertex_normals", "normal_displacement", "AUTO_MAX_SWEEPS"]
+__all__ = ["noise_level", "vertex_normals", "normal_displacement", "coarseness",
+           "AUTO_MAX_SWEEPS"]
 
 #: the most sweeps that ``sweeps="auto"`` runs
 AUTO_MAX_SWEEPS = 50
@@ -114,3 +115,59 @@ def normal_displacement(positions, initial, normals, movable):
         return 0.0
     d = np.einsum("ij,ij->i", positions[movable] - initial[movable], normals[movable])
     return float(np.sqrt(np.mean(d * d)))
+
+
+def _face_normals(P, faces):
+    fn = np.cross(P[faces[:, 1]] - P[faces[:, 0]], P[faces[:, 2]] - P[faces[:, 0]])
+    norm = np.sqrt(np.einsum("ij,ij->i", fn, fn))
+    return fn / np.where(norm > 0.0, norm, 1.0)[:, None]
+
+
+def _face_pairs(faces):
+    """Pairs of faces that share an edge (consecutive faces of each edge)."""
+    e = np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]], axis=2).reshape(-1, 2)
+    key = e[:, 0].astype(np.int64) * (int(faces.max()) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    same = key[order[1:]] == key[order[:-1]]
+    face = order // 3
+    return np.stack([face[:-1][same], face[1:][same]], axis=1)
+
+
+def coarseness(positions, faces, edges, iterations=10):
+    """
+    How much of the normal variation between neighbouring faces is the shape's
+    own rather than noise: the median normal difference (``|n_a - n_b|`` over the
+    faces sharing an edge) after ``iterations`` Taubin steps (lambda 0.5, mu
+    -0.53) over the median before.
+
+    Noise on a finely meshed surface is mostly removed by the Taubin steps (about
+    0.2 to 0.35 on scans and CAD parts with noise of a quarter edge length); on a
+    coarse, low-poly mesh the faces turn by large angles from one to the next
+    because of the shape, which the steps keep (0.55 to 1). A clean mesh gives
+    about 1. Used by ``bilateral`` to widen its range weights on coarse meshes.
+
+    Returns
+    -------
+    ratio : float
+      In [0, about 1]; 0 when the mesh is flat.
+    after : float
+      The median normal difference after the Taubin steps.
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces)
+    pairs = _face_pairs(faces)
+    if not len(pairs):
+        return 0.0, 0.0
+    L, _ = _umbrella(np.asarray(edges), len(P))
+    X = P.copy()
+    for _ in range(iterations):
+        X = X - 0.5 * (L @ X)
+        X = X + 0.53 * (L @ X)
+
+    def median_turn(Q):
+        n = _face_normals(Q, faces)
+        d = n[pairs[:, 0]] - n[pairs[:, 1]]
+        return float(np.median(np.sqrt(np.einsum("ij,ij->i", d, d))))
+
+    before, after = median_turn(P), median_turn(X)
+    return (after / before if before > 0.0 else 0.0), after

@@ -21,7 +21,7 @@ from .inputs import collect_inputs, plan_outputs, same_file
 __all__ = ["run_batch"]
 
 
-def run_batch(inputs, out_dir, method=None, sweeps=10, tol=None, options=None,
+def run_batch(inputs, out_dir, method=None, sweeps=None, tol=None, options=None,
               jobs=None, scheduler=None, resume=False, overwrite=False, progress=False,
               previous=None):
     """

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import trimesh
 
-from ..api import make_smoother, smooth_scene
+from ..api import default_sweeps, make_smoother, smooth_scene
 from ..atomic import check_output
 from ..io import (
     FLOAT32, check_output_type, format_losses, geometry_kind, load_geometry, write_atomic,
@@ -44,7 +44,7 @@ def _run_one(geom, task):
         def track(entry, smoother):  # costs one pass over the faces per sweep
             entry["roughness"] = smoother.geometry.roughness()
     if isinstance(geom, trimesh.Scene):
-        out, smoothers = smooth_scene(geom, task.get("method"), sweeps=task.get("sweeps", 10),
+        out, smoothers = smooth_scene(geom, task.get("method"), sweeps=task.get("sweeps"),
                                       tol=task.get("tol"), **opts)
         parts = {name: {"vertices": int(len(s.geometry.positions)),
                         "sweeps_done": len(s.history),
@@ -55,7 +55,7 @@ def _run_one(geom, task):
         history = first.history if len(smoothers) == 1 else []
         return out, first, "scene", parts, history
     s = make_smoother(geom, task.get("method"), **opts)
-    s.run(sweeps=task.get("sweeps", 10), tol=task.get("tol"),
+    s.run(sweeps=default_sweeps(s, task.get("sweeps")), tol=task.get("tol"),
           progress=task.get("progress", False), callback=track)
     return s.result(), s, s.geometry.kind, None, s.history
 
@@ -116,6 +116,7 @@ def smooth_file(task):
         rec.update({
             "status": "ok",
             "method": s.method,
+            "chosen": s.choice["reason"] if getattr(s, "choice", None) else None,
             "backend": s.backend,
             "kind": kind,
             "vertices": n_vertices,
@@ -242,7 +243,7 @@ def labels_file(task):
             check_output(p, overwrite=overwrite, inputs=[task["input"]])
         voxel = float(abs(np.linalg.det(affine[:3, :3])))
         before = region_volumes(mesh, regions, outside=outside)
-        sweeps = task.get("sweeps") or 0
+        sweeps = 10 if task.get("sweeps") is None else task["sweeps"]
         smoothed, history, s = mesh, [], None
         if sweeps:
             s = make_smoother(mesh, task.get("method"), regions=regions, outside=outside,

@@ -36,17 +36,26 @@ References
 
 import numpy as np
 
+from ..noise import coarseness
 from ..options import check_positive
 from ..registry import serves
 from .volume import _VolumeSmoother
 
-__all__ = ["BilateralSmoother", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
+__all__ = ["BilateralSmoother", "auto_sigma", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
 
 #: normal-filtering passes per sweep
 NORMAL_ITERATIONS = 2
 #: vertex-update passes per sweep
 VERTEX_ITERATIONS = 3
 
+
+#: ``sigma="auto"``: the range on finely meshed surfaces, and on coarse, low-poly ones
+SIGMA_FINE, SIGMA_COARSE = 0.25, 0.8
+#: ... chosen by :func:`trimesh_conserve.noise.coarseness`: fine up to the first ratio,
+#: coarse from the second, linear between; and coarse only where the faces still turn
+#: by at least ``COARSE_TURN`` after the Taubin steps (a flat CAD part stays fine)
+COARSE_RATIO = (0.40, 0.50)
+COARSE_TURN = 0.12
 
 #: the smallest ``sigma``: exp(-d^2 / (2 sigma^2)) of a neighbour's normal difference
 #: d of round-off size (1e-8) must not underflow
@@ -75,9 +84,14 @@ class BilateralSmoother(_VolumeSmoother):
       Consistently wound; closed (positive volume) or open.
     relax : float in (0, 1]
       Fraction of the way to the target taken by each edge operation.
-    sigma : float
+    sigma : float or "auto"
       Range of the normal weights, as a distance between unit normals (0.35 is
-      about 20 degrees): larger smooths more and keeps fewer creases.
+      about 20 degrees): larger smooths more and keeps fewer creases. ``"auto"``
+      (default) takes ``SIGMA_FINE`` (0.25) on finely meshed surfaces and up to
+      ``SIGMA_COARSE`` (0.8) on coarse, low-poly ones, whose faces turn by large
+      angles because of the shape (:func:`trimesh_conserve.noise.coarseness`);
+      with the fine value a low-poly mesh would keep its noise as creases. The
+      value taken is ``smoother.sigma``.
     fixed : (k,) int or (N,) bool, optional
       Vertices (indices of ``mesh.vertices``) that must not move.
     guard : bool
@@ -107,10 +121,11 @@ class BilateralSmoother(_VolumeSmoother):
     options = ("relax", "sigma", "fixed", "guard", "backend", "weld", "non_manifold",
                "monotone")
 
-    def __init__(self, geometry, *, relax=1.0, sigma=0.25, fixed=None, guard=True,
+    def __init__(self, geometry, *, relax=1.0, sigma="auto", fixed=None, guard=True,
                  backend="auto", weld=True, non_manifold="raise", monotone=True):
-        self.sigma = check_positive(sigma, "sigma")
-        if self.sigma < SIGMA_MIN:
+        self.sigma = sigma if isinstance(sigma, str) and sigma == "auto" else check_positive(
+            sigma, "sigma")
+        if self.sigma != "auto" and self.sigma < SIGMA_MIN:
             raise ValueError(
                 f"`sigma` must be at least {SIGMA_MIN:g} (the range of the normal weights, "
                 f"about an angle in radians; default 0.25), got {sigma!r}: below it the "
@@ -124,6 +139,9 @@ class BilateralSmoother(_VolumeSmoother):
         # the faces sharing a vertex with each face (itself included), as a CSR
         self._nb = k.face_neighbours(t.faces, t.vf_offsets, t.vf_faces)
         self._sigma_s = float(k.neighbour_spacing(self.geometry.positions, t.faces, *self._nb))
+        if self.sigma == "auto":
+            self.sigma = auto_sigma(self.geometry.positions, t.faces, t.edges)
+
 
     def targets(self, positions=None):
         """
@@ -139,3 +157,11 @@ class BilateralSmoother(_VolumeSmoother):
     def _sweep(self):
         return self._run_edge(self._edges, self.kernels.sweep_target_edge,
                               targets=self.targets())
+
+
+def auto_sigma(positions, faces, edges):
+    """The range of ``sigma="auto"`` for a mesh (see :class:`BilateralSmoother`)."""
+    ratio, after = coarseness(positions, faces, edges)
+    lo, hi = COARSE_RATIO
+    w = float(np.clip((ratio - lo) / (hi - lo), 0.0, 1.0)) if after >= COARSE_TURN else 0.0
+    return SIGMA_FINE + w * (SIGMA_COARSE - SIGMA_FINE)

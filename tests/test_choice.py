@@ -1,0 +1,134 @@
+"""The method picked when none is given, and the range of the denoiser on coarse meshes."""
+
+import numpy as np
+import pytest
+import trimesh
+
+import trimesh_conserve as tc
+from trimesh_conserve import samples
+from trimesh_conserve.choice import staircase_fraction
+from trimesh_conserve.smoothers.bilateral import SIGMA_COARSE, SIGMA_FINE
+
+
+def _noisy(mesh, amount=0.25, seed=0):
+    """Noise of ``amount`` mean edge lengths along the vertex normals."""
+    rng = np.random.default_rng(seed)
+    el = mesh.edges_unique_length.mean()
+    d = mesh.vertex_normals * rng.normal(0.0, amount * el, (len(mesh.vertices), 1))
+    return trimesh.Trimesh(mesh.vertices + d, mesh.faces, process=False)
+
+
+def _distance(a, clean):
+    """Symmetric mean surface distance, in mean edge lengths of the clean mesh."""
+    _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
+    _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
+    return 0.5 * (d1.mean() + d2.mean()) / clean.edges_unique_length.mean()
+
+
+def _rotated(mesh, seed=1):
+    m = mesh.copy()
+    m.apply_transform(trimesh.transformations.random_rotation_matrix(
+        np.random.default_rng(seed).random(3)))
+    return m
+
+
+@pytest.mark.parametrize("make", [samples.voxel_ball, samples.voxel_torus,
+                                  lambda: _rotated(samples.voxel_ball())])
+def test_staircases_get_the_stair_method(make):
+    mesh = make()
+    assert tc.choose_method(mesh)[:2] == ("volume-edge", 10)
+    s = tc.api.make_smoother(mesh)
+    assert s.method == "volume-edge" and "staircase" in s.choice["reason"]
+    out = tc.smooth(mesh)
+    assert abs(out.volume / mesh.volume - 1.0) < 1e-12
+    # 10 sweeps of volume-edge, exactly what the explicit call gives
+    np.testing.assert_array_equal(out.vertices, tc.smooth(mesh, "volume-edge").vertices)
+
+
+def test_label_surfaces_are_staircases():
+    z, y, x = np.mgrid[:20, :20, :20]
+    labels = ((x - 9.5) ** 2 + (y - 9.3) ** 2 + (z - 9.7) ** 2 < 40).astype(int)
+    mesh, regions = tc.interfaces_from_labels(labels)
+    ball = mesh.copy()  # one closed surface: the ball against the background
+    ball.update_faces(np.all(np.sort(regions, axis=1) == [0, 1], axis=1))
+    ball.remove_unreferenced_vertices()
+    assert ball.is_watertight
+    assert tc.choose_method(ball)[0] == "volume-edge"
+    # with regions the region default holds, whatever the faces look like
+    s = tc.api.make_smoother(mesh, regions=regions)
+    assert s.method == "volume-edge" and s.choice is None
+
+
+def test_scans_get_the_denoiser_with_the_auto_stop():
+    noisy = samples.noisy_icosphere()
+    method, sweeps, reason = tc.choose_method(noisy)
+    assert (method, sweeps) == ("bilateral", "auto") and "denoiser" in reason
+    s = tc.api.make_smoother(noisy)
+    s.run(tc.api.default_sweeps(s, None))
+    assert s.method == "bilateral" and "displacement" in s.history[-1]
+    out = tc.smooth(noisy)
+    np.testing.assert_array_equal(out.vertices, s.result().vertices)
+    assert abs(out.volume / noisy.volume - 1.0) < 1e-12 * max(1, len(s.history))
+    # the trimesh method takes the same default
+    np.testing.assert_array_equal(noisy.smooth_conserving().vertices, out.vertices)
+
+
+def test_an_explicit_method_or_sweeps_wins():
+    ball = samples.voxel_ball()
+    s = tc.api.make_smoother(ball, "bilateral")
+    assert s.method == "bilateral" and s.choice is None
+    assert tc.api.default_sweeps(s, None) == 10
+    noisy = samples.noisy_icosphere()
+    a = tc.smooth(noisy, sweeps=2)
+    b = tc.api.make_smoother(noisy, "bilateral").run(2).result()
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: trimesh.creation.box().subdivide().subdivide(),  # a box is not a staircase
+    lambda: trimesh.creation.icosphere(3),
+    lambda: trimesh.creation.icosphere(1),
+    lambda: trimesh.creation.torus(1.0, 0.4, major_sections=32, minor_sections=16),
+    lambda: trimesh.creation.capsule(1.0, 0.5, count=[8, 8]),
+])
+def test_clean_meshes_stay_nearly_as_they_are(make):
+    clean = make()
+    assert tc.choose_method(clean)[0] == "bilateral"
+    s = tc.api.make_smoother(clean)
+    s.run(tc.api.default_sweeps(s, None))
+    out = s.result()
+    move = np.linalg.norm(out.vertices - clean.vertices, axis=1).max()
+    assert move < 0.02 * clean.edges_unique_length.mean()
+    assert s.roughness() <= tc.api.make_smoother(clean).roughness() + 1e-9  # never rougher
+
+
+def test_staircase_fraction_tells_steps_from_a_box():
+    share, steps = staircase_fraction(samples.voxel_ball())
+    assert share == pytest.approx(1.0) and steps > 0.1
+    share, steps = staircase_fraction(trimesh.creation.box().subdivide())
+    assert share == pytest.approx(1.0) and steps == 0.0  # convex steps only
+    share, steps = staircase_fraction(trimesh.creation.icosphere(3))
+    assert share < 0.1 and steps == 0.0
+
+
+def test_auto_sigma_widens_on_coarse_meshes_only():
+    coarse = _noisy(trimesh.creation.capsule(1.0, 0.5, count=[8, 8]))
+    fine = _noisy(trimesh.creation.icosphere(4))
+    assert tc.BilateralSmoother(coarse).sigma > 0.6
+    assert tc.BilateralSmoother(fine).sigma == SIGMA_FINE
+    assert SIGMA_FINE < tc.BilateralSmoother(coarse).sigma <= SIGMA_COARSE
+    assert tc.BilateralSmoother(coarse, sigma=0.3).sigma == 0.3  # given: kept
+    with pytest.raises(ValueError, match="sigma"):
+        tc.BilateralSmoother(coarse, sigma="wide")
+
+
+def test_coarse_noisy_mesh_default_call_near_taubins_best():
+    clean = trimesh.creation.capsule(1.0, 0.5, count=[8, 8])  # 66 vertices
+    noisy = _noisy(clean)
+    ours = _distance(tc.smooth(noisy), clean)
+    taubin = []
+    for n in range(1, 51):
+        m = noisy.copy()
+        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
+        taubin.append(_distance(m, clean))
+    assert ours <= 1.10 * min(taubin)

@@ -1,0 +1,111 @@
+"""
+Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
+``mesh.smooth_conserving()``, ``trimesh-conserve smooth`` without ``--method``).
+
+* **Voxel and label staircases** (the boundary of a segmentation, a voxelised
+  part): most of the area faces one of three orthogonal directions and many edges
+  are right-angle steps. They get ``volume-edge``, which removes the steps; the
+  denoiser would keep them, since its range weights take every step for a crease.
+* **Everything else** (scans, CAD parts, simulation output) gets ``bilateral``
+  with ``sweeps="auto"``: it denoises best, keeps creases, and stops by the noise
+  level it estimates from the input, so a clean mesh is left nearly as it is (and
+  never rougher: its sweeps are undone when they raise the mean dihedral angle).
+
+An explicit ``method=`` always wins. The frame of the steps is found from the face
+normals, so a rotated staircase is one too.
+"""
+
+import numpy as np
+
+__all__ = ["choose_method", "staircase_fraction", "STAIR_AREA", "STAIR_EDGES"]
+
+#: a staircase has at least this share of its area facing one of three orthogonal axes
+STAIR_AREA = 0.8
+#: ... and at least this share of its edges as concave right-angle steps, and as many
+#: convex ones (a box has only convex ones, and stays as it is)
+STAIR_EDGES = 0.01
+#: normals within this angle of an axis count as facing it (degrees)
+_ALIGN_DEG = 5.0
+#: candidate axes tried, and faces scored, at most (a strided sample of large meshes)
+_CANDIDATES, _SCORED = 48, 200_000
+
+
+def _best_axis(normals, area, candidates, cos_tol):
+    """The candidate direction that the largest area faces (either way)."""
+    score = (np.abs(normals @ candidates.T) > cos_tol).T @ area
+    return candidates[int(np.argmax(score))]
+
+
+def staircase_fraction(mesh):
+    """
+    How much of a mesh looks like a voxel staircase.
+
+    Returns
+    -------
+    area : float
+      Share of the area whose normal is within 5 degrees of one of three orthogonal
+      axes (found from the normals: the direction most area faces, then the
+      orthogonal one most of the rest faces).
+    steps : float
+      Share of the edges between two faces that are right-angle steps (dihedral
+      angle within 10 degrees of 90) of the rarer kind, convex or concave: a
+      staircase steps both ways, a box only one way.
+    """
+    normals = np.asarray(mesh.face_normals, dtype=np.float64)
+    area = np.asarray(mesh.area_faces, dtype=np.float64)
+    if len(normals) == 0 or area.sum() <= 0.0:
+        return 0.0, 0.0
+    stride = max(1, len(normals) // _SCORED)
+    n_s, a_s = normals[::stride], area[::stride]
+    cos_tol = np.cos(np.radians(_ALIGN_DEG))
+    cand = n_s[np.linspace(0, len(n_s) - 1, min(_CANDIDATES, len(n_s))).astype(np.int64)]
+    c1 = _best_axis(n_s, a_s, cand, cos_tol)
+    ortho = np.abs(cand @ c1) < np.sin(np.radians(_ALIGN_DEG))
+    if ortho.any():
+        c2 = _best_axis(n_s, a_s, cand[ortho], cos_tol)
+    else:  # no face is normal to c1's orthogonal plane: any axis of that plane
+        c2 = np.cross(c1, [1.0, 0.0, 0.0] if abs(c1[0]) < 0.9 else [0.0, 1.0, 0.0])
+    c2 = c2 - (c2 @ c1) * c1
+    c2 /= np.linalg.norm(c2)
+    axes = np.stack([c1, c2, np.cross(c1, c2)])
+    aligned = np.abs(normals @ axes.T).max(axis=1) > cos_tol
+    share = float(area[aligned].sum() / area.sum())
+    angles = np.asarray(mesh.face_adjacency_angles)
+    if not len(angles):
+        return share, 0.0
+    step = np.abs(angles - np.pi / 2) < np.radians(10.0)
+    convex = np.asarray(mesh.face_adjacency_convex, dtype=bool)
+    return share, float(min(np.mean(step & convex), np.mean(step & ~convex)))
+
+
+def choose_method(mesh):
+    """
+    The method, sweeps and reason for a mesh given without a method.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+
+    Returns
+    -------
+    method : str
+    sweeps : int or "auto"
+    reason : str
+      One line for the history and the report.
+
+    Examples
+    --------
+    >>> import trimesh_conserve as tc
+    >>> tc.choose_method(tc.samples.voxel_ball())[0]
+    'volume-edge'
+    >>> tc.choose_method(tc.samples.noisy_icosphere())[:2]
+    ('bilateral', 'auto')
+    """
+    share, steps = staircase_fraction(mesh)
+    if share >= STAIR_AREA and steps >= STAIR_EDGES:
+        return "volume-edge", 10, (
+            f"voxel staircase ({share:.0%} of the area faces 3 orthogonal axes, "
+            f"{steps:.1%} of the edges are steps either way): volume-edge, 10 sweeps")
+    return "bilateral", "auto", (
+        f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
+        "edges steps either way): the denoiser, bilateral, until the noise level")
