@@ -11,8 +11,8 @@ looking good. Every method gets its best sweep (iteration) count from
 {1, 2, 3, 5, 8, 13, 20, 30, 50}. Prints the table and writes a PNG of error against
 sweeps per mesh. Every conserving method runs at its default options. "default
 call" is ``tc.smooth(noisy)`` with no knob (the method picked from the mesh, its
-sweeps by the noise level), and "auto ratio" is that result over the best peer's ("vs taubin": over trimesh's Taubin at its
-best N).
+sweeps by the noise level), and "auto ratio" is that result over the best peer's
+("vs taubin": over trimesh's Taubin at its best N).
 The peers: trimesh's Laplacian, Taubin and Humphrey filters, Open3D's Taubin when
 installed, and VTK's windowed sinc (``vtkWindowedSincPolyDataFilter``, which
 pyvista's ``smooth_taubin`` calls) at pass bands 0.01, 0.05 and 0.1 when vtk is.
@@ -138,7 +138,8 @@ def other_taubin(noisy, clean, el):
 def vtk_sinc(noisy, clean, el, pass_band):
     """VTK's windowed sinc filter (pyvista's ``smooth_taubin``), when vtk is importable."""
     try:
-        from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
+        from vtkmodules.util.numpy_support import (numpy_to_vtk, numpy_to_vtkIdTypeArray,
+                                                   vtk_to_numpy)
         from vtkmodules.vtkCommonCore import vtkPoints
         from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
         from vtkmodules.vtkFiltersCore import vtkWindowedSincPolyDataFilter

@@ -238,7 +238,8 @@ def _cmd_labels(args):
             raise ValueError(f"--split-dir {args.split_dir} does not exist")
         check_writable(args.split_dir, "--split-dir")
     task = {"input": args.input, "output": args.output, "spacing": args.spacing,
-            "outside": args.outside, "sweeps": 10 if args.sweeps is None else args.sweeps, "split_dir": args.split_dir,
+            "outside": args.outside, "sweeps": 10 if args.sweeps is None else args.sweeps,
+            "split_dir": args.split_dir,
             "overwrite": args.overwrite, "method": args.method, "tol": args.tol,
             "options": _options(args), "progress": _progress(args)}
     rec = labels_file(task)
