@@ -94,7 +94,7 @@ def test_backend_is_checked_in_one_place():
 def test_smooth_conserving_shows_the_explicit_options():
     from trimesh.path import Path2D
 
-    for cls, default in ((trimesh.Trimesh, "volume-edge"), (Path2D, "area-edge")):
+    for cls, default in ((trimesh.Trimesh, None), (Path2D, "area-edge")):  # None: picked
         sig = inspect.signature(cls.smooth_conserving)
         assert not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
         assert sig.parameters["method"].default == default

@@ -101,6 +101,10 @@ def choose_method(mesh):
     >>> tc.choose_method(tc.samples.noisy_icosphere())[:2]
     ('bilateral', 'auto')
     """
+    faces, n = np.asarray(mesh.faces), len(mesh.vertices)
+    if faces.size and (faces.min() < 0 or faces.max() >= n):
+        # not a mesh yet: the smoother's own checks say what is wrong with it
+        return "volume-edge", 10, "faces index missing vertices"
     share, steps = staircase_fraction(mesh)
     if share >= STAIR_AREA and steps >= STAIR_EDGES:
         return "volume-edge", 10, (

@@ -88,8 +88,8 @@ def neighbour_spacing(P, faces, ptr, idx):
     A = np.zeros(m)
     C = np.zeros((m, 3))
     _frames(P, faces, N, A, C)
-    total = 0.0
-    count = 0
+    per_face = np.zeros(m)
+    per_count = np.zeros(m, dtype=np.int64)
     for f in prange(m):
         for q in range(ptr[f], ptr[f + 1]):
             g = idx[q]
@@ -97,8 +97,14 @@ def neighbour_spacing(P, faces, ptr, idx):
                 dx = C[f, 0] - C[g, 0]
                 dy = C[f, 1] - C[g, 1]
                 dz = C[f, 2] - C[g, 2]
-                total += np.sqrt(dx * dx + dy * dy + dz * dz)
-                count += 1
+                per_face[f] += np.sqrt(dx * dx + dy * dy + dz * dz)
+                per_count[f] += 1
+    # summed in order, not by a parallel reduction: the same bits on any thread count
+    total = 0.0
+    count = 0
+    for f in range(m):
+        total += per_face[f]
+        count += per_count[f]
     return total / count if count else 1.0
 
 
