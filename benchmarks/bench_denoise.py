@@ -167,6 +167,9 @@ def vtk_sinc(noisy, clean, el, pass_band):
         filt.Update()
         v = vtk_to_numpy(filt.GetOutput().GetPoints().GetData()).astype(np.float64)
         smoothed = trimesh.Trimesh(v, noisy.faces, process=False)
+        if np.abs(v - noisy.vertices).max() > 20 * el:  # diverged (the bunny's odd edges)
+            out[n], vol[n] = float("inf"), float("nan")
+            continue
         out[n] = distance(smoothed, clean, el)
         vol[n] = smoothed.volume / noisy.volume - 1 if noisy.is_watertight else float("nan")
     return out, vol

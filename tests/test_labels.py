@@ -174,8 +174,9 @@ def test_potts_sample_has_about_twenty_grains():
 # ------------------------------------------------------------------ bad input
 
 @pytest.mark.parametrize("labels, words", [
-    (np.zeros((3, 3, 3), float), "integer or bool"),
-    (np.zeros((3, 3), int), "3-D"),
+    (np.full((3, 3, 3), 0.5), "fractions"),
+    (np.zeros(3, int), "2-D or 3-D"),
+    (np.zeros((2, 2, 2, 2), int), "2-D or 3-D"),
     (np.full((2, 2, 2), -1), "outside"),
 ])
 def test_bad_labels(labels, words):

@@ -11,6 +11,7 @@ from trimesh.path import Path2D
 
 from .choice import choose_method
 from .geometry import input_kind
+from .regions.plane import RegionPathAdapter
 from .registry import check_method, default_method, smoother_class
 
 __all__ = ["smooth", "smooth_scene", "make_smoother", "default_sweeps", "register"]
@@ -26,9 +27,15 @@ def make_smoother(obj, method=None, **options):
         raise ValueError("a trimesh.Scene holds several meshes: use `tc.smooth(scene)` or "
                          "`smooth_scene`, or smooth one mesh (`scene.geometry[name]`)")
     kind = "regions" if options.get("regions") is not None else None
+    if kind and isinstance(obj, Path2D):
+        # a region map of the plane: one curve per chain, junctions held
+        obj = RegionPathAdapter(obj, options.pop("regions"), options.pop("outside", None)
+                                if options.get("outside") is not None else -1)
+        options.pop("outside", None)
+        kind = None
     if kind and not isinstance(obj, trimesh.Trimesh):
-        raise ValueError(f"`regions` label the faces of a trimesh.Trimesh, not of a "
-                         f"{type(obj).__name__}")
+        raise ValueError(f"`regions` label the faces of a trimesh.Trimesh or the entities "
+                         f"of a Path2D, not the parts of a {type(obj).__name__}")
     choice = None
     if method is None:
         if kind is None and input_kind(obj) == "surface":

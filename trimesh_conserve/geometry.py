@@ -47,8 +47,9 @@ def input_kind(obj):
         return "regions"
     if isinstance(obj, (trimesh.Trimesh, MeshAdapter, SurfaceGeometry)):
         return "surface"
-    if isinstance(obj, Path2D) or isinstance(obj, (CurveTable, CurveGeometry)):
-        return "curve"
+    if isinstance(obj, Path2D) or isinstance(obj, (CurveTable, CurveGeometry)) or (
+            getattr(obj, "kind", None) == "curve" and hasattr(obj, "to_path2d")):
+        return "curve"  # the last: an adapter of a region map (regions.plane)
     raise not_a_geometry(obj)
 
 
@@ -208,7 +209,8 @@ class CurveGeometry:
             if fixed is not None:
                 movable[check_indices(fixed, curves.n_points)] = False
         else:
-            self.adapter = PathAdapter(source)
+            # a Path2D, or an adapter of one (a region map's, one curve per chain)
+            self.adapter = source if hasattr(source, "to_path2d") else PathAdapter(source)
             curves = self.adapter.curves
             movable = ~curves.endpoints & ~self.adapter.shared
             if fixed is not None:

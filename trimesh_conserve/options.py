@@ -169,26 +169,32 @@ def check_finite(array, what):
     return array
 
 
-def check_spacing(spacing, name="spacing"):
-    """Three positive finite numbers: the voxel size along each axis."""
+_COUNT = {2: "two", 3: "three"}
+
+
+def check_spacing(spacing, name="spacing", n=3):
+    """``n`` positive finite numbers: the voxel (pixel) size along each axis."""
+    what = _COUNT.get(n, str(n))
     try:
         s = np.asarray(spacing, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be three positive numbers, got {spacing!r}") from None
-    if s.shape != (3,) or not np.all(np.isfinite(s)) or not np.all(s > 0):
-        raise ValueError(f"`{name}` must be three positive finite numbers (the voxel size "
+        raise ValueError(f"`{name}` must be {what} positive numbers, got {spacing!r}") from None
+    if s.shape != (n,) or not np.all(np.isfinite(s)) or not np.all(s > 0):
+        cell = "voxel" if n == 3 else "pixel"
+        raise ValueError(f"`{name}` must be {what} positive finite numbers (the {cell} size "
                          f"along each axis), got {spacing!r}")
     return s
 
 
-def check_origin(origin):
-    """Three finite numbers: the corner of voxel (0, 0, 0)."""
+def check_origin(origin, n=3):
+    """``n`` finite numbers: the corner of voxel (pixel) 0."""
+    what = _COUNT.get(n, str(n))
     try:
         o = np.asarray(origin, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"`origin` must be three numbers, got {origin!r}") from None
-    if o.shape != (3,) or not np.all(np.isfinite(o)):
-        raise ValueError(f"`origin` must be three finite numbers, got {origin!r}")
+        raise ValueError(f"`origin` must be {what} numbers, got {origin!r}") from None
+    if o.shape != (n,) or not np.all(np.isfinite(o)):
+        raise ValueError(f"`origin` must be {what} finite numbers, got {origin!r}")
     return o
 
 

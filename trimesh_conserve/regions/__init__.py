@@ -25,7 +25,9 @@ from .extract import check_labels, interfaces_from_labels, junctions, label_coun
 from .files import LABEL_EXTENSIONS, load_labels, load_regions, save_regions
 from .geometry import RegionGeometry
 from .measure import check_regions, region_meshes, region_volumes
+from .plane import region_areas, region_polygons
 
 __all__ = ["interfaces_from_labels", "region_volumes", "region_meshes", "check_labels",
            "check_regions", "label_counts", "junctions", "load_labels", "save_regions",
-           "load_regions", "LABEL_EXTENSIONS", "RegionGeometry"]
+           "load_regions", "LABEL_EXTENSIONS", "RegionGeometry", "region_areas",
+           "region_polygons"]

@@ -9,31 +9,46 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..options import check_origin, check_outside, check_spacing
+from .plane import image_interfaces
 from .triangles import _triangles, _zigzag_quads, edge_voxels
 
 __all__ = ["check_labels", "interfaces_from_labels", "label_counts", "junctions"]
 
 
-def check_labels(labels, outside=-1):
+def check_labels(labels, outside=-1, ndim=(3,)):
     """
-    A label volume as a 3-D int64 array, checked.
+    A label volume (or image) as an int64 array, checked.
+
+    Float labels are taken when every value is a whole number (images saved as
+    float); ``ndim`` are the dimensions accepted.
 
     Raises
     ------
     ValueError
-      For labels that are not 3-D, not integer or bool, empty, or that use the
-      ``outside`` label.
+      For labels of another dimension, float labels with fractions, other dtypes,
+      empty labels, or labels that use the ``outside`` label.
     """
     a = np.asarray(labels)
+    if a.ndim not in ndim:
+        raise ValueError(
+            f"labels must be a {' or '.join(f'{d}-D' for d in ndim)} array (one label per "
+            f"{'pixel' if ndim == (2,) else 'voxel or pixel'}), got shape {a.shape}"
+            + ("; an RGB(A) colour image is not a label image: map its colours to labels "
+               "first (`np.unique(img.reshape(-1, img.shape[-1]), axis=0, "
+               "return_inverse=True)[1].reshape(img.shape[:-1])`)"
+               if a.ndim == 3 and a.shape[-1] in (3, 4) and 2 in ndim and 3 not in ndim
+               else ""))
     if a.dtype == bool:
         a = a.astype(np.int64)
+    elif np.issubdtype(a.dtype, np.floating) and a.size and np.isfinite(a).all() and (
+            np.abs(a).max() < 2.0 ** 53) and np.array_equal(a, np.round(a)):
+        a = a.astype(np.int64)  # a label image stored as float: whole numbers only
     elif not np.issubdtype(a.dtype, np.integer):
         raise ValueError(
-            f"labels must be integer or bool, got dtype {a.dtype}: round or cast a label "
-            "image first (`labels.astype(int)`); a float image is not a labelling")
-    if a.ndim != 3:
-        raise ValueError(f"labels must be a 3-D array (one label per voxel), got shape "
-                         f"{a.shape}; a 2-D image: `labels[:, :, None]`")
+            f"labels must be integer or bool, got dtype {a.dtype}"
+            + (" with fractions or NaN" if np.issubdtype(a.dtype, np.floating) else "")
+            + ": round or cast a label image first (`labels.astype(int)`); a float image "
+            "of intensities is not a labelling")
     if a.size == 0:
         raise ValueError("labels are empty: there is nothing to mesh")
     outside = check_outside(outside)
@@ -48,8 +63,7 @@ def check_labels(labels, outside=-1):
     return a
 
 
-def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=-1,
-                           affine=None):
+def interfaces_from_labels(labels, spacing=None, origin=None, outside=-1, affine=None):
     """
     The interfaces between the labels of a voxel volume, as one mesh with regions.
 
@@ -58,13 +72,23 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     the used corners of the grid, in world coordinates: voxel ``(i, j, k)`` spans
     ``origin + [i, i+1] x [j, j+1] x [k, k+1] * spacing``.
 
+    A 2-D label image (``(rows, columns)``) gives the plane's version instead: a
+    ``trimesh.path.Path2D`` of boundary chains and their ``(left, right)`` regions
+    (:func:`trimesh_conserve.regions.plane.image_interfaces`): pixel ``(i, j)``
+    covers ``[j, j+1] x [i, i+1]`` times ``spacing`` plus ``origin``, both in
+    ``(x, y)`` order, and every region's area (:func:`region_areas`) is its pixel
+    count times the pixel area.
+
     Parameters
     ----------
-    labels : (nx, ny, nz) int or bool
-    spacing : (3,) float
-      Voxel size along each axis.
-    origin : (3,) float
-      The corner of voxel (0, 0, 0).
+    labels : (nx, ny, nz) or (rows, columns) int or bool
+      Float arrays are taken when every value is a whole number.
+    spacing : (3,) or (2,) float
+      Voxel size along each axis (default 1); for an image the pixel's width and
+      height, ``(dx, dy)``.
+    origin : (3,) or (2,) float
+      The corner of voxel (0, 0, 0) (default 0); for an image, of pixel (0, 0), as
+      ``(x, y)``.
     outside : int
       The label of everything beyond the grid; must not occur in ``labels``.
     affine : (4, 4) float, optional
@@ -99,10 +123,24 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
     passes through. A corner then gets one vertex for each group of its faces that
     share edges: also where a label's voxels meet only at that corner.
     """
+    if np.ndim(labels) == 2:
+        if affine is not None:
+            raise ValueError("`affine` is for volumes: give an image's pixel size as "
+                             "`spacing` (dx, dy) and its corner as `origin` (x, y)")
+        lab = check_labels(labels, outside, ndim=(2,))
+        return image_interfaces(
+            lab, check_spacing((1, 1) if spacing is None else spacing, n=2),
+            check_origin((0, 0) if origin is None else origin, n=2), check_outside(outside))
+    a = np.asarray(labels)
+    if a.ndim == 3 and a.shape[-1] in (3, 4) and a.dtype == np.uint8:
+        raise ValueError(
+            f"labels of shape {a.shape} and dtype uint8 look like an RGB(A) colour image, "
+            "not a label image: map its colours to labels first (`np.unique(img.reshape(-1, "
+            "img.shape[-1]), axis=0, return_inverse=True)[1].reshape(img.shape[:2])`); a "
+            f"volume {a.shape[-1]} voxels thick: pass `labels.astype(np.int32)`")
     if affine is not None:
         A = _check_affine(affine)
-        if not (np.array_equal(np.asarray(spacing, dtype=float), np.ones(3))
-                and np.array_equal(np.asarray(origin, dtype=float), np.zeros(3))):
+        if spacing is not None or origin is not None:
             raise ValueError("give `affine` or `spacing` and `origin`, not both")
         M = A[:3, :3]
         if np.count_nonzero(M - np.diag(np.diag(M))) == 0 and (np.diag(M) > 0).all():
@@ -117,9 +155,9 @@ def interfaces_from_labels(labels, spacing=(1, 1, 1), origin=(0, 0, 0), outside=
             if np.linalg.det(M) < 0:  # a mirror turns every face over
                 faces = faces[:, ::-1].copy()
             return trimesh.Trimesh(vertices, faces, process=False), regions
-    lab = check_labels(labels, outside)
-    spacing = check_spacing(spacing)
-    origin = check_origin(origin)
+    lab = check_labels(labels, outside, ndim=(2, 3))  # 2-D went to the plane above
+    spacing = check_spacing((1, 1, 1) if spacing is None else spacing)
+    origin = check_origin((0, 0, 0) if origin is None else origin)
     small = (np.iinfo(np.int32).min < min(lab.min(), outside)
              and max(lab.max(), outside) < np.iinfo(np.int32).max)
     p = np.pad(lab.astype(np.int32 if small else np.int64), 1, constant_values=outside)
