@@ -6,7 +6,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 import trimesh_conserve as tc
-from trimesh_conserve.regions.plane import path_segments
+from trimesh_conserve.regions.plane import junction_angles, path_segments
 
 
 def voronoi_image(n=64, k=12, seed=0):
@@ -117,13 +117,14 @@ def test_region_touching_itself_at_a_corner():
     img[4, 4] = 3
     img[4:6, 5] = 0
     check_map(*tc.interfaces_from_labels(img), img)
-    # the corner is one vertex held fixed by smoothing
+    # the corner (four chains) is one vertex held fixed by smoothing
     path, regions = tc.interfaces_from_labels(img)
     out = tc.smooth(path, "area-edge", regions=regions, sweeps=5)
     a, b, _, _ = path_segments(path, regions)
     degree = np.bincount(np.r_[a, b], minlength=len(path.vertices))
-    junction = degree > 2
-    assert np.array_equal(out.vertices[junction], path.vertices[junction])
+    assert (degree == 4).any()
+    assert np.array_equal(out.vertices[degree == 4], path.vertices[degree == 4])
+    check_map(out, regions, img, rel=5e-12)
 
 
 def test_far_from_the_origin():
@@ -131,8 +132,9 @@ def test_far_from_the_origin():
     path, regions = tc.interfaces_from_labels(img, spacing=(0.25, 0.25), origin=(1e6, -2e6))
     check_map(path, regions, img, pixel=0.0625, rel=1e-12)
     out = tc.smooth(path, "area-edge", regions=regions, sweeps=10)
-    # the output's coordinates near 1e6 are rounded to 1.2e-10: 1e-12 per sweep
-    check_map(out, regions, img, pixel=0.0625, rel=10 * 1e-12)
+    # the output's coordinates near 2e6 are rounded to 2.3e-10, which on regions a
+    # few units across is 1e-11 of their area: the floor of any float64 output there
+    check_map(out, regions, img, pixel=0.0625, rel=1e-10)
 
 
 @pytest.mark.parametrize("method", ["area-edge", "tsur", "area-node"])
@@ -205,3 +207,45 @@ def test_whole_float_labels_are_taken_and_the_input_is_kept():
     check_map(path, regions, img.astype(int))
     with pytest.raises(ValueError, match="regions"):
         tc.region_areas(path, regions[:-1])
+
+
+def test_junctions_move_in_exact_pairs_towards_120_degrees():
+    img = voronoi_image(n=96, k=25, seed=8)
+    path, regions = tc.interfaces_from_labels(img)
+    J, before = junction_angles(path, regions)
+    assert len(J) > 10 and np.allclose(before.sum(axis=1), 360.0)
+    err0 = np.abs(before - 120).mean()
+    s = tc.api.make_smoother(path, "area-edge", regions=regions).run(20)
+    out = s.result()
+    check_map(out, regions, img, rel=20 * 1e-12)
+    moved = np.abs(out.vertices[J] - path.vertices[J]).max(axis=1) > 1e-6
+    assert moved.mean() > 0.9  # the triple junctions off the border move
+    _, after = junction_angles(out, regions)
+    assert np.abs(after - 120).mean() < err0 - 5.0
+    # held, as MTEX does: the junctions stay and the angles barely change
+    held = tc.smooth(path, "area-edge", regions=regions, sweeps=20, fix_junctions=True)
+    assert np.array_equal(held.vertices[J], path.vertices[J])
+    check_map(held, regions, img, rel=20 * 1e-12)
+    _, kept = junction_angles(held, regions)
+    assert np.abs(after - 120).mean() < np.abs(kept - 120).mean() - 3.0
+
+
+def test_fix_junctions_needs_a_region_map():
+    path, regions = tc.interfaces_from_labels(voronoi_image(n=16, k=3))
+    with pytest.raises(ValueError, match="region maps"):
+        tc.smooth(path, "area-edge", fix_junctions=True)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_fuzz_small_maps(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 24))
+    img = voronoi_image(n=n, k=int(rng.integers(2, 9)), seed=seed)
+    if seed % 2:  # speckle: single pixels, corner touches, one-segment chains
+        mask = rng.random(img.shape) < 0.1
+        img[mask] = rng.integers(0, 9, mask.sum())
+    path, regions = tc.interfaces_from_labels(img)
+    method = ("area-edge", "tsur", "area-node")[seed % 3]
+    relax = float(rng.uniform(0.3, 1.0))
+    out = tc.smooth(path, method, regions=regions, sweeps=10, relax=relax)
+    check_map(out, regions, img, rel=10 * 1e-12)

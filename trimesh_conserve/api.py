@@ -59,7 +59,8 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
            weights=None, fixed=None, feature_angle=None, guard=None, backend=None,
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
            laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
-           regions=None, outside=None, lamb_line=None, sigma=None, monotone=None):
+           regions=None, outside=None, lamb_line=None, sigma=None, monotone=None,
+           fix_junctions=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -96,6 +97,15 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
       the grid. Methods ``volume-edge`` (default) and ``volume-node`` keep every
       region's volume exactly; ``laplacian`` and ``taubin`` (with ``lamb_line``, the
       step of triple-line vertices) smooth as DREAM.3D does, conserving nothing.
+      With a Path2D, ``regions`` (E, 2) is the ``(left, right)`` pair of every entity
+      of a region map (:func:`interfaces_from_labels` of a 2-D image): ``area-edge``,
+      ``tsur`` and ``area-node`` keep every region's area exactly, border points
+      slide along the border and image corners stay; ``laplacian`` and ``taubin``
+      are the baselines (their junctions stay).
+    fix_junctions
+      Region maps (a Path2D with ``regions``): hold the triple junctions fixed. By
+      default they move, each paired with a chain neighbour so that all three
+      regions keep their areas exactly (:mod:`trimesh_conserve.regions.pairs`).
     sigma
       Range of the normal weights of ``method="bilateral"``
       (:class:`BilateralSmoother`), the feature-preserving denoiser.
@@ -120,7 +130,8 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
         guard=guard, backend=backend, weld=weld, non_manifold=non_manifold, lamb=lamb, mu=mu,
         pass_band=pass_band, laplacian_weight=laplacian_weight,
         barycenter_weight=barycenter_weight, anchor_weight=anchor_weight, regions=regions,
-        outside=outside, lamb_line=lamb_line, sigma=sigma, monotone=monotone)
+        outside=outside, lamb_line=lamb_line, sigma=sigma, monotone=monotone,
+        fix_junctions=fix_junctions)
     if isinstance(obj, trimesh.Scene):
         if fixed is not None:
             raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "

@@ -308,3 +308,47 @@ class RegionPathAdapter:
         vertices[self.vertex_index] = np.asarray(points, dtype=np.float64)
         out.vertices = vertices
         return out
+
+
+def junction_angles(path, regions, outside=-1, segments=3):
+    """
+    The angles between the chains at every inner triple junction of a region map:
+    each chain's direction taken from the junction to its point ``segments``
+    segments along (or its far end), the three directions sorted around the
+    junction and the angles between neighbours (they add to 360).
+
+    Equal-energy boundaries meet at 120 degrees; pixel maps start at 90/90/180.
+
+    Returns
+    -------
+    vertices : (J,) int
+      The triple junctions (``path.vertices`` indices) off the border.
+    angles : (J, 3) float
+      Degrees.
+    """
+    regions = np.asarray(regions)
+    path_segments(path, regions)  # checks the shapes
+    V = np.asarray(path.vertices, dtype=np.float64)
+    pts = [np.asarray(e.points, dtype=np.int64) for e in path.entities]
+    n = np.array([len(q) for q in pts], dtype=np.int64)
+    flat = np.concatenate(pts)
+    lo = np.cumsum(np.r_[0, n])[:-1]
+    hi = lo + n - 1
+    k = np.minimum(segments, n - 1)
+    # both ends of every entity: (junction, the point k segments in)
+    ends = np.r_[flat[lo], flat[hi]]
+    inner = np.r_[flat[lo + k], flat[hi - k]]
+    labels = np.r_[regions[:, 0], regions[:, 1]]
+    count = np.bincount(ends, minlength=len(V))
+    closed = np.r_[flat[lo] == flat[hi], flat[lo] == flat[hi]]
+    touches_out = np.zeros(len(V), dtype=bool)
+    ent_out = (regions == outside).any(axis=1)
+    touches_out[np.r_[flat[lo], flat[hi]][np.r_[ent_out, ent_out]]] = True
+    keep = ~closed & (count[ends] == 3) & ~touches_out[ends]
+    del labels
+    order = np.argsort(ends[keep], kind="stable")
+    J = ends[keep][order].reshape(-1, 3)[:, 0]
+    d = (V[inner[keep][order]] - V[ends[keep][order]]).reshape(-1, 3, 2)
+    theta = np.sort(np.arctan2(d[..., 1], d[..., 0]), axis=1)
+    gaps = np.diff(np.concatenate([theta, theta[:, :1] + 2 * np.pi], axis=1), axis=1)
+    return J, np.degrees(gaps)

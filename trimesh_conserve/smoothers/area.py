@@ -28,6 +28,7 @@ import numpy as np
 from .. import schedule
 from ..options import check_bool, check_relax, check_sweeps
 from ..planar import from_plane, plane_basis, to_plane
+from ..regions.pairs import JunctionPairs
 from ..registry import serves
 from ..tables import CurveTable
 from .base import Smoother
@@ -38,9 +39,10 @@ __all__ = ["AreaNodeSmoother", "AreaEdgeSmoother", "smooth_polygon_3d"]
 class _AreaSmoother(Smoother):
     kinds = ("curve",)
     conserves = "area"
-    options = ("fixed", "relax", "guard", "backend")
+    options = ("fixed", "relax", "guard", "backend", "fix_junctions")
 
-    def __init__(self, geometry, *, fixed=None, relax=1.0, guard=True, backend="auto"):
+    def __init__(self, geometry, *, fixed=None, relax=1.0, guard=True, backend="auto",
+                 fix_junctions=False):
         self._setup(geometry, fixed=fixed, feature_angle=None, backend=backend)
         self.relax = check_relax(relax)
         self.guard = check_bool(guard, "guard")
@@ -55,13 +57,46 @@ class _AreaSmoother(Smoother):
         self._cols, self._whole = c.guard_window(self._run)
         self._moved = np.zeros(len(self.schedule.order))
         self._rejected = np.zeros(len(self.schedule.order), dtype=np.int8)
+        # a region map (regions.plane): its triple junctions move in exact pairs
+        adapter = getattr(self.geometry, "adapter", None)
+        region_map = getattr(adapter, "regions", None) is not None
+        if check_bool(fix_junctions, "fix_junctions") and not region_map:
+            raise ValueError("`fix_junctions` applies to region maps: give `regions` (the "
+                             "(left, right) labels of every entity, from "
+                             "`interfaces_from_labels(image)`)")
+        self._region_map = JunctionPairs(adapter, self.relax) if region_map else None
+        self._pairs = self._region_map if region_map and not fix_junctions else None
         self._start()
 
-    def _sweep(self):
+    def _chains(self):
         s = self.schedule
         self._kernel()(self.geometry.positions, s.order, s.offsets, self._prev, self._next,
                        self._cols, self._whole, self.relax, self.guard, self._moved, self._rejected)
         return (self._moved.max() if len(self._moved) else 0.0), int(self._rejected.sum())
+
+    def _sweep(self):
+        if self._region_map is None:
+            return self._chains()
+        # a region map: chains, then junction pairs; a sweep that makes two chains
+        # meet is undone exactly and done again with the junctions there held, and
+        # if the chains alone still meet, undone and the run ends there
+        P = self.geometry.positions
+        saved = P.copy()
+        for attempt in range(2):
+            moved, rejected = self._chains()
+            if self._pairs is not None:
+                m, r = self._pairs.sweep(P, self.geometry.movable)
+                moved, rejected = max(moved, m), rejected + r
+            bad = self._region_map.crossing_points(P)
+            if not len(bad):
+                return moved, rejected
+            P[...] = saved
+            if attempt == 0 and self._pairs is not None:
+                self._pairs.hold(bad)
+                continue
+            break
+        self.converged = True
+        return 0.0, rejected
 
 
 @serves("area-node")
