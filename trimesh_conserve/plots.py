@@ -225,3 +225,46 @@ def plot_regions(record, path, overwrite=False, hide=None):
                              if before is not None else (caption,)),
                    overwrite=overwrite)
     return path
+
+
+def _map_panel(ax, polygons, title):
+    """A region map's polygons, filled by label (holes open), edges drawn thin."""
+    import shapely
+    from matplotlib.collections import PathCollection  # matplotlib is an extra
+    from matplotlib.path import Path  # (the same extra)
+
+    paths, colours = [], []
+    cmap = _pyplot().get_cmap("tab20")
+    for label, poly in polygons.items():
+        rings = [r for p in shapely.get_parts(poly)
+                 for r in [p.exterior, *p.interiors]]
+        verts = [np.asarray(r.coords) for r in rings]
+        codes = [np.r_[Path.MOVETO, np.full(len(v) - 2, Path.LINETO), Path.CLOSEPOLY]
+                 for v in verts]
+        paths.append(Path(np.concatenate(verts), np.concatenate(codes).astype(np.uint8)))
+        colours.append(cmap((label * 7) % 20))
+    ax.add_collection(PathCollection(paths, facecolors=colours, edgecolors="k",
+                                     linewidths=0.4))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_title(title)
+    ax.set_axis_off()
+
+
+def plot_region_map(before, after, regions, path, overwrite=False, outside=-1,
+                    titles=("staircase", "smoothed")):
+    """
+    A region map before and after smoothing, side by side: every region filled
+    (:func:`trimesh_conserve.region_polygons`), written atomically to ``path`` (PNG).
+    """
+    from .regions import region_polygons
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5))
+    for ax, geom, title in zip(axes, (before, after), titles):
+        _map_panel(ax, region_polygons(geom, regions, outside=outside), title)
+        ax.invert_yaxis()  # image rows go down, as the picture is seen
+    try:
+        _save(fig, path, overwrite)
+    finally:
+        plt.close(fig)
