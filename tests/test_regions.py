@@ -161,7 +161,7 @@ def test_region_smoothing_errors():
     with pytest.raises(ValueError, match="smooths"):
         tc.smooth(mesh, "area-edge", regions=regions)
     path = trimesh.load_path(np.array([[0, 0], [1, 0], [1, 1], [0, 0]], float))
-    with pytest.raises(ValueError, match="faces of a trimesh.Trimesh"):
+    with pytest.raises(ValueError, match="entity of the path"):
         tc.smooth(path, regions=regions)
     with pytest.raises(ValueError, match="takes no option"):
         tc.smooth(mesh, regions=regions, feature_angle=30)

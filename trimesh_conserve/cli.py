@@ -25,7 +25,9 @@ from .options import BACKENDS, NON_MANIFOLD
 from .regions import (
     LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
 )
+from .batch.maps import map_file, map_report_lines
 from .regions.files import check_region_output
+from .regions.maps import MAP_OUTPUTS, check_map_output
 from .registry import default_method, methods
 from .report import describe, measure
 from .samples import SAMPLES, load_sample
@@ -127,7 +129,9 @@ def _check_paths(args, resume=False, regions=False):
         check_output(args.plot, overwrite=args.overwrite)
         _need_plot(args)
     if getattr(args, "output", None):
-        if regions:
+        if regions and _extension(args.output) in MAP_OUTPUTS:
+            check_map_output(args.output)
+        elif regions:
             check_region_output(args.output)
         else:
             check_output_type(args.output)
@@ -237,11 +241,21 @@ def _cmd_labels(args):
         if not os.path.isdir(args.split_dir):
             raise ValueError(f"--split-dir {args.split_dir} does not exist")
         check_writable(args.split_dir, "--split-dir")
+    if args.spacing is not None and len(args.spacing) not in (2, 3):
+        raise ValueError(f"--spacing takes 3 numbers for a volume, 2 (dx dy) for an image, "
+                         f"got {len(args.spacing)}")
     task = {"input": args.input, "output": args.output, "spacing": args.spacing,
             "outside": args.outside, "sweeps": 10 if args.sweeps is None else args.sweeps,
             "split_dir": args.split_dir,
             "overwrite": args.overwrite, "method": args.method, "tol": args.tol,
             "options": _options(args), "progress": _progress(args)}
+    if _extension(args.output) in MAP_OUTPUTS:
+        if args.fix_junctions:
+            task["options"]["fix_junctions"] = True
+        return _map_report(args, map_file({**task, "plot": args.plot}))
+    if args.fix_junctions:
+        raise ValueError("--fix-junctions applies to 2-D maps (a .geojson, .svg, .dxf or "
+                         ".gpkg output)")
     rec = labels_file(task)
     if rec["status"] != "ok":
         return _failed(args, rec)
@@ -263,6 +277,18 @@ def _cmd_labels(args):
         print(f"  worst relative drift {rec['drift']:.1e}")
         _print_warnings(rec)
     return _finish(args, rec, "plot_regions")
+
+
+def _map_report(args, rec):
+    """The report of a 2-D map: every region's area before and after, the worst drift."""
+    if rec["status"] != "ok":
+        return _failed(args, rec)
+    if not args.quiet:
+        print("\n".join(map_report_lines(rec)))
+        _print_warnings(rec)
+    if args.report:
+        _write_json({"version": __version__, "files": [rec]}, args.report)
+    return 0
 
 
 def _cmd_info(args):
@@ -396,9 +422,14 @@ def build_parser():
                                    "and report every region's volume.")
     p.add_argument("input", metavar="INPUT")
     p.add_argument("output", metavar="OUTPUT", help=".ply (regions as face properties), "
-                                                    ".vtu or .vtk (meshio)")
-    p.add_argument("--spacing", type=float, nargs=3, default=None, metavar=("DX", "DY", "DZ"),
-                   help="voxel size (default: the file's, else 1 1 1)")
+                                                    ".vtu or .vtk (meshio); for a 2-D "
+                                                    "image .geojson, .svg, .dxf or .gpkg")
+    p.add_argument("--spacing", type=float, nargs="+", default=None, metavar="D",
+                   help="voxel size DX DY DZ, or pixel size DX DY of a 2-D image (default: "
+                        "the file's, else 1)")
+    p.add_argument("--fix-junctions", action="store_true",
+                   help="2-D maps: hold the triple junctions (by default they move in "
+                        "exact pairs)")
     p.add_argument("--outside", type=int, default=-1,
                    help="label of everything beyond the grid (default -1)")
     p.add_argument("--split-dir", default=None, metavar="DIR",

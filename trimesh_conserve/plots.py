@@ -13,12 +13,13 @@ import io
 import os
 
 import numpy as np
+import shapely
 import trimesh
 
 from .adapters import PathAdapter
 from .atomic import check_output, write_bytes_atomic
 from .io import load_geometry
-from .regions import interfaces_from_labels, load_labels, load_regions
+from .regions import interfaces_from_labels, load_labels, load_regions, region_polygons
 from .render import render, render_regions
 
 __all__ = ["plot_file", "plot_batch"]
@@ -229,7 +230,6 @@ def plot_regions(record, path, overwrite=False, hide=None):
 
 def _map_panel(ax, polygons, title):
     """A region map's polygons, filled by label (holes open), edges drawn thin."""
-    import shapely
     from matplotlib.collections import PathCollection  # matplotlib is an extra
     from matplotlib.path import Path  # (the same extra)
 
@@ -257,8 +257,6 @@ def plot_region_map(before, after, regions, path, overwrite=False, outside=-1,
     A region map before and after smoothing, side by side: every region filled
     (:func:`trimesh_conserve.region_polygons`), written atomically to ``path`` (PNG).
     """
-    from .regions import region_polygons
-
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
     for ax, geom, title in zip(axes, (before, after), titles):

@@ -225,6 +225,9 @@ def labels_file(task):
             os.makedirs(folder, exist_ok=True)
         check_output(output, overwrite=overwrite, inputs=[task["input"]])
         labels, affine = load_labels(task["input"], affine=True)
+        if labels.ndim == 2:
+            raise ValueError(f"{task['input']} is a 2-D image: its interfaces are a polygon "
+                             "map; write it as .geojson, .svg, .dxf or .gpkg")
         outside = task.get("outside", -1)
         if task.get("spacing") is not None:  # --spacing: the grid instead of the file's
             spacing = np.asarray(task["spacing"], dtype=np.float64)

@@ -28,6 +28,7 @@ no pair.
 """
 
 import numpy as np
+import shapely
 
 __all__ = ["JunctionPairs", "WINDOW"]
 
@@ -205,8 +206,6 @@ class JunctionPairs:
         Path vertices of segments that meet another segment anywhere but at a
         shared end point (a crossing, or an end point on another's inside).
         """
-        import shapely
-
         seg = self._seg
         lines = shapely.linestrings(np.stack([P[seg[:, 0]], P[seg[:, 1]]], axis=1))
         i, j = shapely.STRtree(lines).query(lines, predicate="intersects")

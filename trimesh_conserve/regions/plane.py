@@ -24,6 +24,7 @@ REGIONS.md, the plane), computed about each region's own centre.
 """
 
 import numpy as np
+import shapely
 from trimesh.path import Path2D
 from trimesh.path.entities import Line
 
@@ -209,8 +210,6 @@ def region_polygons(path, regions, outside=-1):
     is valid, holes included; neighbours share their boundary vertex for vertex, so
     their intersections have zero area and their union is the whole map.
     """
-    import shapely
-
     a, b, left, right = path_segments(path, regions)
     V = np.asarray(path.vertices, dtype=np.float64)
     lines = shapely.linestrings(np.stack([V[a], V[b]], axis=1))

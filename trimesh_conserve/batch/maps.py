@@ -1,0 +1,149 @@
+"""
+One 2-D label image to a smoothed polygon map (``trimesh-conserve labels image.npy
+map.geojson``): extraction, smoothing with regions, the file, and the record of every
+region's area before and after.
+"""
+
+import time
+
+import numpy as np
+
+from ..api import make_smoother
+from ..atomic import check_output
+from ..plots import plot_region_map
+from ..regions import interfaces_from_labels, load_labels
+from ..regions.maps import check_map_output, save_map
+from ..regions.plane import junction_angles, path_segments, region_areas
+
+__all__ = ["map_file", "map_report_lines", "MAP_OPTIONS"]
+
+#: the options a map's smoothing takes from the command line
+MAP_OPTIONS = ("relax", "guard", "backend", "fix_junctions")
+
+#: a conserving run whose worst region drifts more than this is a failure
+DRIFT_LIMIT = 1e-9
+
+
+def _grid(labels, affine, spacing):
+    """``(dx, dy)`` and the corner ``(x, y)`` of pixel (0, 0); rows are y, columns x."""
+    if spacing is not None:
+        s = np.asarray(spacing, dtype=np.float64).reshape(-1)
+        if len(s) == 3:
+            s = s[:2]
+        return s, np.zeros(2)
+    A = np.asarray(affine, dtype=np.float64)
+    d = np.array([np.linalg.norm(A[:3, 1]), np.linalg.norm(A[:3, 0])])
+    centre = np.array([A[1, 3], A[0, 3]])
+    return d, centre - 0.5 * d
+
+
+def map_file(task):
+    """
+    Smooth one 2-D label image into a polygon map; never raises an Exception.
+
+    ``task`` holds ``input``, ``output`` and optionally ``spacing``, ``outside``,
+    ``sweeps``, ``method`` (default ``area-edge``), ``options``, ``overwrite``.
+
+    Returns
+    -------
+    record : dict
+      Every region's pixel count, exact area, area in the file and drift, the
+      junctions and border vertices, and the mean |junction angle - 120| before and
+      after.
+    """
+    t0 = time.perf_counter()
+    rec = {"input": task["input"], "output": task["output"], "status": "failed",
+           "error": None, "kind": "map", "method": None, "sweeps": 0, "warnings": []}
+    try:
+        output = task["output"]
+        check_map_output(output)
+        ignored = sorted(set(task.get("options") or {}) - set(MAP_OPTIONS))
+        if ignored:
+            raise ValueError(f"a 2-D map takes no option {', '.join(ignored)}: drop it "
+                             f"(it takes {', '.join(MAP_OPTIONS)})")
+        check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
+        labels, affine = load_labels(task["input"], affine=True)
+        if labels.ndim != 2:
+            raise ValueError(f"{task['input']} holds a {labels.ndim}-D volume: a polygon map "
+                             "comes from a 2-D image; write a volume's interfaces as .ply "
+                             "or .vtu")
+        spacing, origin = _grid(labels, affine, task.get("spacing"))
+        outside = task.get("outside", -1)
+        path, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
+                                               outside=outside)
+        before = region_areas(path, regions, outside=outside)
+        _, angles0 = junction_angles(path, regions, outside=outside)
+        sweeps = 10 if task.get("sweeps") is None else task["sweeps"]
+        smoothed, s, history = path, None, []
+        if sweeps:
+            s = make_smoother(path, task.get("method") or "area-edge", regions=regions,
+                              outside=outside, **(task.get("options") or {}))
+            s.run(sweeps=sweeps, tol=task.get("tol"), progress=task.get("progress", False))
+            smoothed, history = s.result(), s.history
+            rec.update({"method": s.method, "backend": s.backend, "sweeps": sweeps,
+                        "rejected": int(sum(h["rejected"] for h in history))})
+        save_map(smoothed, regions, output, outside=outside,
+                 overwrite=task.get("overwrite", False))
+        if task.get("plot"):
+            plot_region_map(path, smoothed, regions, task["plot"], outside=outside,
+                            overwrite=task.get("overwrite", False))
+        after = region_areas(smoothed, regions, outside=outside)
+        _, angles1 = junction_angles(smoothed, regions, outside=outside)
+        pixel = float(spacing[0] * spacing[1])
+        counts = dict(zip(*np.unique(labels, return_counts=True)))
+        per = {}
+        for lab, n in counts.items():
+            exact = int(n) * pixel
+            per[str(int(lab))] = {"pixels": int(n), "pixel_area": exact,
+                                  "before": before[int(lab)], "after": after[int(lab)],
+                                  "drift": abs(after[int(lab)] - exact) / exact}
+        drift = max(r["drift"] for r in per.values())
+        a, b, _, _ = path_segments(path, regions)
+        degree = np.bincount(np.r_[a, b], minlength=len(path.vertices))
+        V = np.asarray(path.vertices)
+        lo, hi = V.min(axis=0), V.max(axis=0)
+        on_border = ((V == lo) | (V == hi)).any(axis=1)
+        rec.update({
+            "status": "ok", "quantity": "region areas", "shape": list(labels.shape),
+            "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
+            "outside": int(outside), "n_regions": len(per), "regions": per, "drift": drift,
+            "chains": len(path.entities), "vertices": int(len(path.vertices)),
+            "junctions": int((degree > 2).sum()),
+            "triple_junctions": int(len(angles0)),
+            "border_vertices": int(on_border.sum()),
+            "angle_error_before": float(np.abs(angles0 - 120).mean()) if len(angles0) else 0.0,
+            "angle_error_after": float(np.abs(angles1 - 120).mean()) if len(angles1) else 0.0,
+            "sweeps_done": len(history), "history": history, "written": [output],
+        })
+        if drift > DRIFT_LIMIT and (s is None or s.conserves):
+            rec["status"] = "failed"
+            rec["error"] = (f"the worst region drifted by {drift:.1e}: the areas were not kept; "
+                            f"the file is written ({output}) for inspection")
+        elif drift > DRIFT_LIMIT:
+            rec["warnings"].append(f"{s.method} conserves nothing: the worst region changed "
+                                   f"by {drift:.1e}")
+    except Exception as exc:
+        rec["error"] = str(exc) if isinstance(exc, ValueError) else \
+            f"{type(exc).__name__}: {exc}"
+        rec["status"] = "failed"  # outputs are written atomically: nothing partial is left
+    rec["seconds"] = time.perf_counter() - t0
+    return rec
+
+
+def map_report_lines(rec):
+    """The lines the command line prints for a finished map record."""
+    shape = "x".join(map(str, rec["shape"]))
+    lines = [
+        f"{rec['input']} -> {rec['output']}  [{shape} pixels, {rec['n_regions']} regions, "
+        f"{rec['chains']} chains, {rec['seconds']:.2f} s]",
+        f"  junctions {rec['junctions']} ({rec['triple_junctions']} triple, inside), border "
+        f"vertices {rec['border_vertices']}; "
+        + (f"{rec['method']}, {rec['sweeps_done']} sweeps, rejected {rec['rejected']}"
+           if rec["sweeps_done"] else "not smoothed (--sweeps 0)"),
+        f"  mean |junction angle - 120| {rec['angle_error_before']:.2f} -> "
+        f"{rec['angle_error_after']:.2f} deg",
+        f"  {'region':>8} {'pixels':>9} {'pixel area':>14} {'after':>16} {'rel. drift':>10}"]
+    lines += [f"  {lab:>8} {r['pixels']:>9} {r['pixel_area']:>14.8g} {r['after']:>16.10g} "
+              f"{r['drift']:>10.1e}" for lab, r in rec["regions"].items()]
+    lines.append(f"  worst relative drift {rec['drift']:.1e}")
+    return lines
