@@ -86,3 +86,16 @@ def test_map_errors(tmp_path, image):
     out.write_text("keep")
     proc = run("labels", str(src), str(out), check=False)
     assert proc.returncode != 0 and out.read_text() == "keep"  # nothing overwritten unasked
+
+
+def test_geopackage_map(tmp_path, image):
+    geopandas = pytest.importorskip("geopandas")
+    src, img = image
+    out = tmp_path / "map.gpkg"
+    run("labels", str(src), str(out), "--quiet", "--sweeps", "5")
+    frame = geopandas.read_file(out).sort_values("label")
+    labels, counts = np.unique(img, return_counts=True)
+    assert list(frame["label"]) == list(labels) and frame.is_valid.all()
+    np.testing.assert_allclose(frame.area.values, counts, rtol=1e-12)
+    np.testing.assert_allclose(frame["area"].values, counts, rtol=1e-12)
+    assert not [p for p in os.listdir(tmp_path) if "partial" in p]

@@ -6,6 +6,7 @@ the ``geo`` extra). Every file is written atomically.
 
 import json
 import os
+import warnings
 
 import shapely
 
@@ -67,7 +68,9 @@ def save_map(path, regions, filename, outside=-1, crs=None, overwrite=False):
             geometry=list(polygons.values()), crs=crs)
         tmp = os.fspath(filename) + f".{os.getpid()}.partial.gpkg"
         try:
-            frame.to_file(tmp, driver="GPKG")
+            with warnings.catch_warnings():  # no crs given: a plain map, said in the docs
+                warnings.filterwarnings("ignore", message=".*crs.*")
+                frame.to_file(tmp, driver="GPKG")
             os.replace(tmp, filename)
         finally:
             if os.path.exists(tmp):
