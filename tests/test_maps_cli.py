@@ -99,3 +99,22 @@ def test_geopackage_map(tmp_path, image):
     np.testing.assert_allclose(frame.area.values, counts, rtol=1e-12)
     np.testing.assert_allclose(frame["area"].values, counts, rtol=1e-12)
     assert not [p for p in os.listdir(tmp_path) if "partial" in p]
+
+
+def test_png_label_images(tmp_path):
+    from PIL import Image
+
+    img = voronoi_image(n=32, k=6, seed=4).astype(np.uint8)
+    Image.fromarray(img).save(tmp_path / "grains.png")
+    out = tmp_path / "map.geojson"
+    run("labels", str(tmp_path / "grains.png"), str(out), "--quiet")
+    doc = json.loads(out.read_text())
+    labels, counts = np.unique(img, return_counts=True)
+    got = {f["properties"]["label"]: f["properties"]["area"] for f in doc["features"]}
+    assert got == pytest.approx(dict(zip(labels.tolist(), counts.astype(float).tolist())),
+                                rel=1e-12)
+    rgb = np.stack([img * 20, img * 5, img], axis=-1).astype(np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "rgb.png")
+    proc = run("labels", str(tmp_path / "rgb.png"), str(tmp_path / "rgb.geojson"), check=False)
+    assert proc.returncode != 0 and "colour image" in proc.stderr + proc.stdout
+    assert "np.unique" in proc.stderr + proc.stdout

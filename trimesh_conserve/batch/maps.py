@@ -63,6 +63,12 @@ def map_file(task):
                              f"(it takes {', '.join(MAP_OPTIONS)})")
         check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
         labels, affine = load_labels(task["input"], affine=True)
+        if labels.ndim == 3 and labels.shape[-1] in (3, 4) and labels.dtype == np.uint8:
+            raise ValueError(
+                f"{task['input']} is an RGB(A) colour image, not a label image: map its "
+                "colours to labels first, e.g. `lab = np.unique(img.reshape(-1, "
+                "img.shape[-1]), axis=0, return_inverse=True)[1].reshape(img.shape[:2])`, "
+                "and save `lab` as .npy or a 16-bit PNG")
         if labels.ndim != 2:
             raise ValueError(f"{task['input']} holds a {labels.ndim}-D volume: a polygon map "
                              "comes from a 2-D image; write a volume's interfaces as .ply "

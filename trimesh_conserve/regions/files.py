@@ -22,7 +22,7 @@ __all__ = ["LABEL_EXTENSIONS", "REGION_OUTPUTS", "load_labels", "save_regions", 
 REGION_OUTPUTS = (".ply", ".vtu", ".vtk")
 #: file types read as label images
 LABEL_EXTENSIONS = (".npy", ".npz", ".tif", ".tiff", ".nii", ".nii.gz", ".nrrd", ".nhdr",
-                    ".vti")
+                    ".vti", ".png")
 
 
 def _need(module, extra, what):
@@ -97,6 +97,11 @@ def load_labels(path, affine=False):
         elif ext in (".tif", ".tiff"):
             tifffile = _need("tifffile", "images", "TIFF stacks")
             labels = tifffile.imread(path)
+        elif ext == ".png":  # a 2-D label image (8 or 16 bit); pillow is a dependency
+            from PIL import Image  # (imported here: only PNG labels need it)
+
+            with Image.open(path) as im:
+                labels = np.asarray(im)
         elif ext in (".nii", ".nii.gz"):
             nib = _need("nibabel", "images", "NIfTI images")
             img = nib.load(path)
