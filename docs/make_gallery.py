@@ -26,9 +26,10 @@ CASES = {
     "scan": ("bunny.ply", "noisy_icosphere.ply", ".ply",
              ["--method", "bilateral", "--sweeps", "auto", "--non-manifold", "pin"]),
     "voxel_ball": (None, "voxel_ball.ply", ".ply", ["--sweeps", "20"]),
-    "torus": ("torus.STL", "voxel_torus.ply", ".ply", ["--sweeps", "20"]),
+    "torus": ("torus.STL", "voxel_torus.ply", ".ply",
+              ["--method", "volume-edge", "--sweeps", "20"]),
     "creases": ("fandisk.obj", "noisy_box.ply", ".ply",
-                ["--sweeps", "10", "--feature-angle", "30"]),
+                ["--method", "volume-edge", "--sweeps", "10", "--feature-angle", "30"]),
     "drawing": ("2D/wrench.dxf", "pixel_disk.dxf", ".dxf", ["--sweeps", "10"]),
 }
 

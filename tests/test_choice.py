@@ -132,3 +132,12 @@ def test_coarse_noisy_mesh_default_call_near_taubins_best():
         trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
         taubin.append(_distance(m, clean))
     assert ours <= 1.10 * min(taubin)
+
+
+def test_options_of_the_edge_method_pick_it():
+    noisy = samples.noisy_box()
+    s = tc.api.make_smoother(noisy, feature_angle=30)
+    assert s.method == "volume-edge" and "feature_angle" in s.choice["reason"]
+    assert tc.api.default_sweeps(s, None) == 10
+    with pytest.raises(ValueError, match="no option"):
+        tc.api.make_smoother(noisy, lamb=0.5)  # nobody's conserving option: still an error

@@ -40,6 +40,13 @@ def make_smoother(obj, method=None, **options):
     if method is None:
         if kind is None and input_kind(obj) == "surface":
             method, sweeps, reason = choose_method(obj)
+            given = {k for k, v in options.items() if v is not None}
+            other = sorted(given - set(smoother_class(method, "surface").options))
+            if other and not given - set(smoother_class("volume-edge", "surface").options):
+                # options of the former default (say feature_angle): it is what was meant
+                method, sweeps = "volume-edge", 10
+                reason = (f"volume-edge, 10 sweeps: the options given "
+                          f"({', '.join(other)}) are not the denoiser's")
             choice = {"method": method, "sweeps": sweeps, "reason": reason}
         else:
             method = default_method(kind or input_kind(obj))
