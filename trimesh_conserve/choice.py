@@ -58,7 +58,11 @@ def staircase_fraction(mesh):
     stride = max(1, len(normals) // _SCORED)
     n_s, a_s = normals[::stride], area[::stride]
     cos_tol = np.cos(np.radians(_ALIGN_DEG))
-    cand = n_s[np.linspace(0, len(n_s) - 1, min(_CANDIDATES, len(n_s))).astype(np.int64)]
+    unit = np.abs(np.einsum("ij,ij->i", n_s, n_s) - 1.0) < 1e-6  # not degenerate faces
+    if not unit.any():
+        return 0.0, 0.0
+    pool = n_s[unit]
+    cand = pool[np.linspace(0, len(pool) - 1, min(_CANDIDATES, len(pool))).astype(np.int64)]
     c1 = _best_axis(n_s, a_s, cand, cos_tol)
     ortho = np.abs(cand @ c1) < np.sin(np.radians(_ALIGN_DEG))
     if ortho.any():
@@ -66,7 +70,7 @@ def staircase_fraction(mesh):
     else:  # no face is normal to c1's orthogonal plane: any axis of that plane
         c2 = np.cross(c1, [1.0, 0.0, 0.0] if abs(c1[0]) < 0.9 else [0.0, 1.0, 0.0])
     c2 = c2 - (c2 @ c1) * c1
-    c2 /= np.linalg.norm(c2)
+    c2 /= np.linalg.norm(c2)  # c2 is a unit vector at least 85 degrees from c1
     axes = np.stack([c1, c2, np.cross(c1, c2)])
     aligned = np.abs(normals @ axes.T).max(axis=1) > cos_tol
     share = float(area[aligned].sum() / area.sum())
@@ -102,9 +106,10 @@ def choose_method(mesh):
     ('bilateral', 'auto')
     """
     faces, n = np.asarray(mesh.faces), len(mesh.vertices)
-    if faces.size and (faces.min() < 0 or faces.max() >= n):
+    if (faces.size and (faces.min() < 0 or faces.max() >= n)) or not np.isfinite(
+            np.asarray(mesh.vertices, dtype=np.float64)).all():
         # not a mesh yet: the smoother's own checks say what is wrong with it
-        return "volume-edge", 10, "faces index missing vertices"
+        return "volume-edge", 10, "not a valid mesh (faces index missing vertices, or NaN)"
     share, steps = staircase_fraction(mesh)
     if share >= STAIR_AREA and steps >= STAIR_EDGES:
         return "volume-edge", 10, (
