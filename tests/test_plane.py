@@ -217,6 +217,11 @@ def test_junctions_move_in_exact_pairs_towards_120_degrees():
     err0 = np.abs(before - 120).mean()
     s = tc.api.make_smoother(path, "area-edge", regions=regions).run(20)
     out = s.result()
+    assert len(s.history) == 20 and max(h["region_drift"] for h in s.history) < 20e-12
+    want = pixel_areas(img)
+    got = tc.region_areas(out, regions)
+    worst = max(abs(got[k] - want[k]) / want[k] for k in want)
+    assert s.history[-1]["region_drift"] == pytest.approx(worst, abs=1e-14)
     check_map(out, regions, img, rel=20 * 1e-12)
     moved = np.abs(out.vertices[J] - path.vertices[J]).max(axis=1) > 1e-6
     assert moved.mean() > 0.9  # the triple junctions off the border move

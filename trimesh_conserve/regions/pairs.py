@@ -113,9 +113,9 @@ class JunctionPairs:
         self.r_pts = self.j_pts + 2 * step
         self.long = length[self.E] >= 3  # q is an inner point (r exists)
         # the points 1 .. WINDOW along each chain (-1 past its end): the guard's window
-        off = np.arange(1, WINDOW + 1)
-        along = self.j_pts[..., None] + step[..., None] * off
-        inside = off <= (length[self.E] - 1)[..., None]
+        reach = np.arange(1, WINDOW + 1)
+        along = self.j_pts[..., None] + step[..., None] * reach
+        inside = reach <= (length[self.E] - 1)[..., None]
         self.along = np.where(inside, along, -1)  # (J, 3, WINDOW)
         self.n = m
         self._vertex = vi  # batches by path vertex: a junction's copies are one point
@@ -124,6 +124,7 @@ class JunctionPairs:
         nxt = np.asarray(curves.next)
         has = nxt >= 0
         self._seg = np.column_stack([np.nonzero(has)[0], nxt[has]])
+        self._offsets, self._regions, self._outside = off, reg, adapter.outside
 
     def sweep(self, P, movable):
         """
@@ -200,6 +201,24 @@ class JunctionPairs:
             P[jp[go, c]] = newJ[go]
         P[self.q_pts[ops[go], k]] = (q + dq)[go]
         return (float(step[go].max()) if go.any() else 0.0), int((~go).sum())
+
+    def region_areas(self, P):
+        """``(labels, areas)`` of every region but ``outside``, from curve positions."""
+        seg = self._seg
+        curve = np.searchsorted(self._offsets, seg[:, 0], side="right") - 1
+        left, right = self._regions[curve, 0], self._regions[curve, 1]
+        labels, inv = np.unique(np.r_[left, right], return_inverse=True)
+        ends = np.r_[seg[:, 0], seg[:, 0]]
+        count = np.bincount(inv, minlength=len(labels))
+        centre = np.column_stack([np.bincount(inv, weights=P[ends, c], minlength=len(labels))
+                                  for c in range(2)]) / np.maximum(count, 1)[:, None]
+        a = P[ends] - centre[inv]
+        b = P[np.r_[seg[:, 1], seg[:, 1]]] - centre[inv]
+        sign = np.r_[np.ones(len(seg)), -np.ones(len(seg))]
+        area = np.bincount(inv, weights=0.5 * sign * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]),
+                           minlength=len(labels))
+        keep = labels != self._outside
+        return labels[keep], area[keep]
 
     def crossing_points(self, P):
         """

@@ -68,6 +68,19 @@ class _AreaSmoother(Smoother):
         self._pairs = self._region_map if region_map and not fix_junctions else None
         self._start()
 
+    def sweep(self):
+        """One sweep; on a region map its entry also holds ``region_drift``, the worst
+        relative change of a region's area since the input."""
+        entry = super().sweep()
+        if self._region_map is not None:
+            if not hasattr(self, "_areas0"):
+                self._areas0 = self._region_map.region_areas(self.geometry._initial)[1]
+            areas = self._region_map.region_areas(self.geometry.positions)[1]
+            scale = np.maximum(np.abs(self._areas0), 1e-300)
+            entry["region_drift"] = float(np.max(np.abs(areas - self._areas0) / scale)
+                                          ) if len(areas) else 0.0
+        return entry
+
     def _chains(self):
         s = self.schedule
         self._kernel()(self.geometry.positions, s.order, s.offsets, self._prev, self._next,
