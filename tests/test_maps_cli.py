@@ -118,3 +118,11 @@ def test_png_label_images(tmp_path):
     proc = run("labels", str(tmp_path / "rgb.png"), str(tmp_path / "rgb.geojson"), check=False)
     assert proc.returncode != 0 and "colour image" in proc.stderr + proc.stdout
     assert "np.unique" in proc.stderr + proc.stdout
+
+
+def test_info_on_a_label_image(image):
+    src, img = image
+    info = json.loads(run("info", str(src), "--json").stdout)
+    assert info["kind"] == "label image (2-D)" and info["regions"] == len(np.unique(img))
+    assert info["triple_junctions_inside"] > 0 and info["border_vertices"] > 0
+    assert info["junctions"] >= info["triple_junctions_inside"]

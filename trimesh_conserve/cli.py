@@ -25,7 +25,7 @@ from .options import BACKENDS, NON_MANIFOLD
 from .regions import (
     LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
 )
-from .batch.maps import map_file, map_report_lines
+from .batch.maps import describe_image, map_file, map_report_lines
 from .regions.files import check_region_output
 from .regions.maps import MAP_OUTPUTS, check_map_output
 from .registry import default_method, methods
@@ -315,8 +315,10 @@ def _cmd_info(args):
 
 def _describe_labels(path, outside=None):
     labels, spacing, origin = load_labels(path)
-    lab = check_labels(labels, outside=_free_label(labels) if outside is None else outside)
     outside = _free_label(labels) if outside is None else outside
+    if np.ndim(labels) == 2:
+        return describe_image(check_labels(labels, outside=outside, ndim=(2,)), outside)
+    lab = check_labels(labels, outside=outside)
     values, counts = np.unique(lab, return_counts=True)
     mesh, _ = interfaces_from_labels(lab, outside=outside)
     j = junctions(lab, outside=outside)

@@ -15,7 +15,7 @@ from ..regions import interfaces_from_labels, load_labels
 from ..regions.maps import check_map_output, save_map
 from ..regions.plane import junction_angles, path_segments, region_areas
 
-__all__ = ["map_file", "map_report_lines", "MAP_OPTIONS"]
+__all__ = ["map_file", "map_report_lines", "describe_image", "MAP_OPTIONS"]
 
 #: the options a map's smoothing takes from the command line
 MAP_OPTIONS = ("relax", "guard", "backend", "fix_junctions")
@@ -153,3 +153,27 @@ def map_report_lines(rec):
               f"{r['drift']:>10.1e}" for lab, r in rec["regions"].items()]
     lines.append(f"  worst relative drift {rec['drift']:.1e}")
     return lines
+
+
+def describe_image(labels, outside):
+    """What ``trimesh-conserve info`` says of a 2-D label image (a checked int array)."""
+    path, regions = interfaces_from_labels(labels, outside=outside)
+    values, counts = np.unique(labels, return_counts=True)
+    a, b, _, _ = path_segments(path, regions)
+    degree = np.bincount(np.r_[a, b], minlength=len(path.vertices))
+    V = np.asarray(path.vertices)
+    border = ((V == V.min(axis=0)) | (V == V.max(axis=0))).any(axis=1)
+    J, angles = junction_angles(path, regions, outside=outside)
+    return {
+        "kind": "label image (2-D)",
+        "shape": "x".join(map(str, labels.shape)),
+        "outside": int(outside),
+        "regions": int(len(values)),
+        "pixel_counts": [f"{int(v)}: {int(c)}" for v, c in zip(values, counts)],
+        "chains": int(len(path.entities)),
+        "junctions": int((degree > 2).sum()),
+        "triple_junctions_inside": int(len(J)),
+        "corner_touches": int((degree == 4).sum()),
+        "border_vertices": int(border.sum()),
+        "junction_angle_error": float(np.abs(angles - 120).mean()) if len(angles) else 0.0,
+    }
