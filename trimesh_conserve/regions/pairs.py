@@ -156,7 +156,7 @@ class JunctionPairs:
         qo = P[self.q_pts[ops][:, others]]  # (b, 2, 2): the other chains' neighbours
         S = self.S[ops]
         lab = self.labels[ops]  # (b, 3, 2): (left, right) of each chain
-        A, B = lab[:, k, 0], lab[:, k, 1]
+        A, B = lab[:, k, 0], lab[:, k, 1]  # chain k: A on its left, B on its right
         ol = lab[:, others]  # (b, 2, 2)
         # C: the label of the other chains that is neither A nor B
         cand = ol.reshape(len(ops), 4)
@@ -194,7 +194,6 @@ class JunctionPairs:
                                  np.linalg.norm(qo[:, 1] - Jx, axis=1)])
         step = np.maximum(np.linalg.norm(dJ, axis=1), np.linalg.norm(dq, axis=1))
         go = fine & (step < 0.5 * seg) & np.isfinite(step)
-        del B
         newJ = Jx + dJ
         go &= ~self._crosses(P, ops, k, others, newJ, q + dq)
         for c in range(3):

@@ -337,14 +337,12 @@ def junction_angles(path, regions, outside=-1, segments=3):
     # both ends of every entity: (junction, the point k segments in)
     ends = np.r_[flat[lo], flat[hi]]
     inner = np.r_[flat[lo + k], flat[hi - k]]
-    labels = np.r_[regions[:, 0], regions[:, 1]]
     count = np.bincount(ends, minlength=len(V))
     closed = np.r_[flat[lo] == flat[hi], flat[lo] == flat[hi]]
     touches_out = np.zeros(len(V), dtype=bool)
     ent_out = (regions == outside).any(axis=1)
     touches_out[np.r_[flat[lo], flat[hi]][np.r_[ent_out, ent_out]]] = True
     keep = ~closed & (count[ends] == 3) & ~touches_out[ends]
-    del labels
     order = np.argsort(ends[keep], kind="stable")
     J = ends[keep][order].reshape(-1, 3)[:, 0]
     d = (V[inner[keep][order]] - V[ends[keep][order]]).reshape(-1, 3, 2)
