@@ -29,9 +29,8 @@ def make_smoother(obj, method=None, **options):
     kind = "regions" if options.get("regions") is not None else None
     if kind and isinstance(obj, Path2D):
         # a region map of the plane: one curve per chain, junctions held
-        obj = RegionPathAdapter(obj, options.pop("regions"), options.pop("outside", None)
-                                if options.get("outside") is not None else -1)
-        options.pop("outside", None)
+        outside = options.pop("outside", None)
+        obj = RegionPathAdapter(obj, options.pop("regions"), -1 if outside is None else outside)
         kind = None
     if kind and not isinstance(obj, trimesh.Trimesh):
         raise ValueError(f"`regions` label the faces of a trimesh.Trimesh or the entities "

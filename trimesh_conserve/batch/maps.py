@@ -13,7 +13,8 @@ from ..atomic import check_output
 from ..plots import plot_region_map
 from ..regions import interfaces_from_labels, load_labels
 from ..regions.maps import check_map_output, save_map
-from ..regions.plane import junction_angles, path_segments, region_areas
+from ..regions.extract import COLOUR_HINT
+from ..regions.plane import junction_angles, region_areas, vertex_roles
 
 __all__ = ["map_file", "map_report_lines", "describe_image", "MAP_OPTIONS"]
 
@@ -65,10 +66,8 @@ def map_file(task):
         labels, affine = load_labels(task["input"], affine=True)
         if labels.ndim == 3 and labels.shape[-1] in (3, 4) and labels.dtype == np.uint8:
             raise ValueError(
-                f"{task['input']} is an RGB(A) colour image, not a label image: map its "
-                "colours to labels first, e.g. `lab = np.unique(img.reshape(-1, "
-                "img.shape[-1]), axis=0, return_inverse=True)[1].reshape(img.shape[:2])`, "
-                "and save `lab` as .npy or a 16-bit PNG")
+                f"{task['input']} is an RGB(A) colour image, not a label image: "
+                f"{COLOUR_HINT}, and save `lab` as .npy or a 16-bit PNG")
         if labels.ndim != 2:
             raise ValueError(f"{task['input']} holds a {labels.ndim}-D volume: a polygon map "
                              "comes from a 2-D image; write a volume's interfaces as .ply "
@@ -104,11 +103,7 @@ def map_file(task):
                                   "before": before[int(lab)], "after": after[int(lab)],
                                   "drift": abs(after[int(lab)] - exact) / exact}
         drift = max(r["drift"] for r in per.values())
-        a, b, _, _ = path_segments(path, regions)
-        degree = np.bincount(np.r_[a, b], minlength=len(path.vertices))
-        V = np.asarray(path.vertices)
-        lo, hi = V.min(axis=0), V.max(axis=0)
-        on_border = ((V == lo) | (V == hi)).any(axis=1)
+        degree, on_border = vertex_roles(path, regions)
         rec.update({
             "status": "ok", "quantity": "region areas", "shape": list(labels.shape),
             "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
@@ -159,10 +154,7 @@ def describe_image(labels, outside):
     """What ``trimesh-conserve info`` says of a 2-D label image (a checked int array)."""
     path, regions = interfaces_from_labels(labels, outside=outside)
     values, counts = np.unique(labels, return_counts=True)
-    a, b, _, _ = path_segments(path, regions)
-    degree = np.bincount(np.r_[a, b], minlength=len(path.vertices))
-    V = np.asarray(path.vertices)
-    border = ((V == V.min(axis=0)) | (V == V.max(axis=0))).any(axis=1)
+    degree, border = vertex_roles(path, regions)
     J, angles = junction_angles(path, regions, outside=outside)
     return {
         "kind": "label image (2-D)",

@@ -15,6 +15,11 @@ from .triangles import _triangles, _zigzag_quads, edge_voxels
 __all__ = ["check_labels", "interfaces_from_labels", "label_counts", "junctions"]
 
 
+#: how to make a label image of a colour image (one label per distinct colour)
+COLOUR_HINT = ("map its colours to labels first, e.g. `lab = np.unique(img.reshape(-1, "
+               "img.shape[-1]), axis=0, return_inverse=True)[1].reshape(img.shape[:2])`")
+
+
 def check_labels(labels, outside=-1, ndim=(3,)):
     """
     A label volume (or image) as an int64 array, checked.
@@ -33,9 +38,7 @@ def check_labels(labels, outside=-1, ndim=(3,)):
         raise ValueError(
             f"labels must be a {' or '.join(f'{d}-D' for d in ndim)} array (one label per "
             f"{'pixel' if ndim == (2,) else 'voxel or pixel'}), got shape {a.shape}"
-            + ("; an RGB(A) colour image is not a label image: map its colours to labels "
-               "first (`np.unique(img.reshape(-1, img.shape[-1]), axis=0, "
-               "return_inverse=True)[1].reshape(img.shape[:-1])`)"
+            + (f"; an RGB(A) colour image is not a label image: {COLOUR_HINT}"
                if a.ndim == 3 and a.shape[-1] in (3, 4) and 2 in ndim and 3 not in ndim
                else ""))
     if a.dtype == bool:
@@ -135,9 +138,8 @@ def interfaces_from_labels(labels, spacing=None, origin=None, outside=-1, affine
     if a.ndim == 3 and a.shape[-1] in (3, 4) and a.dtype == np.uint8:
         raise ValueError(
             f"labels of shape {a.shape} and dtype uint8 look like an RGB(A) colour image, "
-            "not a label image: map its colours to labels first (`np.unique(img.reshape(-1, "
-            "img.shape[-1]), axis=0, return_inverse=True)[1].reshape(img.shape[:2])`); a "
-            f"volume {a.shape[-1]} voxels thick: pass `labels.astype(np.int32)`")
+            f"not a label image: {COLOUR_HINT}; a volume {a.shape[-1]} voxels thick: pass "
+            "`labels.astype(np.int32)`")
     if affine is not None:
         A = _check_affine(affine)
         if spacing is not None or origin is not None:

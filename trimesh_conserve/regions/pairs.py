@@ -30,6 +30,8 @@ no pair.
 import numpy as np
 import shapely
 
+from .plane import areas_about_centres
+
 __all__ = ["JunctionPairs", "WINDOW"]
 
 #: chain points along each chain from a junction that the guard checks for crossings
@@ -205,17 +207,8 @@ class JunctionPairs:
         """``(labels, areas)`` of every region but ``outside``, from curve positions."""
         seg = self._seg
         curve = np.searchsorted(self._offsets, seg[:, 0], side="right") - 1
-        left, right = self._regions[curve, 0], self._regions[curve, 1]
-        labels, inv = np.unique(np.r_[left, right], return_inverse=True)
-        ends = np.r_[seg[:, 0], seg[:, 0]]
-        count = np.bincount(inv, minlength=len(labels))
-        centre = np.column_stack([np.bincount(inv, weights=P[ends, c], minlength=len(labels))
-                                  for c in range(2)]) / np.maximum(count, 1)[:, None]
-        a = P[ends] - centre[inv]
-        b = P[np.r_[seg[:, 1], seg[:, 1]]] - centre[inv]
-        sign = np.r_[np.ones(len(seg)), -np.ones(len(seg))]
-        area = np.bincount(inv, weights=0.5 * sign * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]),
-                           minlength=len(labels))
+        labels, area = areas_about_centres(P, seg[:, 0], seg[:, 1], self._regions[curve, 0],
+                                           self._regions[curve, 1])
         keep = labels != self._outside
         return labels[keep], area[keep]
 

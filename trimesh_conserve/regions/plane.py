@@ -28,11 +28,12 @@ import shapely
 from trimesh.path import Path2D
 from trimesh.path.entities import Line
 
-from ..options import check_finite, check_indices
+from ..adapters import PathAdapter
+from ..options import check_finite
 from ..tables import CurveTable
 
 __all__ = ["image_interfaces", "region_areas", "region_polygons", "path_segments",
-           "RegionPathAdapter"]
+           "areas_about_centres", "vertex_roles", "junction_angles", "RegionPathAdapter"]
 
 
 def _ranks(prev):
@@ -166,6 +167,39 @@ def path_segments(path, regions):
     return a, b, regions[ent, 0], regions[ent, 1]
 
 
+def areas_about_centres(V, a, b, left, right):
+    """
+    ``(labels, areas)`` of the regions on either side of segments ``a -> b``
+    (``left`` on the left): the shoelace sum about each region's own centre, so that
+    its terms stay of the region's size and a small region far from the others keeps
+    its area to its own round-off.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    labels, inv = np.unique(np.r_[left, right], return_inverse=True)
+    ends = np.r_[a, a]
+    count = np.bincount(inv, minlength=len(labels))
+    centre = np.column_stack([np.bincount(inv, weights=V[ends, c], minlength=len(labels))
+                              for c in range(2)]) / np.maximum(count, 1)[:, None]
+    pa = V[ends] - centre[inv]
+    pb = V[np.r_[b, b]] - centre[inv]
+    sign = np.r_[np.ones(len(a)), -np.ones(len(a))]
+    cross = 0.5 * sign * (pa[:, 0] * pb[:, 1] - pa[:, 1] * pb[:, 0])
+    return labels, np.bincount(inv, weights=cross, minlength=len(labels))
+
+
+def vertex_roles(path, regions):
+    """
+    ``(degree, border)`` of every vertex of a region map: how many segments meet
+    there (2 inside a chain, 3 or more at a junction), and whether it lies on the
+    map's bounding box (the image border).
+    """
+    a, b, _, _ = path_segments(path, regions)
+    V = np.asarray(path.vertices)
+    degree = np.bincount(np.r_[a, b], minlength=len(V))
+    border = ((V == V.min(axis=0)) | (V == V.max(axis=0))).any(axis=1)
+    return degree, border
+
+
 def region_areas(path, regions, outside=-1):
     """
     Every region's area: ``{label: area}``, ``outside`` left out.
@@ -183,19 +217,7 @@ def region_areas(path, regions, outside=-1):
     {1: 3.0, 2: 2.0, 3: 1.0}
     """
     a, b, left, right = path_segments(path, regions)
-    V = np.asarray(path.vertices, dtype=np.float64)
-    labels, inv = np.unique(np.r_[left, right], return_inverse=True)
-    # about each region's own centre: the terms stay of the region's size, so a small
-    # region far from the others keeps its area to round-off of itself
-    ends = np.r_[a, a]
-    count = np.bincount(inv, minlength=len(labels))
-    centre = np.column_stack([np.bincount(inv, weights=V[ends, c], minlength=len(labels))
-                              for c in range(2)]) / np.maximum(count, 1)[:, None]
-    pa = V[np.r_[a, a]] - centre[inv]
-    pb = V[np.r_[b, b]] - centre[inv]
-    sign = np.r_[np.ones(len(a)), -np.ones(len(a))]
-    cross = 0.5 * sign * (pa[:, 0] * pb[:, 1] - pa[:, 1] * pb[:, 0])
-    area = np.bincount(inv, weights=cross, minlength=len(labels))
+    labels, area = areas_about_centres(path.vertices, a, b, left, right)
     return {int(k): float(v) for k, v in zip(labels, area) if k != outside}
 
 
@@ -293,12 +315,8 @@ class RegionPathAdapter:
         self.curves = CurveTable(vertices[vertex_index], offsets, closed)
         self.discretised = False
 
-    def map_vertex_indices(self, indices, what="fixed"):
-        """Curve points that correspond to the given ``path.vertices`` indices."""
-        idx = check_indices(indices, len(self.vertices), what)
-        mask = np.zeros(len(self.vertices), dtype=bool)
-        mask[idx] = True
-        return np.flatnonzero(mask[self.vertex_index])
+    # the curve points of given vertices: the same lookup as the drawing adapter's
+    map_vertex_indices = PathAdapter.map_vertex_indices
 
     def to_path2d(self, points):
         """A new Path2D with the same entities and the curve ``points`` written back."""
