@@ -175,9 +175,39 @@ def test_numba_and_numpy_agree_on_maps():
     pytest.importorskip("numba")
     img = voronoi_image(seed=4)
     path, regions = tc.interfaces_from_labels(img)
-    a = tc.smooth(path, "area-edge", regions=regions, sweeps=10, backend="numba")
-    b = tc.smooth(path, "area-edge", regions=regions, sweeps=10, backend="numpy")
+    runs = [tc.api.make_smoother(path, "area-edge", regions=regions, backend=b).run(10)
+            for b in ("numba", "numpy")]
+    a, b = (s.result() for s in runs)
     np.testing.assert_allclose(a.vertices, b.vertices, rtol=0, atol=1e-12)
+    # the junction pairs ran in both, with the same refusals
+    J, _ = junction_angles(path, regions)
+    assert (np.abs(a.vertices[J] - path.vertices[J]).max(axis=1) > 1e-6).mean() > 0.9
+    assert [h["rejected"] for h in runs[0].history] == [h["rejected"] for h in runs[1].history]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_segment_check_finds_what_shapely_finds(seed):
+    """The chains' crossing check (both twins) against GEOS on random segments, some
+    sharing end points, some collinear, some touching at an end."""
+    from trimesh_conserve.kernels import have_numba, layer
+    from trimesh_conserve.regions.pairs import _cell_size
+
+    rng = np.random.default_rng(seed)
+    n = 300
+    pts = np.round(rng.random((200, 2)) * 20, 0 if seed % 2 else 6)  # integer: degenerate
+    ends = rng.integers(0, len(pts), (n, 2))
+    ends = ends[ends[:, 0] != ends[:, 1]]
+    A, B = pts[ends[:, 0]], pts[ends[:, 1]]
+    lines = shapely.linestrings(np.stack([A, B], axis=1))
+    i, j = shapely.STRtree(lines).query(lines, predicate="intersects")
+    share = (ends[i][:, :, None] == ends[j][:, None, :]).any(axis=(1, 2))
+    want = np.zeros(len(A), bool)
+    want[i[(i != j) & ~share]] = True
+    assert want.any() and not want.all()
+    for backend in ("numba", "numpy") if have_numba() else ("numpy",):
+        for h in (_cell_size(A, B), 0.37, 50.0):  # the grid sets the cost, not the answer
+            got = layer("plane", backend).segment_hits(A, B, ends, h)
+            assert np.array_equal(got, want), (backend, h)
 
 
 @pytest.mark.parametrize("labels, words", [

@@ -12,6 +12,7 @@ curve      ``curve_numba``         ``curve_numpy``         area-conserving smoot
 potts      ``potts_numba``         ``potts_numpy``         :mod:`trimesh_conserve.potts`
 bilateral  ``bilateral_numba``     ``bilateral_numpy``     the bilateral denoiser
 regions    ``regions_numba``       ``regions_numpy``       the multi-region smoothers
+plane      ``plane_numba``         ``plane_numpy``         the junctions of region maps
 =========  ======================  ======================  ==============================
 
 ``tolerances`` holds the tolerances both twins share, ``_batch`` the batching of
@@ -44,9 +45,9 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 SERIAL_BELOW = 16384
 
 _LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "rows",
-           "regions")
+           "regions", "plane")
 #: the layers whose functions a Backend carries
-_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral", "regions")
+_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral", "regions", "plane")
 
 _numba_error = None
 _checked = False
@@ -125,7 +126,7 @@ def layer(name, backend="auto"):
     Parameters
     ----------
     name : {"tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "rows",
-            "regions"}
+            "regions", "plane"}
     backend : {"auto", "numba", "numpy"}
     """
     if name not in _LAYERS:

@@ -28,7 +28,6 @@ no pair.
 """
 
 import numpy as np
-import shapely
 
 from .plane import areas_about_centres
 
@@ -38,13 +37,21 @@ __all__ = ["JunctionPairs", "WINDOW"]
 WINDOW = 4
 
 
-def _perp(v):
-    """(x, y) -> (y, -x): the gradient of ``a x b`` in ``a`` is ``perp(b)``."""
-    return np.stack([v[..., 1], -v[..., 0]], axis=-1)
-
-
-def _dot(a, b):
-    return np.einsum("...i,...i->...", a, b)
+def _cell_size(A, B):
+    """The crossing check's grid cell: twice the median extent of a segment, larger
+    where long segments would cover more than a few cells each on average."""
+    ext = np.maximum(np.abs(B - A).max(axis=1), 0.0)
+    h = 2.0 * float(np.median(ext)) if len(ext) else 1.0
+    span = float(np.ptp(np.r_[A, B], axis=0).max()) if len(ext) else 1.0
+    h = max(h, span * 2.0 ** -20) if span > 0 else 1.0
+    if not np.isfinite(h) or h <= 0:
+        return 1.0
+    while True:
+        cells = ((np.floor(np.maximum(A, B) / h) - np.floor(np.minimum(A, B) / h) + 1)
+                 .prod(axis=1).sum())
+        if cells <= 8 * len(A) + 64:
+            return h
+        h *= 2.0
 
 
 def _batches(points):
@@ -75,12 +82,15 @@ class JunctionPairs:
     Parameters
     ----------
     adapter : RegionPathAdapter
+    kernels : Backend
+      The compiled or numpy sweep functions (``junction_pass``, ``segment_hits``).
     relax : float
       Fraction of the way to the targets.
     """
 
-    def __init__(self, adapter, relax=1.0):
+    def __init__(self, adapter, kernels, relax=1.0):
         self.relax = float(relax)
+        self.kernels = kernels
         curves, reg = adapter.curves, adapter.regions
         vi, off = adapter.vertex_index, curves.offsets
         n_ent = len(off) - 1
@@ -126,6 +136,7 @@ class JunctionPairs:
         nxt = np.asarray(curves.next)
         has = nxt >= 0
         self._seg = np.column_stack([np.nonzero(has)[0], nxt[has]])
+        self._ends = np.ascontiguousarray(vi[self._seg])
         self._offsets, self._regions, self._outside = off, reg, adapter.outside
 
     def sweep(self, P, movable):
@@ -137,7 +148,23 @@ class JunctionPairs:
         max_move : float
         rejected : int
         """
-        max_move, rejected = 0.0, 0
+        key = (id(movable), self.active.tobytes())
+        if getattr(self, "_key", None) != key:  # the batches change only with `hold`
+            self._key, self._plan = key, self._schedule(movable)
+        moved = np.zeros(self.n)
+        rejected = np.zeros(self.n, dtype=np.int8)
+        max_move, count = 0.0, 0
+        for k, batch in self._plan:
+            self.kernels.junction_pass(P, batch, k, self.j_pts, self.q_pts, self.r_pts, self.S,
+                                       self.labels, self.along, self.relax, moved, rejected)
+            max_move = max(max_move, float(moved[batch].max()))
+            count += int(rejected[batch].sum())
+        return max_move, count
+
+    def _schedule(self, movable):
+        """``(k, ops)`` of every batch of a sweep: pairs on chain k = 0, 1, 2 in turn,
+        the pairs of one batch sharing no path vertex."""
+        plan = []
         for k in range(3):
             ops = np.nonzero(self.long[:, k] & movable[self.q_pts[:, k]] & self.active)[0]
             if not len(ops):
@@ -145,63 +172,8 @@ class JunctionPairs:
             others = [(k + 1) % 3, (k + 2) % 3]
             pts = np.column_stack([self.j_pts[ops], self.q_pts[ops, k], self.r_pts[ops, k],
                                    self.q_pts[ops][:, others]])
-            for batch in _batches(self._vertex[pts]):
-                mv, rej = self._pass(P, ops[batch], k, others)
-                max_move, rejected = max(max_move, mv), rejected + rej
-        return max_move, rejected
-
-    def _pass(self, P, ops, k, others):
-        jp = self.j_pts[ops]  # (b, 3): J's three copies
-        Jx = P[jp[:, 0]]
-        q = P[self.q_pts[ops, k]]
-        r = P[self.r_pts[ops, k]]
-        qo = P[self.q_pts[ops][:, others]]  # (b, 2, 2): the other chains' neighbours
-        S = self.S[ops]
-        lab = self.labels[ops]  # (b, 3, 2): (left, right) of each chain
-        A, B = lab[:, k, 0], lab[:, k, 1]  # chain k: A on its left, B on its right
-        ol = lab[:, others]  # (b, 2, 2)
-        # C: the label of the other chains that is neither A nor B
-        cand = ol.reshape(len(ops), 4)
-        C = np.where((cand != A[:, None]) & (cand != B[:, None]), cand, np.iinfo(np.int64).min
-                     ).max(axis=1)
-        # dA/dJ of a segment at J: perp(other) if J starts it, -perp(other) if it ends it
-        so = S[:, others]  # (b, 2)
-        rj_o = np.where(so[..., None], _perp(qo), -_perp(qo))  # (b, 2, 2)
-        sig_C = (ol[..., 0] == C[:, None]).astype(float) - (ol[..., 1] == C[:, None])
-        sig_A = (ol[..., 0] == A[:, None]).astype(float) - (ol[..., 1] == A[:, None])
-        g_C = 0.5 * (sig_C[..., None] * rj_o).sum(axis=1)
-        # the junction's target move, with C's area held
-        target = (q + qo.sum(axis=1)) / 3.0
-        dJ = self.relax * (target - Jx)
-        gg = _dot(g_C, g_C)
-        fine = gg > 1e-24 * _dot(Jx - q, Jx - q)
-        dJ = dJ - (_dot(dJ, g_C) / np.where(fine, gg, 1.0))[:, None] * g_C
-        sk = S[:, k]
-        # A's change, affine in dq: c0 + dq . w (A is the left of chain k: sign +1)
-        c0 = 0.5 * (sig_A[..., None] * rj_o).sum(axis=1)
-        c0 = _dot(dJ, c0)
-        c0 = c0 + 0.5 * _dot(dJ, np.where(sk[:, None], _perp(q), -_perp(q)))
-        w = np.where(sk[:, None], -_perp(Jx), _perp(Jx))  # the far end of J-q
-        w = w + np.where(sk[:, None], _perp(r), -_perp(r))  # the segment q-r
-        w = w - np.where(sk[:, None], _perp(dJ), -_perp(dJ))  # dJ x dq (bilinear term)
-        w = 0.5 * w
-        dq = self.relax * (0.5 * (Jx + dJ + r) - q)
-        ww = _dot(w, w)
-        fine &= ww > 0.0
-        dq = dq - ((c0 + _dot(dq, w)) / np.where(fine, ww, 1.0))[:, None] * w
-        # the guard: no move longer than half the shortest segment it changes, and
-        # no changed segment crossing another segment of the three chains near J
-        seg = np.minimum.reduce([np.linalg.norm(q - Jx, axis=1), np.linalg.norm(r - q, axis=1),
-                                 np.linalg.norm(qo[:, 0] - Jx, axis=1),
-                                 np.linalg.norm(qo[:, 1] - Jx, axis=1)])
-        step = np.maximum(np.linalg.norm(dJ, axis=1), np.linalg.norm(dq, axis=1))
-        go = fine & (step < 0.5 * seg) & np.isfinite(step)
-        newJ = Jx + dJ
-        go &= ~self._crosses(P, ops, k, others, newJ, q + dq)
-        for c in range(3):
-            P[jp[go, c]] = newJ[go]
-        P[self.q_pts[ops[go], k]] = (q + dq)[go]
-        return (float(step[go].max()) if go.any() else 0.0), int((~go).sum())
+            plan += [(k, np.ascontiguousarray(ops[b])) for b in _batches(self._vertex[pts])]
+        return plan
 
     def region_areas(self, P):
         """``(labels, areas)`` of every region but ``outside``, from curve positions."""
@@ -218,13 +190,11 @@ class JunctionPairs:
         shared end point (a crossing, or an end point on another's inside).
         """
         seg = self._seg
-        lines = shapely.linestrings(np.stack([P[seg[:, 0]], P[seg[:, 1]]], axis=1))
-        i, j = shapely.STRtree(lines).query(lines, predicate="intersects")
-        vi = self._vertex
-        ends_i, ends_j = vi[seg[i]], vi[seg[j]]
-        share = (ends_i[:, :, None] == ends_j[:, None, :]).any(axis=(1, 2))
-        bad = (i < j) & ~share
-        return np.unique(np.r_[ends_i[bad].ravel(), ends_j[bad].ravel()])
+        A, B = np.ascontiguousarray(P[seg[:, 0]]), np.ascontiguousarray(P[seg[:, 1]])
+        if not hasattr(self, "_cell"):  # chains keep their segment lengths nearly
+            self._cell = _cell_size(A, B)  # (the grid only sets the cost, not the result)
+        hit = self.kernels.segment_hits(A, B, self._ends, self._cell)
+        return np.unique(self._ends[hit])
 
     def hold(self, vertices):
         """Hold the junctions whose pairs reach any of these path vertices."""
@@ -233,38 +203,3 @@ class JunctionPairs:
         near = np.isin(self._vertex[pts], vertices).any(axis=1)
         self.active &= ~near
         return int(near.sum())
-
-    def _crosses(self, P, ops, k, others, newJ, newq):
-        """Whether a changed segment would cross a segment of the window (per op)."""
-        along = self.along[ops]  # (b, 3, WINDOW)
-        b = len(ops)
-        # the window after the move: J, then each chain's points (q moved on chain k)
-        pts = P[np.maximum(along, 0)]  # (b, 3, W, 2)
-        pts[:, k, 0] = newq
-        ok = along >= 0
-        chain = np.concatenate([np.broadcast_to(newJ[:, None, None], (b, 3, 1, 2)), pts], axis=2)
-        valid = np.concatenate([np.ones((b, 3, 1), dtype=bool), ok], axis=2)
-        a0, a1 = chain[:, :, :-1], chain[:, :, 1:]  # (b, 3, W, 2): segments i -> i + 1
-        seg_ok = valid[:, :, :-1] & valid[:, :, 1:]
-        A0, A1 = a0.reshape(b, -1, 2), a1.reshape(b, -1, 2)
-        okf = seg_ok.reshape(b, -1)
-        n = A0.shape[1]
-        c = np.repeat(np.arange(3), WINDOW)
-        i = np.tile(np.arange(WINDOW), 3)
-        # segment pairs to test: at least one changed (the first two of chain k, the
-        # first of the others), and not sharing an end point
-        changed = ((c == k) & (i < 2)) | ((c != k) & (i == 0))
-        u, v = np.triu_indices(n, 1)
-        share = ((c[u] == c[v]) & (np.abs(i[u] - i[v]) <= 1)) | ((i[u] == 0) & (i[v] == 0))
-        test = (changed[u] | changed[v]) & ~share
-        u, v = u[test], v[test]
-
-        def orient(p, q, r):
-            return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-                    - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-        p1, p2, p3, p4 = A0[:, u], A1[:, u], A0[:, v], A1[:, v]
-        d1, d2 = orient(p3, p4, p1), orient(p3, p4, p2)
-        d3, d4 = orient(p1, p2, p3), orient(p1, p2, p4)
-        hit = (d1 * d2 <= 0) & (d3 * d4 <= 0) & okf[:, u] & okf[:, v]
-        return hit.any(axis=1)

@@ -64,7 +64,8 @@ class _AreaSmoother(Smoother):
             raise ValueError("`fix_junctions` applies to region maps: give `regions` (the "
                              "(left, right) labels of every entity, from "
                              "`interfaces_from_labels(image)`)")
-        self._region_map = JunctionPairs(adapter, self.relax) if region_map else None
+        self._region_map = (JunctionPairs(adapter, self.kernels, self.relax) if region_map
+                            else None)
         self._pairs = self._region_map if region_map and not fix_junctions else None
         self._start()
 
