@@ -126,3 +126,64 @@ def test_info_on_a_label_image(image):
     assert info["kind"] == "label image (2-D)" and info["regions"] == len(np.unique(img))
     assert info["triple_junctions_inside"] > 0 and info["border_vertices"] > 0
     assert info["junctions"] >= info["triple_junctions_inside"]
+
+
+def _geotiff(path, img, transform, crs="EPSG:32633", count=1):
+    rasterio = pytest.importorskip("rasterio")
+    with rasterio.open(path, "w", driver="GTiff", height=img.shape[0], width=img.shape[1],
+                       count=count, dtype=str(img.dtype), crs=crs,
+                       transform=transform) as dst:
+        for b in range(1, count + 1):
+            dst.write(img, b)
+
+
+@pytest.mark.parametrize("north_up", [True, False])
+def test_geotiff_map_lands_where_the_file_puts_it(tmp_path, north_up):
+    """A GeoTIFF's transform places every pixel (rows running down the map for a
+    north-up raster), and its CRS goes into the GeoJSON."""
+    Affine = pytest.importorskip("rasterio.transform").Affine
+    import trimesh_conserve as tc
+
+    img = voronoi_image(n=30, k=6, seed=5).astype(np.int32)
+    img[:4, :5] = 99  # a block at the first rows and columns of the file
+    x0, y0, d = 500000.0, 4100000.0, 30.0
+    T = Affine(d, 0, x0, 0, -d, y0) if north_up else Affine(d, 0, x0, 0, d, y0)
+    src = tmp_path / "cover.tif"
+    _geotiff(src, img, T)
+    labels, spacing, origin, crs = tc.load_label_image(src)
+    assert crs == "EPSG:32633" and np.allclose(spacing, [d, d])
+    assert np.array_equal(labels, img[::-1] if north_up else img)
+    out, rep = tmp_path / "cover.geojson", tmp_path / "rep.json"
+    run("labels", str(src), str(out), "--sweeps", "5", "--report", str(rep))
+    doc = json.loads(out.read_text())
+    assert doc["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32633"
+    polys = {f["properties"]["label"]: shapely.from_geojson(json.dumps(f["geometry"]))
+             for f in doc["features"]}
+    # the block of pixels (rows 0-3, columns 0-4 of the file) in world coordinates,
+    # by the file's own transform: pixel (r, c) has its corner at T @ (c, r)
+    corners = np.array([T @ (c, r) for r in (0, 4) for c in (0, 5)])
+    block = shapely.box(*corners.min(axis=0), *corners.max(axis=0))
+    assert polys[99].area == pytest.approx(20 * d * d, rel=1e-12)
+    assert polys[99].intersection(block).area > 0.9 * block.area  # smoothed, not moved
+    bounds = np.array([T @ (0, 0), T @ (30, 30)])
+    whole = shapely.box(*bounds.min(axis=0), *bounds.max(axis=0))
+    assert shapely.union_all(list(polys.values())).symmetric_difference(whole).area < 1e-6
+    rec = json.loads(rep.read_text())["files"][0]
+    assert rec["crs"] == "EPSG:32633" and rec["drift"] < 5e-12
+    info = run("info", str(src)).stdout
+    assert "EPSG:32633" in info and "30.0, 30.0" in info
+
+
+def test_geotiff_refusals(tmp_path):
+    Affine = pytest.importorskip("rasterio.transform").Affine
+
+    img = voronoi_image(n=12, k=3, seed=1).astype(np.uint8)
+    rotated = tmp_path / "rotated.tif"
+    _geotiff(rotated, img, Affine(1, 0.2, 0, 0.1, -1, 0))
+    proc = run("labels", str(rotated), str(tmp_path / "r.geojson"), check=False)
+    assert proc.returncode != 0 and "rotated or sheared" in proc.stdout + proc.stderr
+    rgb = tmp_path / "rgb.tif"
+    _geotiff(rgb, img, Affine(1, 0, 10, 0, -1, 20), count=3)
+    proc = run("labels", str(rgb), str(tmp_path / "c.geojson"), check=False)
+    assert proc.returncode != 0 and "colour" in proc.stdout + proc.stderr
+    assert not (tmp_path / "r.geojson").exists() and not (tmp_path / "c.geojson").exists()

@@ -19,8 +19,8 @@ from .choice import choose_method
 from .noise import noise_level
 from .potts import potts_grains
 from .regions import (
-    RegionGeometry, interfaces_from_labels, load_labels, load_regions, region_areas,
-    region_meshes, region_polygons, region_volumes, save_regions,
+    RegionGeometry, interfaces_from_labels, load_label_image, load_labels, load_regions,
+    region_areas, region_meshes, region_polygons, region_volumes, save_map, save_regions,
 )
 from .registry import REGISTRY
 from .schedule import Schedule, edge_schedule, node_schedule
@@ -47,8 +47,8 @@ __all__ = [
     "SURFACE_METHODS", "CURVE_METHODS", "REGION_METHODS", "CONSERVING_METHODS", "Smoother",
     "SurfaceTable", "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
-    "region_meshes", "region_areas",
-    "region_polygons", "load_labels", "save_regions", "load_regions", "potts_grains",
+    "region_meshes", "region_areas", "region_polygons", "load_labels", "load_label_image",
+    "save_map", "save_regions", "load_regions", "potts_grains",
     "noise_level", "choose_method", "RegionGeometry", *smoothers.CLASSES,
 ]
 

@@ -26,6 +26,7 @@ from .regions import (
     LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
 )
 from .batch.maps import describe_image, map_file, map_report_lines
+from .regions.maps import load_label_image
 from .regions.files import check_region_output
 from .regions.maps import MAP_OUTPUTS, check_map_output
 from .registry import default_method, methods
@@ -306,7 +307,7 @@ def _cmd_info(args):
     width = max(len(k) for k in info)
     for k, v in info.items():
         if isinstance(v, list):
-            v = ", ".join(v) if v else "none"
+            v = ", ".join(map(str, v)) if v else "none"
         elif v is None:
             v = "n/a"
         print(f"{k.replace('_', ' '):<{width}}  {v}")
@@ -316,8 +317,12 @@ def _cmd_info(args):
 def _describe_labels(path, outside=None):
     labels, spacing, origin = load_labels(path)
     outside = _free_label(labels) if outside is None else outside
-    if np.ndim(labels) == 2:
-        return describe_image(check_labels(labels, outside=outside, ndim=(2,)), outside)
+    if np.ndim(labels) == 2:  # read again as a map: a GeoTIFF's place and CRS
+        image, pixel, corner, crs = load_label_image(path)
+        info = describe_image(check_labels(image, outside=outside, ndim=(2,)), outside)
+        info.update({"pixel_size": [float(x) for x in pixel],
+                     "corner": [float(x) for x in corner], "crs": crs})
+        return info
     lab = check_labels(labels, outside=outside)
     values, counts = np.unique(lab, return_counts=True)
     mesh, _ = interfaces_from_labels(lab, outside=outside)

@@ -5,15 +5,15 @@ region's area before and after.
 """
 
 import time
+import warnings
 
 import numpy as np
 
 from ..api import make_smoother
 from ..atomic import check_output
 from ..plots import plot_region_map
-from ..regions import interfaces_from_labels, load_labels
-from ..regions.maps import check_map_output, save_map
-from ..regions.extract import COLOUR_HINT
+from ..regions import interfaces_from_labels
+from ..regions.maps import check_map_output, load_label_image, save_map
 from ..regions.plane import junction_angles, region_areas, vertex_roles
 
 __all__ = ["map_file", "map_report_lines", "describe_image", "MAP_OPTIONS"]
@@ -23,19 +23,6 @@ MAP_OPTIONS = ("relax", "guard", "backend", "fix_junctions")
 
 #: a conserving run whose worst region drifts more than this is a failure
 DRIFT_LIMIT = 1e-9
-
-
-def _grid(labels, affine, spacing):
-    """``(dx, dy)`` and the corner ``(x, y)`` of pixel (0, 0); rows are y, columns x."""
-    if spacing is not None:
-        s = np.asarray(spacing, dtype=np.float64).reshape(-1)
-        if len(s) == 3:
-            s = s[:2]
-        return s, np.zeros(2)
-    A = np.asarray(affine, dtype=np.float64)
-    d = np.array([np.linalg.norm(A[:3, 1]), np.linalg.norm(A[:3, 0])])
-    centre = np.array([A[1, 3], A[0, 3]])
-    return d, centre - 0.5 * d
 
 
 def map_file(task):
@@ -63,16 +50,13 @@ def map_file(task):
             raise ValueError(f"a 2-D map takes no option {', '.join(ignored)}: drop it "
                              f"(it takes {', '.join(MAP_OPTIONS)})")
         check_output(output, overwrite=task.get("overwrite", False), inputs=[task["input"]])
-        labels, affine = load_labels(task["input"], affine=True)
-        if labels.ndim == 3 and labels.shape[-1] in (3, 4) and labels.dtype == np.uint8:
-            raise ValueError(
-                f"{task['input']} is an RGB(A) colour image, not a label image: "
-                f"{COLOUR_HINT}, and save `lab` as .npy or a 16-bit PNG")
-        if labels.ndim != 2:
-            raise ValueError(f"{task['input']} holds a {labels.ndim}-D volume: a polygon map "
-                             "comes from a 2-D image; write a volume's interfaces as .ply "
-                             "or .vtu")
-        spacing, origin = _grid(labels, affine, task.get("spacing"))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            labels, spacing, origin, crs = load_label_image(task["input"])
+        rec["warnings"] += [str(w.message) for w in caught]
+        if task.get("spacing") is not None:
+            s = np.asarray(task["spacing"], dtype=np.float64).reshape(-1)
+            spacing = s[:2] if len(s) == 3 else s
         outside = task.get("outside", -1)
         path, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
                                                outside=outside)
@@ -87,7 +71,7 @@ def map_file(task):
             smoothed, history = s.result(), s.history
             rec.update({"method": s.method, "backend": s.backend, "sweeps": sweeps,
                         "rejected": int(sum(h["rejected"] for h in history))})
-        save_map(smoothed, regions, output, outside=outside,
+        save_map(smoothed, regions, output, outside=outside, crs=crs,
                  overwrite=task.get("overwrite", False))
         if task.get("plot"):
             plot_region_map(path, smoothed, regions, task["plot"], outside=outside,
@@ -107,6 +91,7 @@ def map_file(task):
         rec.update({
             "status": "ok", "quantity": "region areas", "shape": list(labels.shape),
             "spacing": [float(x) for x in spacing], "origin": [float(x) for x in origin],
+            "crs": crs,
             "outside": int(outside), "n_regions": len(per), "regions": per, "drift": drift,
             "chains": len(path.entities), "vertices": int(len(path.vertices)),
             "junctions": int((degree > 2).sum()),
@@ -137,6 +122,9 @@ def map_report_lines(rec):
     lines = [
         f"{rec['input']} -> {rec['output']}  [{shape} pixels, {rec['n_regions']} regions, "
         f"{rec['chains']} chains, {rec['seconds']:.2f} s]",
+        f"  pixel {rec['spacing'][0]:g} x {rec['spacing'][1]:g}, corner "
+        f"({rec['origin'][0]:.10g}, {rec['origin'][1]:.10g})"
+        + (f", CRS {rec['crs']}" if rec.get("crs") else ""),
         f"  junctions {rec['junctions']} ({rec['triple_junctions']} triple, inside), border "
         f"vertices {rec['border_vertices']}; "
         + (f"{rec['method']}, {rec['sweeps_done']} sweeps, rejected {rec['rejected']}"
