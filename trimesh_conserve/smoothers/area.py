@@ -70,8 +70,10 @@ class _AreaSmoother(Smoother):
         self._start()
 
     def sweep(self):
-        """One sweep; on a region map its entry also holds ``region_drift``, the worst
-        relative change of a region's area since the input."""
+        """One sweep; on a region map its entry holds ``region_drift``, the worst
+        relative change of a region's area since the input (also as ``drift``;
+        ``area`` is the regions' total) and ``skipped``, the junctions held since
+        their pairs made chains meet."""
         entry = super().sweep()
         if self._region_map is not None:
             if not hasattr(self, "_areas0"):
@@ -80,6 +82,12 @@ class _AreaSmoother(Smoother):
             scale = np.maximum(np.abs(self._areas0), 1e-300)
             entry["region_drift"] = float(np.max(np.abs(areas - self._areas0) / scale)
                                           ) if len(areas) else 0.0
+            # the areas of a map are its regions': their sum and their worst drift
+            # (what the chains enclose about the origin means nothing here)
+            entry["area"] = float(areas.sum())
+            entry["drift"] = entry["region_drift"]
+            entry["skipped"] = (int((~self._pairs.active).sum()) if self._pairs is not None
+                                else 0)  # junctions held where chains met
         return entry
 
     def _chains(self):
