@@ -26,7 +26,7 @@ from ..arrays import (
 from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
-from .measure import _closes, check_regions
+from .measure import _closes, _open_edges, check_regions
 
 __all__ = ["RegionGeometry"]
 
@@ -53,6 +53,17 @@ class RegionGeometry:
     """
     An interface mesh with regions, ready for smoothing.
 
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    regions : (F, 2) int
+    outside : int
+    fixed : (k,) int, optional
+      Vertices held.
+    piece : bool
+      The mesh is a piece of a closed one (a chunk of :func:`smooth_labels`): its
+      regions need not close, and its vertices on edges where they do not are held.
+
     Attributes
     ----------
     positions : (n, 3) float64
@@ -74,7 +85,7 @@ class RegionGeometry:
     kind = "regions"
     quantity_name = "volume"
 
-    def __init__(self, mesh, regions, outside=-1, fixed=None):
+    def __init__(self, mesh, regions, outside=-1, fixed=None, piece=False):
         if not isinstance(mesh, trimesh.Trimesh):
             raise ValueError(f"expected a trimesh.Trimesh with `regions`, got "
                              f"{type(mesh).__name__}")
@@ -92,7 +103,7 @@ class RegionGeometry:
         self._initial = P0 - self.origin
         self.positions = self._initial.copy()
         self.labels = np.unique(r[r != self.outside])
-        if len(r) and not (r == self.outside).any():
+        if len(r) and not piece and not (r == self.outside).any():
             warnings.warn(
                 f"no face borders `outside` ({self.outside}): nothing is taken as the grid's "
                 "outer box, so no vertex is held on it; pass the label beyond the grid as "
@@ -105,7 +116,12 @@ class RegionGeometry:
         # edge of every half-edge, vertex -> neighbours (ascending)
         self.vf_offsets, self.vf_faces, corner = vertex_faces(faces, n)
         edges, halfedge_edge, edge_faces, _ = triangle_edges(faces, n)
-        if len(faces) and not _closes(faces, r, halfedge_edge):
+        # a piece of a closed mesh (a chunk of a chunked run) may be open: its
+        # vertices on edges that do not close are held
+        rim = np.zeros(n, dtype=bool)
+        if len(faces) and piece:
+            rim[edges[_open_edges(faces, r, halfedge_edge)].ravel()] = True
+        elif len(faces) and not _closes(faces, r, halfedge_edge):
             check_regions(mesh, regions)  # names the edge where a region does not close
         self.edges = edges
         self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
@@ -201,6 +217,7 @@ class RegionGeometry:
         movable &= ~self.contact_vertices
         if fixed is not None:
             movable[check_indices(fixed, n)] = False
+        movable &= ~rim
         self.movable = movable
         # pair operations: both ends movable and of one class, along a line or not
         a, b = edges[:, 0], edges[:, 1]

@@ -76,14 +76,22 @@ def _closes(faces, regions, edge=None):
     b = faces[:, [1, 2, 0]].reshape(-1)
     if edge is None:  # the edge of every half-edge 3 f + k (else as given)
         _, edge = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
+    return not _open_edges(faces, regions, edge).any()
+
+
+def _open_edges(faces, regions, edge):
+    """Edges (by their index in ``edge``, the edge of every half-edge 3 f + k) where
+    some region's half-edges do not cancel (the checksums of :func:`_closes`)."""
+    a = faces.reshape(-1)
+    b = faces[:, [1, 2, 0]].reshape(-1)
     edge = edge.reshape(-1)
     sign = np.where(a < b, 1.0, -1.0)
+    bad = np.zeros(int(edge.max()) + 1 if len(edge) else 0, dtype=bool)
     for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
         h = (regions * mult) % (1 << 30)
         w = sign * (np.repeat(h[:, 1], 3) - np.repeat(h[:, 0], 3)).astype(np.float64)
-        if np.any(np.bincount(edge, weights=w) != 0):
-            return False
-    return True
+        bad |= np.bincount(edge, weights=w, minlength=len(bad)) != 0
+    return bad
 
 
 def region_volumes(mesh, regions, outside=-1):
