@@ -15,6 +15,7 @@ from . import registry, smoothers
 from ._version import __version__
 from .adapters import MeshAdapter, PathAdapter
 from .api import register, smooth, smooth_scene
+from .batch.chunked import smooth_labels
 from .choice import choose_method
 from .noise import noise_level
 from .potts import potts_grains
@@ -48,7 +49,7 @@ __all__ = [
     "SurfaceTable", "CurveTable", "MeshAdapter", "PathAdapter", "Schedule", "node_schedule",
     "edge_schedule", "register", "REGISTRY", "interfaces_from_labels", "region_volumes",
     "region_meshes", "region_areas", "region_polygons", "load_labels", "load_label_image",
-    "save_map", "save_regions", "load_regions", "potts_grains",
+    "save_map", "save_regions", "load_regions", "potts_grains", "smooth_labels",
     "noise_level", "choose_method", "RegionGeometry", *smoothers.CLASSES,
 ]
 

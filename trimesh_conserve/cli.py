@@ -7,7 +7,6 @@ import json
 import os
 import sys
 
-import numpy as np
 import trimesh
 
 from . import plots
@@ -22,11 +21,11 @@ from .batch import (
 from .geometry import input_kind
 from .io import check_output_type, load_geometry
 from .options import BACKENDS, NON_MANIFOLD
-from .regions import (
-    LABEL_EXTENSIONS, check_labels, interfaces_from_labels, junctions, load_labels,
-)
-from .batch.maps import describe_image, map_file, map_report_lines
-from .regions.maps import load_label_image
+from .regions import LABEL_EXTENSIONS
+from .batch.chunked import chunked_report_lines, smooth_labels
+from .batch.describe import describe_labels, is_label_input
+from .batch.maps import map_file, map_report_lines
+from .regions.lazy import is_lazy_input
 from .regions.files import check_region_output
 from .regions.maps import MAP_OUTPUTS, check_map_output
 from .registry import default_method, methods
@@ -236,7 +235,24 @@ def _cmd_batch(args):
     return 1 if report["failed"] else 0
 
 
+def _chunked(args):
+    """A label volume of any size, chunk by chunk on Dask, into a folder."""
+    check_report_path(args.report, overwrite=args.overwrite, resume=args.resume)
+    m = smooth_labels(args.input, args.output, spacing=args.spacing, outside=args.outside,
+                      method=args.method or "volume-edge", chunks=args.chunks or 128,
+                      sweeps=10 if args.sweeps is None else args.sweeps, passes=args.passes,
+                      scheduler=args.scheduler, resume=args.resume, overwrite=args.overwrite,
+                      progress=_progress(args), **_options(args))
+    if not args.quiet:
+        print("\n".join(chunked_report_lines(m)))
+    if args.report:
+        _write_json({"version": __version__, "files": [m]}, args.report)
+    return 0 if m["worst_drift"] <= 1e-9 else 1
+
+
 def _cmd_labels(args):
+    if args.chunks or is_lazy_input(args.input) or not _extension(args.output):
+        return _chunked(args)
     _check_paths(args, regions=True)
     if args.split_dir:
         if not os.path.isdir(args.split_dir):
@@ -294,8 +310,8 @@ def _map_report(args, rec):
 
 def _cmd_info(args):
     try:
-        if _extension(args.input) in LABEL_EXTENSIONS:
-            info = _describe_labels(args.input, outside=args.outside)
+        if is_label_input(args.input, LABEL_EXTENSIONS):
+            info = describe_labels(args.input, outside=args.outside)
         else:
             info = describe(load_geometry(args.input))
     except ValueError as exc:
@@ -312,39 +328,6 @@ def _cmd_info(args):
             v = "n/a"
         print(f"{k.replace('_', ' '):<{width}}  {v}")
     return 0
-
-
-def _describe_labels(path, outside=None):
-    labels, spacing, origin = load_labels(path)
-    outside = _free_label(labels) if outside is None else outside
-    if np.ndim(labels) == 2:  # read again as a map: a GeoTIFF's place and CRS
-        image, pixel, corner, crs = load_label_image(path)
-        info = describe_image(check_labels(image, outside=outside, ndim=(2,)), outside)
-        info.update({"pixel_size": [float(x) for x in pixel],
-                     "corner": [float(x) for x in corner], "crs": crs})
-        return info
-    lab = check_labels(labels, outside=outside)
-    values, counts = np.unique(lab, return_counts=True)
-    mesh, _ = interfaces_from_labels(lab, outside=outside)
-    j = junctions(lab, outside=outside)
-    return {
-        "kind": "labels",
-        "shape": "x".join(map(str, lab.shape)),
-        "spacing": None if spacing is None else [float(x) for x in spacing],
-        "origin": None if origin is None else [float(x) for x in origin],
-        "outside": int(outside),
-        "regions": int(len(values)),
-        "voxel_counts": [f"{int(v)}: {int(c)}" for v, c in zip(values, counts)],
-        "interface_faces": int(len(mesh.faces)),
-        "triple_line_edges": j["triple_line_edges"],
-        "quadruple_points": j["quadruple_points"],
-    }
-
-
-def _free_label(labels):
-    """-1, or a label below every label of the image when -1 is one of them."""
-    labels = np.asarray(labels)
-    return int(labels.min()) - 1 if (labels == -1).any() else -1
 
 
 def demo_table(sweeps=10):
@@ -441,6 +424,14 @@ def build_parser():
                    help="label of everything beyond the grid (default -1)")
     p.add_argument("--split-dir", default=None, metavar="DIR",
                    help="also write every region's closed surface into DIR")
+    p.add_argument("--chunks", type=int, default=None, metavar="N",
+                   help="any size: chunks of N voxels (default 128 for .zarr, TIFF folders "
+                        "or a folder OUTPUT) on Dask, into the folder OUTPUT")
+    p.add_argument("--passes", type=int, default=2, help="--chunks: decompositions, "
+                   "each shifted by half a chunk (default 2)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="--chunks: a Dask cluster (default: local processes)")
+    p.add_argument("--resume", action="store_true", help="--chunks: keep whole chunks")
     p.add_argument("--hide", type=int, nargs="+", default=None, metavar="LABEL",
                    help="--plot: labels not to draw (default: the background, the region "
                         "that covers most of the outer box)")

@@ -26,16 +26,15 @@ import trimesh
 from ..api import make_smoother
 from ..atomic import write_bytes_atomic
 from ..options import check_origin, check_outside, check_spacing
-from ..regions.chunks import (
-    MANIFEST, _partial_volumes, chunk_boxes, chunk_interfaces, halo, read_chunk, write_chunk,
-)
+from ..regions.chunkfiles import MANIFEST, partial_volumes, read_chunk, write_chunk
+from ..regions.chunks import chunk_boxes, chunk_interfaces, halo
 from ..regions.extract import check_labels
 from ..regions.geometry import RegionGeometry
 from ..regions.lazy import open_labels
 from ..registry import methods_for
 from .tasks import set_threads
 
-__all__ = ["smooth_labels", "run_chunk", "WORK"]
+__all__ = ["smooth_labels", "run_chunk", "chunked_report_lines", "WORK"]
 
 #: the folder inside the output that holds the passes before the last, the records
 #: and the job's settings until the job is done
@@ -86,16 +85,16 @@ def run_chunk(spec):
         geom = RegionGeometry(trimesh.Trimesh(v, f, process=False), r, outside=outside,
                               fixed=np.flatnonzero(~own), piece=True)
         s = make_smoother(geom, spec["method"], **spec["options"])
-        before = _partial_volumes(v, f, r, centre)
+        before = partial_volumes(v, f, r, centre)
         s.run(sweeps=spec["sweeps"])
         v = np.asarray(s.result().vertices, dtype=np.float64)
         rejected = int(sum(h.get("rejected", 0) for h in s.history))
         skipped = int(sum(h.get("skipped", 0) for h in s.history))
-        after = _partial_volumes(v, f, r, centre)
+        after = partial_volumes(v, f, r, centre)
         scale = np.maximum(np.abs(before[1]), 1e-300)
         rec["chunk_drift"] = float(np.max(np.abs(after[1] - before[1]) / scale))
     if len(f):
-        labels, vol6 = _partial_volumes(v, f, r, centre)
+        labels, vol6 = partial_volumes(v, f, r, centre)
         rec["volumes6"] = {str(int(k)): float(x) for k, x in zip(labels, vol6)}
     else:
         rec["volumes6"] = {}
@@ -144,7 +143,7 @@ def _settings(source, shape, spacing, origin, outside, method, sweeps, chunks, p
               options):
     return {"shape": list(shape), "spacing": [float(x) for x in spacing],
             "origin": [float(x) for x in origin], "outside": int(outside),
-            "method": method, "sweeps": int(sweeps), "chunks": [int(c) for c in chunks],
+            "method": method, "sweeps": int(sweeps), "chunk_size": [int(c) for c in chunks],
             "passes": int(passes), "options": dict(options),
             "source": source.path if source.path else source.kind}
 
@@ -335,6 +334,7 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
         if bar is not None:
             bar.close()
     manifest = _manifest(settings, plan, records, spacing, time.perf_counter() - t0)
+    manifest["folder"] = out
     write_bytes_atomic(json.dumps(manifest, indent=1), os.path.join(out, MANIFEST))
     shutil.rmtree(os.path.join(out, WORK), ignore_errors=True)
     return manifest
@@ -413,8 +413,8 @@ def _manifest(settings, plan, records, spacing, seconds):
     return {
         "format": "trimesh-conserve chunks 1", **settings,
         "chunks_per_pass": [len(b) for b in plan],
-        "chunks": [{"file": r["file"], "lo": r["lo"], "hi": r["hi"], "faces": r["faces"],
-                    "vertices": r["vertices"]} for r in final],
+        "files": [{"file": r["file"], "lo": r["lo"], "hi": r["hi"], "faces": r["faces"],
+                   "vertices": r["vertices"]} for r in final],
         "faces": int(sum(r["faces"] for r in final)),
         "regions": regions, "n_regions": len(regions), "worst_drift": worst,
         "rejected": int(sum(r["rejected"] for r in every)),
@@ -424,3 +424,29 @@ def _manifest(settings, plan, records, spacing, seconds):
         "task_seconds": float(sum(r["seconds"] for r in every)),
         "peak_mib_per_worker": float(max((r["peak_mib"] for r in every), default=0.0)),
     }
+
+
+def chunked_report_lines(m):
+    """The lines the command line prints for a finished chunked run."""
+    shape = "x".join(map(str, m["shape"]))
+    chunks = "x".join(map(str, m["chunks_per_pass"]))
+    lines = [
+        f"{m['source']} -> {m['folder']}  [{shape} voxels, {m['n_regions']} regions, "
+        f"{m['faces']} faces, {m['seconds']:.1f} s]",
+        f"  {m['method']}, {m['passes']} passes of {m['sweeps']} sweeps on chunks of "
+        f"{'x'.join(map(str, m['chunk_size']))} voxels ({chunks} per pass), rejected "
+        f"{m['rejected']}, skipped {m['skipped']}, resumed {m['resumed_chunks']} chunks; "
+        f"peak memory per worker {m['peak_mib_per_worker']:.0f} MiB",
+        f"  {'region':>8} {'voxels':>11} {'voxel volume':>14} {'after':>16} "
+        f"{'rel. drift':>10}"]
+    rows = list(m["regions"].items())
+    shown = rows if len(rows) <= 40 else rows[:20] + [None] + rows[-20:]
+    for row in shown:
+        if row is None:
+            lines.append(f"  {'...':>8} ({len(rows) - 40} more in manifest.json)")
+            continue
+        lab, r = row
+        lines.append(f"  {lab:>8} {r['voxels']:>11} {r['voxel_volume']:>14.8g} "
+                     f"{r['after']:>16.10g} {r['drift']:>10.1e}")
+    lines.append(f"  worst relative drift {m['worst_drift']:.1e}")
+    return lines

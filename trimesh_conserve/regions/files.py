@@ -12,6 +12,8 @@ import numpy as np
 import trimesh
 
 from ..atomic import file_extension as _extension, write_bytes_atomic
+from .chunkfiles import is_chunk_folder, load_chunked
+from .lazy import is_lazy_input, lazy_labels
 from .measure import check_regions, region_volumes
 
 __all__ = ["LABEL_EXTENSIONS", "REGION_OUTPUTS", "load_labels", "save_regions", "load_regions",
@@ -33,7 +35,7 @@ def _need(module, extra, what):
                          f"pip install 'trimesh-conserve[{extra}]'") from exc
 
 
-def load_labels(path, affine=False):
+def load_labels(path, affine=False, lazy=False):
     """
     A label image from a file, with where it lies in space.
 
@@ -43,12 +45,22 @@ def load_labels(path, affine=False):
     with the ``images`` extra; VTK ``.vti`` (``vtk``) with the ``vti`` extra. Arrays
     keep the axis order of the file; a trailing axis of length 1 is dropped.
 
+    Volumes too big to read whole come back as lazy ``dask.array`` objects (the
+    ``dask`` extra; nothing is read until computed): ``.zarr`` stores (zarr v2 and
+    v3; a group's ``labels`` array or its OME-Zarr first dataset, with the spacing
+    and corner of its ``coordinateTransformations`` or ``spacing`` / ``origin``
+    attributes) and folders of TIFF slices (slice i is ``labels[i]``) always, and
+    ``.npy`` through a memory map with ``lazy=True``. :func:`smooth_labels` smooths
+    them chunk by chunk.
+
     Parameters
     ----------
     affine : bool
       Return the file's full geometry as a 4 x 4 affine instead of a spacing and
       an origin: what :func:`interfaces_from_labels` takes to put the mesh in world
       coordinates (flipped axes and rotations included).
+    lazy : bool
+      A ``.npy`` file as a lazy ``dask.array`` on a memory map.
 
     Returns
     -------
@@ -73,6 +85,15 @@ def load_labels(path, affine=False):
       extra to install) or an unreadable file.
     """
     path = os.fspath(path)
+    if is_lazy_input(path) or (lazy and path.lower().endswith(".npy")):
+        labels, spacing, corner = lazy_labels(path)
+        if not affine:
+            return labels, spacing, corner
+        s = np.ones(3) if spacing is None else np.asarray(spacing, dtype=np.float64)
+        A = np.eye(4)
+        A[:3, :3] = np.diag(s)
+        A[:3, 3] = (np.zeros(3) if corner is None else corner) + 0.5 * s
+        return labels, A
     if not os.path.isfile(path):
         raise ValueError(f"no such file: {path}")
     ext = _extension(path)
@@ -307,7 +328,8 @@ def load_regions(path):
     Read a mesh with regions written by :func:`save_regions` (or any PLY with
     integer ``front`` / ``back`` face properties, or a ``.vtu`` / ``.vtk`` with
     ``front`` and ``back`` cell arrays: every triangle block is read, vertex and
-    line cells are passed over).
+    line cells are passed over), or the folder of a chunked run
+    (:func:`smooth_labels`), its chunks stitched by their global vertex ids.
 
     Returns
     -------
@@ -322,6 +344,8 @@ def load_regions(path):
       swapped).
     """
     path = os.fspath(path)
+    if is_chunk_folder(path):
+        return load_chunked(path)
     if not os.path.isfile(path):
         raise ValueError(f"no such file: {path}")
     ext = _extension(path)

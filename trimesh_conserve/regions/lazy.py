@@ -217,7 +217,7 @@ def lazy_labels(path):
         return da.from_zarr(arr), spacing, corner
     if source.kind == "npy":
         return da.from_array(np.load(source.path, mmap_mode="r"), chunks="auto"), None, None
-    import dask
+    import dask  # (the dask extra, checked by _dask_array)
     import tifffile  # checked by open_labels
 
     files = _slices(source.path)

@@ -3,10 +3,13 @@ Measures of interface meshes with regions: the check of ``regions`` against the
 faces, every region's volume (the sigma-sum), every region's closed mesh.
 """
 
+import os
+
 import numpy as np
 import trimesh
 
 from ..arrays import unique_rows
+from .chunkfiles import chunked_volumes, load_chunked
 
 __all__ = ["check_regions", "region_volumes", "region_meshes"]
 
@@ -94,9 +97,13 @@ def _open_edges(faces, regions, edge):
     return bad
 
 
-def region_volumes(mesh, regions, outside=-1):
+def region_volumes(mesh, regions=None, outside=-1):
     """
     The volume of every region, by the sigma-sum (see the module notes).
+
+    ``mesh`` may also be the folder of a chunked run (:func:`smooth_labels`): its
+    chunk files are then read one at a time and their sums added, so that the whole
+    mesh is never loaded.
 
     Each region's cones are taken from its own apex (one of its vertices), which
     changes nothing for a closed region and keeps a small grain's volume exact in a
@@ -108,6 +115,8 @@ def region_volumes(mesh, regions, outside=-1):
     volumes : dict
       ``{label: volume}`` for every label but ``outside``, in increasing order.
     """
+    if isinstance(mesh, (str, os.PathLike)):
+        return chunked_volumes(mesh, outside=outside)
     r = check_regions(mesh, regions, closed=False)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces)
@@ -131,17 +140,28 @@ def region_volumes(mesh, regions, outside=-1):
     return {int(k): float(x) for k, x in zip(labels, vol) if k != outside}
 
 
-def region_meshes(mesh, regions, outside=-1):
+def region_meshes(mesh, regions=None, outside=-1, labels=None):
     """
     Every region's closed boundary as its own mesh, normals pointing out of it.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh, or the folder of a chunked run
+      From a folder (:func:`smooth_labels`), the regions' faces are gathered from
+      every chunk file and merged by their global vertex ids, so that a grain that
+      spans chunks comes out whole; with ``labels``, only those faces are kept.
+    labels : sequence of int, optional
+      Only these regions.
 
     Returns
     -------
     meshes : dict
-      ``{label: trimesh.Trimesh}``. A region that touches itself only along a voxel
-      edge or at a corner has non-manifold edges there, so trimesh does not judge it
-      watertight, although it is closed; every other region is watertight.
+      ``{label: trimesh.Trimesh}``. Meshes from :func:`interfaces_from_labels` (and
+      smoothed from them) are watertight also where a region touches itself across a
+      voxel edge or at a corner: the vertices there are split per side.
     """
+    if isinstance(mesh, (str, os.PathLike)):
+        mesh, regions = load_chunked(mesh, labels=labels)
     r = check_regions(mesh, regions, closed=False)
     f = np.asarray(mesh.faces, dtype=np.int64)
     if len(f) == 0:
@@ -150,6 +170,8 @@ def region_meshes(mesh, regions, outside=-1):
     label = np.concatenate((r[:, 1], r[:, 0]))
     tri = np.concatenate((f, f[:, ::-1]))
     keep = label != outside
+    if labels is not None:
+        keep &= np.isin(label, np.asarray(list(labels), dtype=np.int64))
     label, tri = label[keep], tri[keep]
     order = np.argsort(label, kind="stable")
     label, tri = label[order], tri[order]
