@@ -64,7 +64,8 @@ def run_chunk(spec):
     the record.
     """
     t0 = time.perf_counter()
-    set_threads(spec.get("threads", 1))
+    if spec.get("threads"):  # a worker of a cluster: one thread, the workers fill the cores
+        set_threads(spec["threads"])
     lo, hi, shape = spec["lo"], spec["hi"], spec["shape"]
     outside, spacing, origin = spec["outside"], spec["spacing"], spec["origin"]
     start, stop = halo(lo, hi, shape)
@@ -310,6 +311,7 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
                     "spacing": spacing.tolist(), "origin": origin.tolist(),
                     "outside": outside, "method": method, "sweeps": sweeps,
                     "options": options, "pass": p, "folder": folder, "centre": centre,
+                    "threads": None if scheduler == "sync" else 1,
                     "record": _record_path(out, p, lo),
                     "previous": [os.path.join(_folder(out, p - 1, passes), _name(a))
                                  for a, b in prev if _overlap(a, b, lo, hi)]})
