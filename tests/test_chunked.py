@@ -284,3 +284,16 @@ def test_command_line_on_a_zarr_store(tmp_path):
                            str(tmp_path / "big.zarr")], capture_output=True, text=True,
                           cwd=ROOT)
     assert "24x24x24" in info.stdout and "chunks" in info.stdout
+
+
+def test_one_mesh_file_when_it_fits(tmp_path):
+    lab = voronoi(24, 8, 1)
+    out = tmp_path / "grains.ply"
+    m = tc.smooth_labels(lab, out, chunks=12, sweeps=3, scheduler="sync")
+    assert m["output"] == str(out) and not (tmp_path / "grains.ply.chunks").exists()
+    mesh, regions = tc.load_regions(str(out))
+    want = exact(lab)
+    got = tc.region_volumes(mesh, regions)
+    assert all(got[k] == pytest.approx(want[k], rel=1e-12) for k in want)
+    with pytest.raises(ValueError, match="exists"):
+        tc.smooth_labels(lab, out, chunks=12, sweeps=3, scheduler="sync")

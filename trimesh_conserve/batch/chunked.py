@@ -26,7 +26,11 @@ import trimesh
 from ..api import make_smoother
 from ..atomic import write_bytes_atomic
 from ..options import check_origin, check_outside, check_spacing
-from ..regions.chunkfiles import MANIFEST, partial_volumes, read_chunk, write_chunk
+from ..atomic import check_output
+from ..regions.chunkfiles import (
+    MANIFEST, load_chunked, partial_volumes, read_chunk, write_chunk,
+)
+from ..regions.files import REGION_OUTPUTS, check_region_output, save_regions
 from ..regions.chunks import chunk_boxes, chunk_interfaces, halo
 from ..regions.extract import check_labels
 from ..regions.geometry import RegionGeometry
@@ -220,7 +224,9 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     out : str
       The output folder: one binary PLY per chunk (double coordinates, a ``gid``
       vertex property, ``front`` / ``back``) and ``manifest.json``. Read it back with
-      :func:`load_regions`, :func:`region_volumes`, :func:`region_meshes`.
+      :func:`load_regions`, :func:`region_volumes`, :func:`region_meshes`. Or a
+      ``.ply`` / ``.vtu`` / ``.vtk`` file, when the whole mesh fits in memory: the
+      chunks are written to ``out + ".chunks"`` and stitched into it.
     spacing, origin : (3,) float, optional
       Voxel size and corner of voxel (0, 0, 0); default what the store states (OME-Zarr
       ``coordinateTransformations``, or ``spacing`` / ``origin`` attributes), else
@@ -276,7 +282,12 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
         raise ValueError("`passes` must be a whole number of at least 1 and `sweeps` at "
                          "least 0")
     passes, sweeps = int(passes), int(sweeps)
-    out = os.fspath(out)
+    out = target = os.fspath(out)
+    single = os.path.splitext(out)[1].lower() in REGION_OUTPUTS
+    if single:  # one mesh file: the chunks go to a folder beside it, then are stitched
+        check_region_output(out)
+        check_output(out, overwrite=overwrite)
+        out = out + ".chunks"
     settings = _settings(source, shape, spacing, origin, outside, method, sweeps, chunks,
                          passes, options)
     _prepare(out, settings, resume, overwrite)
@@ -339,6 +350,10 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     manifest["folder"] = out
     write_bytes_atomic(json.dumps(manifest, indent=1), os.path.join(out, MANIFEST))
     shutil.rmtree(os.path.join(out, WORK), ignore_errors=True)
+    if single:
+        save_regions(*load_chunked(out), target)
+        shutil.rmtree(out)
+        manifest["folder"], manifest["output"] = None, target
     return manifest
 
 
@@ -433,8 +448,8 @@ def chunked_report_lines(m):
     shape = "x".join(map(str, m["shape"]))
     chunks = "x".join(map(str, m["chunks_per_pass"]))
     lines = [
-        f"{m['source']} -> {m['folder']}  [{shape} voxels, {m['n_regions']} regions, "
-        f"{m['faces']} faces, {m['seconds']:.1f} s]",
+        f"{m['source']} -> {m.get('output') or m['folder']}  [{shape} voxels, "
+        f"{m['n_regions']} regions, {m['faces']} faces, {m['seconds']:.1f} s]",
         f"  {m['method']}, {m['passes']} passes of {m['sweeps']} sweeps on chunks of "
         f"{'x'.join(map(str, m['chunk_size']))} voxels ({chunks} per pass), rejected "
         f"{m['rejected']}, skipped {m['skipped']}, resumed {m['resumed_chunks']} chunks; "
