@@ -14,6 +14,7 @@ whose file and record are whole and redoes the others. Dask recomputes the task 
 a worker that dies.
 """
 
+import hashlib
 import json
 import os
 import resource
@@ -150,7 +151,10 @@ def _settings(source, shape, spacing, origin, outside, method, sweeps, chunks, p
             "origin": [float(x) for x in origin], "outside": int(outside),
             "method": method, "sweeps": int(sweeps), "chunk_size": [int(c) for c in chunks],
             "passes": int(passes), "options": dict(options),
-            "source": source.path if source.path else source.kind}
+            "source": source.path if source.path else source.kind,
+            # an array's content, so that a resume never mixes two volumes
+            "fingerprint": (hashlib.sha1(np.ascontiguousarray(source.array)).hexdigest()
+                            if source.kind == "array" else None)}
 
 
 class _Runner:
