@@ -96,8 +96,20 @@ def child(args):
         res = {"seconds": seconds, "peak_mib": peak, "faces": len(mesh.faces),
                "drift": drift, "dihedral": d_all, "dihedral_seams": d_seam}
     else:
+        import threading
+
         from dask.distributed import Client, LocalCluster
 
+        samples, done = [0.0], threading.Event()
+
+        def watch():  # the main process's resident size, sampled (ru_maxrss also
+            while not done.is_set():  # counts what the cluster's start-up touched)
+                with open("/proc/self/status") as fh:
+                    rss = [ln for ln in fh if ln.startswith("VmRSS")][0].split()[1]
+                samples.append(int(rss) / 1024)
+                time.sleep(0.5)
+
+        threading.Thread(target=watch, daemon=True).start()
         with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             m = tc.smooth_labels(args.labels, args.out, chunks=args.chunks, passes=2,
@@ -105,7 +117,8 @@ def child(args):
         res = {"seconds": time.perf_counter() - t0, "faces": m["faces"],
                "drift": m["worst_drift"], "peak_mib_per_worker": m["peak_mib_per_worker"],
                "task_seconds": m["task_seconds"], "chunks_per_pass": m["chunks_per_pass"],
-               "main_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+               "main_rss_mib": max(samples)}
+        done.set()
         if args.measure:
             mesh, regions = tc.load_regions(args.out)
             d_all, d_seam, n_seam = dihedrals(mesh, regions, args.chunks, m["shape"][0])
