@@ -5,8 +5,9 @@ chunk on Dask, every region exact across chunks (the rules are in
 :mod:`trimesh_conserve.regions.chunks`).
 
 A pass runs one task per chunk. Pass 1 cuts the grid at multiples of the chunk size,
-pass 2 half a chunk further, and so on alternately, so that the seams of one pass,
-held there, lie inside the chunks of the next. A task reads its box and a halo
+pass 2 half a chunk further, pass 3 a quarter, pass 4 three quarters, and so on
+(the van der Corput sequence), so that the seams of one pass, held there, lie inside
+the chunks of every other. A task reads its box and a halo
 from the labels, extracts its faces, takes its vertices' positions from the files of
 the previous pass, smooths with the vertices it shares held, and writes its file
 atomically with a record beside it; a later run with ``resume`` keeps every chunk
@@ -242,7 +243,8 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     chunks : int or (3,) int
       Voxels per chunk along each axis; memory per task grows with its faces.
     passes : int
-      Decompositions run one after the other, alternately shifted by half a chunk.
+      Decompositions run one after the other, cut at 0, 1/2, 1/4, 3/4, ... of a
+      chunk: with 3 passes every face moves in at least 2.
     scheduler : None, "sync", str or dask.distributed.Client
       ``None``: a local Dask cluster, one single-threaded worker process per core;
       ``"sync"``: every chunk in this process, one after the other; an address
@@ -304,8 +306,7 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     centre = np.asarray(origin) + 0.5 * np.asarray(shape) * np.asarray(spacing)
     plan = []
     for p in range(1, passes + 1):
-        offset = 0 if p % 2 else chunks // 2
-        plan.append(chunk_boxes(shape, chunks, offset))
+        plan.append(chunk_boxes(shape, chunks, (chunks * _shift(p)).astype(np.int64)))
     bar = None
     if progress:
         from tqdm.auto import tqdm  # imported only when a bar is shown: start-up time
@@ -359,6 +360,16 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
         shutil.rmtree(out)
         manifest["folder"], manifest["output"] = None, target
     return manifest
+
+
+def _shift(p):
+    """Where pass p cuts, as a fraction of a chunk: 0, 1/2, 1/4, 3/4, 1/8, ... (the
+    van der Corput sequence), so that every pass's seams lie inside the chunks of all
+    the others."""
+    k, f, x = p - 1, 0.5, 0.0
+    while k:
+        x, k, f = x + f * (k & 1), k >> 1, f / 2
+    return x
 
 
 def _overlap(a, b, lo, hi):
