@@ -284,3 +284,36 @@ def test_fuzz_small_maps(seed):
     relax = float(rng.uniform(0.3, 1.0))
     out = tc.smooth(path, method, regions=regions, sweeps=10, relax=relax)
     check_map(out, regions, img, rel=10 * 1e-12)
+
+
+@pytest.mark.parametrize("img", [
+    [[0, 0, 0], [1, 0, 1], [0, 0, 0]],  # no triple junction: nothing to pair or hold
+    # two chains whose points meet once written in world coordinates (apart by a
+    # rounding step in the working frame): the sweep is undone
+    [[1, 1, 1, 0], [1, 1, 0, 1], [1, 1, 1, 1], [1, 1, 0, 1]],
+])
+@pytest.mark.parametrize("method", ["area-edge", "tsur", "area-node"])
+def test_small_maps_that_once_failed(img, method):
+    img = np.array(img)
+    path, regions = tc.interfaces_from_labels(img)
+    for sweeps in (1, 10):
+        out = tc.smooth(path, method, regions=regions, sweeps=sweeps)
+        check_map(out, regions, img, rel=10 * 1e-12)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_fuzz_random_pixel_maps(seed):
+    """Random labels (and blocks of them), odd pixel sizes and corners far away:
+    areas exact, polygons valid, no gaps, no overlaps."""
+    rng = np.random.default_rng(100 + seed)
+    h, w = rng.integers(1, 16, 2)
+    k = int(rng.integers(2, 6))
+    img = rng.integers(0, k, (h, w))
+    if seed % 2:
+        img = np.kron(rng.integers(0, k, (h // 3 + 1, w // 3 + 1)), np.ones((3, 3), int))[:h, :w]
+    pixel = tuple(rng.choice([1.0, 0.5, 3.7], 2))
+    path, regions = tc.interfaces_from_labels(img, spacing=pixel)
+    method = ("area-edge", "tsur", "area-node")[seed % 3]
+    out = tc.smooth(path, method, regions=regions, sweeps=int(rng.choice([1, 5, 20])),
+                    fix_junctions=bool(seed % 5 == 0))
+    check_map(out, regions, img, pixel=pixel[0] * pixel[1], rel=20 * 1e-12)

@@ -198,6 +198,8 @@ class JunctionPairs:
 
     def hold(self, vertices):
         """Hold the junctions whose pairs reach any of these path vertices."""
+        if self.n == 0:  # no junction to hold
+            return 0
         pts = np.concatenate([self.j_pts, self.q_pts, self.r_pts,
                               np.maximum(self.along.reshape(self.n, -1), 0)], axis=1)
         near = np.isin(self._vertex[pts], vertices).any(axis=1)

@@ -109,7 +109,9 @@ class _AreaSmoother(Smoother):
             if self._pairs is not None:
                 m, r = self._pairs.sweep(P, self.geometry.movable)
                 moved, rejected = max(moved, m), rejected + r
-            bad = self._region_map.crossing_points(P)
+            # in world coordinates, as written: two points apart by a rounding step
+            # in the working frame may land on one another there
+            bad = self._region_map.crossing_points(self.geometry.absolute())
             if not len(bad):
                 return moved, rejected
             P[...] = saved
