@@ -239,7 +239,8 @@ def _chunked(args):
     """A label volume of any size, chunk by chunk on Dask, into a folder."""
     check_report_path(args.report, overwrite=args.overwrite, resume=args.resume)
     m = smooth_labels(args.input, args.output, spacing=args.spacing, outside=args.outside,
-                      method=args.method or "volume-edge", chunks=args.chunks or 128,
+                      method=args.method or "volume-edge",
+                      chunks=128 if args.chunks is None else args.chunks,
                       sweeps=10 if args.sweeps is None else args.sweeps, passes=args.passes,
                       scheduler=args.scheduler, resume=args.resume, overwrite=args.overwrite,
                       progress=_progress(args), **_options(args))
@@ -251,7 +252,7 @@ def _chunked(args):
 
 
 def _cmd_labels(args):
-    if args.chunks or is_lazy_input(args.input) or not _extension(args.output):
+    if args.chunks is not None or is_lazy_input(args.input) or not _extension(args.output):
         return _chunked(args)
     _check_paths(args, regions=True)
     if args.split_dir:

@@ -34,7 +34,7 @@ from ..regions.chunkfiles import (
 )
 from ..regions.files import REGION_OUTPUTS, check_region_output, save_regions
 from ..regions.chunks import chunk_boxes, chunk_interfaces, halo
-from ..regions.extract import check_labels
+from ..regions.extract import check_labels, interfaces_from_labels
 from ..regions.geometry import RegionGeometry
 from ..regions.lazy import open_labels
 from ..registry import methods_for
@@ -127,8 +127,9 @@ def _positions(previous, gid):
     uniq, first = np.unique(ids, return_index=True)
     at = np.minimum(np.searchsorted(uniq, gid), max(len(uniq) - 1, 0))
     if not len(uniq) or np.any(uniq[at] != gid):
-        raise ValueError("the previous pass's files miss vertices of this chunk: rerun "
-                         "the job with resume (its files are checked and redone)")
+        raise ValueError("the previous pass's files do not hold this chunk's vertices: the "
+                         "labels changed since they were written; start again with "
+                         "overwrite=True (--overwrite)")
     return pts[first][at]
 
 
@@ -151,11 +152,25 @@ def _settings(source, shape, spacing, origin, outside, method, sweeps, chunks, p
     return {"shape": list(shape), "spacing": [float(x) for x in spacing],
             "origin": [float(x) for x in origin], "outside": int(outside),
             "method": method, "sweeps": int(sweeps), "chunk_size": [int(c) for c in chunks],
-            "passes": int(passes), "options": dict(options),
+            "passes": int(passes), "options": json.loads(json.dumps(dict(options), default=(
+                lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))),
             "source": source.path if source.path else source.kind,
-            # an array's content, so that a resume never mixes two volumes
-            "fingerprint": (hashlib.sha1(np.ascontiguousarray(source.array)).hexdigest()
-                            if source.kind == "array" else None)}
+            # what the labels are, so that a resume never mixes two volumes
+            "fingerprint": _fingerprint(source)}
+
+
+def _fingerprint(source):
+    """An array's content hash, a dask array's name (its graph's token), or the
+    count, total size and latest change of the files of a store, folder or file."""
+    if source.kind == "array":
+        return hashlib.sha1(np.ascontiguousarray(source.array)).hexdigest()
+    if source.kind == "dask":
+        return str(source.array.name)
+    files = ([source.path] if os.path.isfile(source.path) else
+             [os.path.join(d, f) for d, _, names in os.walk(source.path) for f in names])
+    stats = [os.stat(f) for f in files]
+    return [len(stats), int(sum(x.st_size for x in stats)),
+            int(max((x.st_mtime_ns for x in stats), default=0))]
 
 
 class _Runner:
@@ -280,20 +295,24 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     if method not in methods_for("regions"):
         raise ValueError(f"unknown region method {method!r}: one of "
                          f"{', '.join(methods_for('regions'))}")
-    chunks = np.broadcast_to(np.asarray(chunks), (3,))
-    if not np.issubdtype(chunks.dtype, np.integer) or (chunks < 2).any():
-        raise ValueError(f"`chunks` must be whole numbers of voxels of at least 2, got "
-                         f"{chunks.tolist()}")
-    if int(passes) != passes or passes < 1 or int(sweeps) != sweeps or sweeps < 0:
-        raise ValueError("`passes` must be a whole number of at least 1 and `sweeps` at "
-                         "least 0")
+    chunks = _check_chunks(chunks)
+    if (not isinstance(passes, (int, np.integer)) or passes < 1
+            or not isinstance(sweeps, (int, np.integer)) or sweeps < 0):
+        raise ValueError(f"`passes` must be a whole number of at least 1 and `sweeps` one of "
+                         f"at least 0 (sweeps per pass), got passes={passes!r}, "
+                         f"sweeps={sweeps!r}")
     passes, sweeps = int(passes), int(sweeps)
+    _dry_run(method, outside, options)  # bad options fail here, before the folder
+    _check_dtype(source)
     out = target = os.fspath(out)
     single = os.path.splitext(out)[1].lower() in REGION_OUTPUTS
     if single:  # one mesh file: the chunks go to a folder beside it, then are stitched
         check_region_output(out)
         check_output(out, overwrite=overwrite)
         out = out + ".chunks"
+        if os.path.exists(out) and not os.path.isfile(os.path.join(out, WORK, "job.json")):
+            raise ValueError(f"{out} exists (the folder the chunks of {target} go to): "
+                             "remove it or write elsewhere")
     settings = _settings(source, shape, spacing, origin, outside, method, sweeps, chunks,
                          passes, options)
     _prepare(out, settings, resume, overwrite)
@@ -362,6 +381,40 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     return manifest
 
 
+def _check_chunks(chunks):
+    try:
+        c = np.broadcast_to(np.asarray(chunks), (3,))
+    except ValueError:
+        raise ValueError(f"`chunks` must be one number of voxels or three (one per axis), "
+                         f"got {chunks!r}") from None
+    if not np.issubdtype(c.dtype, np.integer) or (c < 2).any():
+        raise ValueError(f"`chunks` must be whole numbers of voxels of at least 2, got "
+                         f"{c.tolist()}")
+    return c
+
+
+def _dry_run(method, outside, options):
+    """The smoother's options checked on a two-voxel volume, before any file is
+    touched (what a chunk task would raise, at once)."""
+    o = check_outside(outside)
+    tiny = np.array([[[o + 1, o + 2]]])
+    mesh, regions = interfaces_from_labels(tiny, outside=o)
+    make_smoother(mesh, method, regions=regions, outside=o, **options)
+
+
+def _check_dtype(source):
+    """Labels must be integers, booleans or whole floats (the chunks check values)."""
+    dtype = np.dtype(getattr(source.array, "dtype", None) or _source_dtype(source))
+    if not (np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.bool_)
+            or np.issubdtype(dtype, np.floating)):
+        raise ValueError(f"labels must be integer or bool, got dtype {dtype}: a label "
+                         "volume holds one whole number per voxel")
+
+
+def _source_dtype(source):
+    return source.read((0, 0, 0), (1, 1, 1)).dtype
+
+
 def _shift(p):
     """Where pass p cuts, as a fraction of a chunk: 0, 1/2, 1/4, 3/4, 1/8, ... (the
     van der Corput sequence), so that every pass's seams lie inside the chunks of all
@@ -395,29 +448,52 @@ def _prepare(out, settings, resume, overwrite):
             raise ValueError(f"{out} holds an unfinished run: resume it with resume=True "
                              "(--resume), or replace it with overwrite=True (--overwrite)")
         if started and resume:
-            with open(job) as fh:
-                old = json.load(fh)
+            try:
+                with open(job) as fh:
+                    old = json.load(fh)
+            except ValueError:
+                raise ValueError(f"{job} is damaged: the run cannot be resumed; replace it "
+                                 "with overwrite=True (--overwrite)") from None
             if old != json.loads(json.dumps(settings)):
                 diff = sorted(k for k in settings if old.get(k) != json.loads(
                     json.dumps(settings[k])))
                 raise ValueError(f"{out} holds a run with other settings ({', '.join(diff)}): "
                                  "resume with the same ones, or pass overwrite=True")
             return
-        others = [f for f in os.listdir(out) if f != WORK]
-        if others and not (overwrite and (done or started)):
+        if os.listdir(out) and not (done or started):
             raise ValueError(f"{out} is not empty and holds no run of ours: write elsewhere")
-        if overwrite:
-            for f in os.listdir(out):
-                full = os.path.join(out, f)
-                if f == WORK:
-                    shutil.rmtree(full)
-                elif f == MANIFEST or (f.startswith("chunk_") and f.endswith(".ply")):
-                    os.remove(full)
+        if os.path.exists(os.path.join(out, WORK)) and not started:
+            raise ValueError(f"{out} holds a {WORK} folder that is no run's of ours: move it "
+                             "away or write elsewhere")
+        if overwrite:  # what the earlier run wrote, and nothing else
+            for f in _written(out):
+                os.remove(os.path.join(out, f))
+            if done:
+                os.remove(os.path.join(out, MANIFEST))
+            if started:
+                shutil.rmtree(os.path.join(out, WORK))
     try:
         os.makedirs(os.path.join(out, WORK), exist_ok=True)
     except OSError as exc:
         raise ValueError(f"cannot write to {out}: {exc}") from exc
     write_bytes_atomic(json.dumps(settings), job)
+
+
+def _written(out):
+    """The chunk files of the last pass an earlier run wrote into ``out`` (from its
+    manifest, or from the records of an unfinished one)."""
+    names = set()
+    try:
+        with open(os.path.join(out, MANIFEST)) as fh:
+            names |= {f["file"] for f in json.load(fh)["files"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    work = os.path.join(out, WORK)
+    for d in (os.listdir(work) if os.path.isdir(work) else []):
+        if d.startswith("records-"):
+            names |= {f[:-5] + ".ply" for f in os.listdir(os.path.join(work, d))
+                      if f.endswith(".json")}
+    return sorted(f for f in names if os.path.isfile(os.path.join(out, f)))
 
 
 def _manifest(settings, plan, records, spacing, seconds):
@@ -437,7 +513,7 @@ def _manifest(settings, plan, records, spacing, seconds):
     for k in sorted(voxels, key=int):
         exact = voxels[k] * cell
         after = vol6.get(k, 0.0) / 6.0
-        drift = abs(after - exact) / exact
+        drift = abs(after - exact) / exact if exact > 0 else abs(after - exact)
         worst = max(worst, drift)
         regions[k] = {"voxels": voxels[k], "voxel_volume": exact, "after": after,
                       "drift": drift}

@@ -54,9 +54,9 @@ def map_file(task):
             warnings.simplefilter("always")
             labels, spacing, origin, crs = load_label_image(task["input"])
         rec["warnings"] += [str(w.message) for w in caught]
-        if task.get("spacing") is not None:
+        if task.get("spacing") is not None:  # the grid given: from 0, in no CRS
             s = np.asarray(task["spacing"], dtype=np.float64).reshape(-1)
-            spacing = s[:2] if len(s) == 3 else s
+            spacing, origin, crs = (s[:2] if len(s) == 3 else s), np.zeros(2), None
         outside = task.get("outside", -1)
         path, regions = interfaces_from_labels(labels, spacing=spacing, origin=origin,
                                                outside=outside)

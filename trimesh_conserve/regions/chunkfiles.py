@@ -17,7 +17,7 @@ import trimesh
 from ..atomic import write_bytes_atomic
 
 __all__ = ["MANIFEST", "write_chunk", "read_chunk", "load_chunked", "chunked_volumes",
-           "partial_volumes", "is_chunk_folder"]
+           "partial_volumes", "is_chunk_folder", "run_outside"]
 
 #: the file that describes a folder of chunks
 MANIFEST = "manifest.json"
@@ -150,13 +150,19 @@ def partial_volumes(vertices, faces, regions, centre):
     return labels, vol
 
 
-def chunked_volumes(folder, outside=-1):
+def run_outside(folder):
+    """The ``outside`` label a chunked run used (its manifest)."""
+    return int(_chunk_files(folder)[0]["outside"])
+
+
+def chunked_volumes(folder, outside=None):
     """
     Every region's volume from a folder of chunks, one file at a time (the whole
     mesh is never loaded): the sigma-sum over each chunk's faces, cones from the
-    grid's centre, added over the chunks.
+    grid's centre, added over the chunks. ``outside`` defaults to the run's.
     """
     manifest, files = _chunk_files(folder)
+    outside = int(manifest["outside"]) if outside is None else outside
     grid = np.asarray(manifest["shape"], dtype=np.float64)
     centre = (np.asarray(manifest["origin"], dtype=np.float64)
               + 0.5 * grid * np.asarray(manifest["spacing"], dtype=np.float64))

@@ -164,17 +164,33 @@ def open_labels(path_or_array):
             except ImportError as exc:
                 raise ValueError("reading TIFF slices needs tifffile: pip install "
                                  "'trimesh-conserve[images]'") from exc
-            first = tifffile.TiffFile(files[0])
-            with first:
-                page = first.pages[0]
-                shape = (len(files), *page.shape[:2])
+            shapes = []
+            for f in files:  # headers only: every slice one 2-D image of one shape
+                try:
+                    with tifffile.TiffFile(f) as t:
+                        shapes.append((tuple(t.pages[0].shape), len(t.pages)))
+                except Exception as exc:
+                    raise ValueError(f"cannot read the slice {f}: {exc}") from exc
+                if len(shapes[-1][0]) != 2 or shapes[-1][1] != 1:
+                    raise ValueError(
+                        f"{f} holds {shapes[-1][1]} page(s) of shape {shapes[-1][0]}: a "
+                        "folder of slices holds one 2-D image per file (read a stack file "
+                        "itself with tc.load_labels)")
+                if shapes[-1][0] != shapes[0][0]:
+                    raise ValueError(f"{f} is a slice of shape {shapes[-1][0]}, the first "
+                                     f"({files[0]}) of {shapes[0][0]}: slices must agree")
+            shape = (len(files), *shapes[0][0])
             spacing = corner = None
             meta = os.path.join(path, "spacing.json")
             if os.path.isfile(meta):
-                with open(meta) as fh:
-                    m = json.load(fh)
-                spacing = np.asarray(m["spacing"], float) if "spacing" in m else None
-                corner = np.asarray(m["origin"], float) if "origin" in m else None
+                try:
+                    with open(meta) as fh:
+                        m = json.load(fh)
+                    spacing = np.asarray(m["spacing"], float) if "spacing" in m else None
+                    corner = np.asarray(m["origin"], float) if "origin" in m else None
+                except (ValueError, TypeError) as exc:
+                    raise ValueError(f"{meta} is damaged ({exc}): it holds a JSON object "
+                                     "with `spacing` and `origin` (3 numbers each)") from None
             return LabelSource("tiff", path, shape=shape), spacing, corner
         if path.lower().endswith(".npy"):
             if not os.path.isfile(path):

@@ -9,7 +9,7 @@ import numpy as np
 import trimesh
 
 from ..arrays import unique_rows
-from .chunkfiles import chunked_volumes, load_chunked
+from .chunkfiles import chunked_volumes, load_chunked, run_outside
 
 __all__ = ["check_regions", "region_volumes", "region_meshes"]
 
@@ -103,7 +103,7 @@ def region_volumes(mesh, regions=None, outside=-1):
 
     ``mesh`` may also be the folder of a chunked run (:func:`smooth_labels`): its
     chunk files are then read one at a time and their sums added, so that the whole
-    mesh is never loaded.
+    mesh is never loaded; ``outside`` is then the run's own unless another is given.
 
     Each region's cones are taken from its own apex (one of its vertices), which
     changes nothing for a closed region and keeps a small grain's volume exact in a
@@ -115,8 +115,8 @@ def region_volumes(mesh, regions=None, outside=-1):
     volumes : dict
       ``{label: volume}`` for every label but ``outside``, in increasing order.
     """
-    if isinstance(mesh, (str, os.PathLike)):
-        return chunked_volumes(mesh, outside=outside)
+    if isinstance(mesh, (str, os.PathLike)):  # the run's own outside, unless another
+        return chunked_volumes(mesh, outside=None if outside == -1 else outside)
     r = check_regions(mesh, regions, closed=False)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces)
@@ -160,7 +160,8 @@ def region_meshes(mesh, regions=None, outside=-1, labels=None):
       smoothed from them) are watertight also where a region touches itself across a
       voxel edge or at a corner: the vertices there are split per side.
     """
-    if isinstance(mesh, (str, os.PathLike)):
+    if isinstance(mesh, (str, os.PathLike)):  # the run's own outside, unless another
+        outside = run_outside(mesh) if outside == -1 else outside
         mesh, regions = load_chunked(mesh, labels=labels)
     r = check_regions(mesh, regions, closed=False)
     f = np.asarray(mesh.faces, dtype=np.int64)
