@@ -297,3 +297,26 @@ def test_one_mesh_file_when_it_fits(tmp_path):
     assert all(got[k] == pytest.approx(want[k], rel=1e-12) for k in want)
     with pytest.raises(ValueError, match="exists"):
         tc.smooth_labels(lab, out, chunks=12, sweeps=3, scheduler="sync")
+
+
+def test_every_binary_2x2x3_volume_gives_watertight_exact_regions():
+    """Every grain closed, whatever the labels: all 4096 two-label 2x2x3 volumes
+    (necks on both sides of one quad once left an edge with four faces)."""
+    bad = []
+    for bits in range(4096):
+        lab = np.array([(bits >> i) & 1 for i in range(12)]).reshape(2, 2, 3)
+        mesh, regions = tc.interfaces_from_labels(lab)
+        want = exact(lab)
+        for k, m in tc.region_meshes(mesh, regions).items():
+            if not m.is_watertight or abs(m.volume - want[k]) > 1e-12:
+                bad.append(bits)
+    assert not bad, bad[:10]
+
+
+def test_random_labels_in_chunks_stay_watertight(tmp_path):
+    lab = np.random.default_rng(3).integers(0, 4, (12, 11, 10))
+    tc.smooth_labels(lab, tmp_path / "out", chunks=5, passes=2, sweeps=3, scheduler="sync")
+    want = exact(lab)
+    for k, m in tc.region_meshes(str(tmp_path / "out")).items():
+        assert m.is_watertight, k
+        assert m.volume == pytest.approx(want[k], rel=1e-11)

@@ -392,8 +392,7 @@ def _open_necks(ids, quads, edge, copy, n_vertices):
     Where the two copies of a split edge still share both end vertices (a neck of
     one voxel edge, closed at both ends), a new vertex in the middle of each copy
     keeps them apart. Returns the middle vertex on every quad side (-1: none) and
-    the end vertices of every middle vertex (ids from ``n_vertices`` on). A quad
-    with two such sides keeps both edges as they are.
+    the end vertices of every middle vertex (ids from ``n_vertices`` on).
     """
     q = len(ids)
     mids = np.full((q, 4), -1, dtype=np.int64)
@@ -412,12 +411,7 @@ def _open_necks(ids, quads, edge, copy, n_vertices):
     start = np.flatnonzero(np.concatenate(([True], e[1:] != e[:-1])))
     neck = np.minimum.reduceat(pair, start) == np.maximum.reduceat(pair, start)
     group = np.cumsum(np.concatenate(([False], e[1:] != e[:-1])))
-    sel = neck[group]
-    # a quad may hold one middle vertex (three triangles), not two
-    per_quad = np.bincount(qi[sel], minlength=q)
-    crowded = np.zeros(len(start), dtype=bool)
-    np.logical_or.at(crowded, group[sel], per_quad[qi[sel]] > 1)
-    sel &= ~crowded[group]
+    sel = neck[group]  # a quad may hold several (its triangles fan from the first)
     if not sel.any():
         return mids, np.zeros((0, 2), np.int64)
     copy_key = 5 * e[sel] + cp[sel]

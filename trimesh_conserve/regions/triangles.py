@@ -1,7 +1,7 @@
 """
 The triangles of the interface quads of a label volume (``extract.py``): two per
 quad, split along the diagonal that keeps staircase lines from folding triangles
-flat, three where a side holds the middle vertex of a neck.
+flat; where sides hold the middle vertices of necks, a fan from the first of them.
 """
 
 import numpy as np
@@ -72,27 +72,40 @@ def _zigzag_quads(p, key, normal_axis, corner_shape, outside):
 
 
 def _triangles(ids, mids, turn=None):
-    """Two triangles per quad (along the diagonal 0-2, or 1-3 where ``turn``), three
-    where a side has a middle vertex (in quad order); returns the faces and the
-    triangles of every quad."""
+    """Two triangles per quad (along the diagonal 0-2, or 1-3 where ``turn``); where
+    sides hold middle vertices, a fan from the first of them over the quad's corners
+    and the other middles (k middles: k + 2 triangles, none with three points on one
+    side); returns the faces and the triangles of every quad, in quad order."""
     q = len(ids)
-    has = mids.max(axis=1) >= 0
-    tri = np.full((q, 3, 3), -1, dtype=np.int64)
+    n_mid = (mids >= 0).sum(axis=1)
+    per_quad = 2 + n_mid
+    tri = np.full((q, 6, 3), -1, dtype=np.int64)
     tri[:, 0] = ids[:, [0, 1, 2]]
     tri[:, 1] = ids[:, [0, 2, 3]]
     if turn is not None:
-        tq = np.flatnonzero(turn & ~has)
+        tq = np.flatnonzero(turn & (n_mid == 0))
         tri[tq, 0] = ids[tq][:, [1, 2, 3]]
         tri[tq, 1] = ids[tq][:, [1, 3, 0]]
-    hq = np.flatnonzero(has)
+    hq = np.flatnonzero(n_mid > 0)
     if len(hq):
-        side = np.argmax(mids[hq] >= 0, axis=1)
-        m = mids[hq, side]
-        r = np.take_along_axis(ids[hq], (side[:, None] + np.arange(4)[None, :]) % 4, axis=1)
-        tri[hq, 0] = np.column_stack((r[:, 0], m, r[:, 3]))
-        tri[hq, 1] = np.column_stack((m, r[:, 1], r[:, 2]))
-        tri[hq, 2] = np.column_stack((m, r[:, 2], r[:, 3]))
-    per_quad = 2 + has.astype(np.int64)
-    keep = np.ones((q, 3), dtype=bool)
-    keep[:, 2] = has
+        side = np.argmax(mids[hq] >= 0, axis=1)  # the fan's apex: the first middle
+        turn4 = (side[:, None] + np.arange(4)[None, :]) % 4
+        r = np.take_along_axis(ids[hq], turn4, axis=1)  # corners from that side's start
+        m = np.take_along_axis(mids[hq], turn4, axis=1)  # middles of the sides in turn
+        # the polygon after the apex: r1, m1, r2, m2, r3, m3, r0 (missing middles -1)
+        ring = np.column_stack((r[:, 1], m[:, 1], r[:, 2], m[:, 2], r[:, 3], m[:, 3],
+                                r[:, 0]))
+        keep = ring >= 0
+        # compact each ring to its points, in order
+        order = np.argsort(~keep, axis=1, kind="stable")
+        ring = np.take_along_axis(ring, order, axis=1)
+        count = keep.sum(axis=1)  # 4 + (k - 1)
+        apex = m[:, 0]
+        for t in range(6):
+            has = t + 1 < count
+            rows = hq[has]
+            tri[rows, t, 0] = apex[has]
+            tri[rows, t, 1] = ring[has, t]
+            tri[rows, t, 2] = ring[has, t + 1]
+    keep = np.arange(6)[None, :] < per_quad[:, None]
     return tri[keep], per_quad
