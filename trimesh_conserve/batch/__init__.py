@@ -2,7 +2,9 @@
 Smoothing many files (``trimesh-conserve batch``), one module per job:
 :mod:`.inputs` (discovery, output paths, the report file), :mod:`.tasks` (one file,
 never raising), :mod:`.pool` (local worker processes), :mod:`.cluster` (an
-existing Dask cluster) and :mod:`.run` (the batch as a whole).
+existing Dask cluster) and :mod:`.run` (the batch as a whole); the 2-D map task
+(:mod:`.maps`), ``info`` on label inputs (:mod:`.describe`), and label volumes in
+chunks on Dask (:mod:`.chunked`, its output folder in :mod:`.chunkfolder`).
 """
 
 from ..io import MESH_EXTENSIONS
