@@ -163,8 +163,14 @@ def test_bad_input_and_folders(tmp_path):
         tc.smooth_labels(lab, tmp_path / "a", chunks=1, scheduler="sync")
     with pytest.raises(ValueError, match="region method"):
         tc.smooth_labels(lab, tmp_path / "a", method="bilateral", scheduler="sync")
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match="outside"):  # found in a chunk: nothing left
         tc.smooth_labels(np.full((4, 4, 4), -1), tmp_path / "b", scheduler="sync")
+    assert not (tmp_path / "b").exists()
+    with pytest.raises(ValueError, match="relax"):  # options checked before any file
+        tc.smooth_labels(lab, tmp_path / "b", relax=5, scheduler="sync")
+    assert not (tmp_path / "b").exists()
+    with pytest.raises(ValueError, match="cannot write a mesh with regions as .stl"):
+        tc.smooth_labels(lab, tmp_path / "grains.stl", scheduler="sync")
     with pytest.raises(ValueError, match="does not exist"):
         tc.smooth_labels(lab, tmp_path / "no" / "where", scheduler="sync")
     out = tmp_path / "c"

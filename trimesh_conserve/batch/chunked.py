@@ -30,6 +30,7 @@ from ..options import check_origin, check_outside, check_spacing
 from ..regions.chunkfiles import (
     MANIFEST, load_chunked, partial_volumes, read_chunk, write_chunk,
 )
+from ..io import MESH_EXTENSIONS
 from ..regions.files import REGION_OUTPUTS, check_region_output, save_regions
 from ..regions.chunks import chunk_boxes, chunk_interfaces, halo
 from ..regions.extract import check_labels, interfaces_from_labels
@@ -274,7 +275,10 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
     _dry_run(method, outside, options)  # bad options fail here, before the folder
     _check_dtype(source)
     out = target = os.fspath(out)
-    single = os.path.splitext(out)[1].lower() in REGION_OUTPUTS
+    ext = os.path.splitext(out)[1].lower()
+    if ext in MESH_EXTENSIONS and ext not in REGION_OUTPUTS:
+        check_region_output(out)  # a mesh file that cannot hold regions: refused
+    single = ext in REGION_OUTPUTS
     if single:  # one mesh file: the chunks go to a folder beside it, then are stitched
         check_region_output(out)
         check_output(out, overwrite=overwrite)
@@ -284,6 +288,7 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
                              "remove it or write elsewhere")
     settings = settings_of(source, shape, spacing, origin, outside, method, sweeps, chunks,
                          passes, options)
+    created = not os.path.exists(out)
     prepare_folder(out, settings, resume, overwrite)
     if source.kind == "array" and scheduler != "sync":  # workers read it from a file
         path = os.path.join(out, WORK, "labels.npy")
@@ -335,6 +340,12 @@ def smooth_labels(labels, out, *, spacing=None, origin=None, outside=-1,
                     bar.update(1)
 
             runner.map(todo, on_done)
+    except BaseException:
+        if not records and not resume:  # failed before any chunk: leave nothing
+            shutil.rmtree(os.path.join(out, WORK), ignore_errors=True)
+            if created:
+                shutil.rmtree(out, ignore_errors=True)
+        raise
     finally:
         runner.close()
         if bar is not None:
