@@ -7,6 +7,7 @@ allowed. The smoothers, tables, schedules, kernels and the command line all call
 these; none of them repeats a check.
 """
 
+import importlib
 import numbers
 
 import numpy as np
@@ -220,3 +221,13 @@ def _number(value, name):
     if not np.isfinite(v):
         raise ValueError(f"`{name}` must be finite, got {value!r}")
     return v
+
+
+def need(module, extra, what):
+    """An optional dependency, imported; a missing one is a ValueError that names the
+    extra bringing it (``pip install 'trimesh-conserve[extra]'``)."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"{what} needs {module.split('.')[0]}: "
+                         f"pip install 'trimesh-conserve[{extra}]'") from exc

@@ -97,7 +97,7 @@ def run_chunk(spec):
         scale = np.maximum(np.abs(before[1]), 1e-300)
         rec["chunk_drift"] = float(np.max(np.abs(after[1] - before[1]) / scale))
     if len(f):
-        labels, vol6 = partial_volumes(v, f, r, centre)
+        labels, vol6 = after if "chunk_drift" in rec else partial_volumes(v, f, r, centre)
         rec["volumes6"] = {str(int(k)): float(x) for k, x in zip(labels, vol6)}
     else:
         rec["volumes6"] = {}
@@ -384,7 +384,8 @@ def _dry_run(method, outside, options):
 
 def _check_dtype(source):
     """Labels must be integers, booleans or whole floats (the chunks check values)."""
-    dtype = np.dtype(getattr(source.array, "dtype", None) or _source_dtype(source))
+    dtype = getattr(source.array, "dtype", None)
+    dtype = np.dtype(dtype if dtype is not None else _source_dtype(source))
     if not (np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.bool_)
             or np.issubdtype(dtype, np.floating)):
         raise ValueError(f"labels must be integer or bool, got dtype {dtype}: a label "

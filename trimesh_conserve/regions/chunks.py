@@ -137,8 +137,8 @@ def chunk_interfaces(block, start, lo, hi, shape, spacing, origin, outside=-1):
     # position (coincident copies are held, as in one piece, wherever their faces are)
     foreign = np.zeros(nv, dtype=bool)
     foreign[f[~mine].reshape(-1)] = True
-    size = np.bincount(np.searchsorted(np.unique(pos), pos))
-    foreign |= size[np.searchsorted(np.unique(pos), pos)] > 1
+    group_size = np.diff(np.r_[np.flatnonzero(first), nv])  # copies at each position
+    foreign[order] |= np.repeat(group_size, group_size) > 1
     f, regions = f[mine], np.asarray(regions)[mine]
     used, inverse = np.unique(f, return_inverse=True)
     vertices = np.asarray(origin, dtype=np.float64) + 0.5 * x2[used] * np.asarray(

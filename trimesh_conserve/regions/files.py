@@ -4,7 +4,6 @@ data), interface meshes with regions out and back in (PLY with ``front`` / ``bac
 face properties; ``.vtu`` / ``.vtk`` through meshio).
 """
 
-import importlib
 import os
 import tempfile
 
@@ -12,6 +11,7 @@ import numpy as np
 import trimesh
 
 from ..atomic import file_extension as _extension, write_bytes_atomic
+from ..options import need
 from .chunkfiles import is_chunk_folder, load_chunked
 from .lazy import is_lazy_input, lazy_labels
 from .measure import check_regions, region_volumes
@@ -25,14 +25,6 @@ REGION_OUTPUTS = (".ply", ".vtu", ".vtk")
 #: file types read as label images
 LABEL_EXTENSIONS = (".npy", ".npz", ".tif", ".tiff", ".nii", ".nii.gz", ".nrrd", ".nhdr",
                     ".vti", ".png")
-
-
-def _need(module, extra, what):
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        raise ValueError(f"reading {what} needs {module.split('.')[0]}: "
-                         f"pip install 'trimesh-conserve[{extra}]'") from exc
 
 
 def load_labels(path, affine=False, lazy=False):
@@ -116,7 +108,7 @@ def load_labels(path, affine=False, lazy=False):
                 spacing = z["spacing"] if "spacing" in names else None
                 corner = z["origin"] if "origin" in names else None
         elif ext in (".tif", ".tiff"):
-            tifffile = _need("tifffile", "images", "TIFF stacks")
+            tifffile = need("tifffile", "images", "TIFF stacks")
             labels = tifffile.imread(path)
         elif ext == ".png":  # a 2-D label image (8 or 16 bit); pillow is a dependency
             from PIL import Image  # (imported here: only PNG labels need it)
@@ -124,16 +116,16 @@ def load_labels(path, affine=False, lazy=False):
             with Image.open(path) as im:
                 labels = np.asarray(im)
         elif ext in (".nii", ".nii.gz"):
-            nib = _need("nibabel", "images", "NIfTI images")
+            nib = need("nibabel", "images", "NIfTI images")
             img = nib.load(path)
             labels = np.asanyarray(img.dataobj)
             A = np.asarray(img.affine, dtype=np.float64)
         elif ext in (".nrrd", ".nhdr"):
-            nrrd = _need("nrrd", "images", "NRRD images")
+            nrrd = need("nrrd", "images", "NRRD images")
             labels, header = nrrd.read(path)
             A = _nrrd_affine(header, labels.ndim)
         else:  # .vti
-            _need("vtkmodules.vtkIOXML", "vti", "VTK image data")
+            need("vtkmodules.vtkIOXML", "vti", "VTK image data")
             labels, A = _read_vti(path)
     except ValueError as exc:
         if path in str(exc):
@@ -260,7 +252,7 @@ def save_regions(mesh, regions, path):
     if ext == ".ply":
         write_bytes_atomic(_ply_bytes(mesh, r), path)
         return path
-    meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+    meshio = need("meshio", "fem", "and writing .vtu/.vtk files")
     fd, tmp = tempfile.mkstemp(prefix=".", suffix=ext, dir=folder)
     os.close(fd)
     dtype = _label_dtype(r)
@@ -303,7 +295,7 @@ _NOT_FACES = ("vertex", "line", "line3", "polyline")
 
 
 def _read_meshio(path):
-    meshio = _need("meshio", "fem", "and writing .vtu/.vtk files")
+    meshio = need("meshio", "fem", "and writing .vtu/.vtk files")
     try:
         m = meshio.read(path)
     except (Exception, SystemExit) as exc:  # meshio calls sys.exit on some bad files

@@ -11,6 +11,8 @@ import os
 
 import numpy as np
 
+from ..options import need
+
 __all__ = ["LabelSource", "open_labels", "lazy_labels", "is_lazy_input"]
 
 #: slice files of a folder of TIFF slices
@@ -26,15 +28,6 @@ def is_lazy_input(path):
 def _slices(folder):
     files = sorted({f for pattern in _SLICES for f in glob.glob(os.path.join(folder, pattern))})
     return files
-
-
-def _zarr():
-    try:  # optional: the dask extra
-        import zarr
-    except ImportError as exc:
-        raise ValueError("reading .zarr stores needs zarr: pip install "
-                         "'trimesh-conserve[dask]'") from exc
-    return zarr
 
 
 def _zarr_geometry(attrs):
@@ -67,7 +60,7 @@ def _zarr_geometry(attrs):
 def _open_zarr(path):
     """The label array of a store (a group: its ``labels`` array, or the first
     dataset of its OME-Zarr multiscales, or its only array) and its geometry."""
-    zarr = _zarr()
+    zarr = need("zarr", "dask", "reading .zarr stores")
     try:
         node = zarr.open(path, mode="r")
     except Exception as exc:
@@ -205,15 +198,6 @@ def open_labels(path_or_array):
     return LabelSource("array", array=a, shape=a.shape), None, None
 
 
-def _dask_array():
-    try:  # optional: the dask extra
-        import dask.array as da
-    except ImportError as exc:
-        raise ValueError("lazy label volumes need dask: pip install "
-                         "'trimesh-conserve[dask]'") from exc
-    return da
-
-
 def lazy_labels(path):
     """
     A label volume as a lazy ``dask.array`` (nothing is read until computed), with
@@ -226,14 +210,14 @@ def lazy_labels(path):
     labels : dask.array.Array
     spacing, origin : (3,) float or None
     """
-    da = _dask_array()
+    da = need("dask.array", "dask", "a lazy label volume")
     source, spacing, corner = open_labels(path)
     if source.kind == "zarr":
         arr = _open_zarr(source.path)[0]
         return da.from_zarr(arr), spacing, corner
     if source.kind == "npy":
         return da.from_array(np.load(source.path, mmap_mode="r"), chunks="auto"), None, None
-    import dask  # (the dask extra, checked by _dask_array)
+    import dask  # (the dask extra, checked by need above)
     import tifffile  # checked by open_labels
 
     files = _slices(source.path)
