@@ -9,7 +9,7 @@ import inspect
 import trimesh
 from trimesh.path import Path2D
 
-from .choice import choose_method
+from .choice import _choose, choose_method
 from .geometry import input_kind
 from .regions.plane import RegionPathAdapter
 from .registry import check_method, default_method, smoother_class
@@ -38,14 +38,20 @@ def make_smoother(obj, method=None, **options):
     choice = None
     if method is None:
         if kind is None and input_kind(obj) == "surface":
-            method, sweeps, reason = choose_method(obj)
+            method, sweeps, reason, found = _choose(obj)
             given = {k for k, v in options.items() if v is not None}
             other = sorted(given - set(smoother_class(method, "surface").options))
-            if other and not given - set(smoother_class("volume-edge", "surface").options):
-                # options of the former default (say feature_angle): it is what was meant
-                method, sweeps = "volume-edge", 10
-                reason = (f"volume-edge, 10 sweeps: the options given "
-                          f"({', '.join(other)}) are not the denoiser's")
+            takes = [m for m in ("bilateral", "volume-edge")
+                     if other and not given - set(smoother_class(m, "surface").options)]
+            if takes:
+                # options of another method (bilateral's sigma, volume-edge's
+                # feature_angle): it is what was meant
+                method = takes[0]
+                sweeps = "auto" if method == "bilateral" else 10
+                reason = (f"{method}, {sweeps} sweeps: the options given "
+                          f"({', '.join(other)}) are {method}'s")
+            elif not other:  # the filter the choice found, unless given
+                options = {**found, **{k: v for k, v in options.items() if v is not None}}
             choice = {"method": method, "sweeps": sweeps, "reason": reason}
         else:
             method = default_method(kind or input_kind(obj))

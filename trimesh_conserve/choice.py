@@ -6,10 +6,15 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
   part): most of the area faces one of three orthogonal directions and many edges
   are right-angle steps. They get ``volume-edge``, which removes the steps; the
   denoiser would keep them, since its range weights take every step for a crease.
-* **Everything else** (scans, CAD parts, simulation output) gets ``bilateral``
-  with ``sweeps="auto"``: it denoises best, keeps creases, and stops by the noise
-  level it estimates from the input, so a clean mesh is left nearly as it is (and
-  never rougher: its sweeps are undone when they raise the mean dihedral angle).
+* **Smooth surfaces** (organic scans, simulation output, spheres and tori) get
+  ``lowpass`` with ``sweeps="auto"``: the windowed-sinc filter whose degree and
+  pass band generalized cross-validation picks, followed exactly until it settles.
+* **Surfaces with creases** (CAD parts, scans of machined parts) get ``bilateral``
+  with ``sweeps="auto"``, which keeps them. A crease shows in the low-pass choice
+  itself: rounding it costs more than the noise removed, so cross-validation picks
+  a filter that removes less than ``HELD_BACK`` times the noise level the mesh shows
+  (:func:`trimesh_conserve.noise_level`). Both stop by themselves, so a clean mesh
+  is left nearly as it is.
 
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
@@ -17,7 +22,16 @@ normals, so a rotated staircase is one too.
 
 import numpy as np
 
-__all__ = ["choose_method", "staircase_fraction", "STAIR_AREA", "STAIR_EDGES"]
+from . import lowpass, noise
+
+__all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
+           "STAIR_EDGES", "HELD_BACK"]
+
+#: the low-pass filter cross-validation picks removes less than this share of the
+#: noise level: something in the shape (creases) holds it back, and the mesh gets
+#: the feature-keeping denoiser (measured: 0.63-0.75 on the noisy fandisk, 0.88-0.99
+#: on noisy spheres, tori and the Stanford bunny)
+HELD_BACK = 0.8
 
 #: a staircase has at least this share of its area facing one of three orthogonal axes
 STAIR_AREA = 0.8
@@ -82,6 +96,37 @@ def staircase_fraction(mesh):
     return share, float(min(np.mean(step & convex), np.mean(step & ~convex)))
 
 
+def lowpass_share(mesh):
+    """
+    How much of its noise level the low-pass filter of ``lowpass`` removes.
+
+    Returns
+    -------
+    share : float
+      Root mean square of the filter's move along the normals at the inner vertices,
+      over :func:`trimesh_conserve.noise_level` (inf for a clean mesh, whose noise
+      level is 0).
+    filter : dict
+      ``degree`` and ``pass_band`` picked by cross-validation.
+    """
+    P = np.asarray(mesh.vertices, dtype=np.float64)
+    faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
+    movable = np.ones(len(P), dtype=bool)
+    single = np.asarray(mesh.edges_sorted)
+    _, index, count = np.unique(single, axis=0, return_index=True, return_counts=True)
+    movable[single[index[count != 2]].ravel()] = False  # boundary and non-manifold edges
+    if not movable.any():
+        return 0.0, {}
+    S = lowpass.smoothing_operator(edges, movable, len(P))
+    normals = noise.vertex_normals(P, faces)
+    degree, band, _ = lowpass.choose_filter(P, normals, S, movable)
+    moved = P - lowpass.sinc_filter(P, S, lowpass.sinc_coefficients(degree, band), movable)
+    r = np.einsum("ij,ij->i", moved[movable], normals[movable])
+    sigma = noise.noise_level(P, faces, edges, movable)
+    share = float(np.sqrt(np.mean(r * r)) / sigma) if sigma > 0.0 else float("inf")
+    return share, {"degree": degree, "pass_band": band}
+
+
 def choose_method(mesh):
     """
     The method, sweeps and reason for a mesh given without a method.
@@ -103,18 +148,34 @@ def choose_method(mesh):
     >>> tc.choose_method(tc.samples.voxel_ball())[0]
     'volume-edge'
     >>> tc.choose_method(tc.samples.noisy_icosphere())[:2]
+    ('lowpass', 'auto')
+    >>> tc.choose_method(tc.samples.noisy_box())[:2]
     ('bilateral', 'auto')
     """
+    return _choose(mesh)[:3]
+
+
+def _choose(mesh):
+    """:func:`choose_method`, and the options found on the way (the low-pass filter)."""
     faces, n = np.asarray(mesh.faces), len(mesh.vertices)
     if (faces.size and (faces.min() < 0 or faces.max() >= n)) or not np.isfinite(
             np.asarray(mesh.vertices, dtype=np.float64)).all():
         # not a mesh yet: the smoother's own checks say what is wrong with it
-        return "volume-edge", 10, "not a valid mesh (faces index missing vertices, or NaN)"
+        return "volume-edge", 10, "not a valid mesh (faces index missing vertices, or NaN)", {}
     share, steps = staircase_fraction(mesh)
     if share >= STAIR_AREA and steps >= STAIR_EDGES:
         return "volume-edge", 10, (
             f"voxel staircase ({share:.0%} of the area faces 3 orthogonal axes, "
-            f"{steps:.1%} of the edges are steps either way): volume-edge, 10 sweeps")
+            f"{steps:.1%} of the edges are steps either way): volume-edge, 10 sweeps"), {}
+    stair = (f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
+             "edges steps either way)")
+    removed, filt = lowpass_share(mesh)
+    if removed >= HELD_BACK:
+        return "lowpass", "auto", (
+            f"{stair}, smooth (the cross-validated low-pass filter, degree "
+            f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
+            f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt
     return "bilateral", "auto", (
-        f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
-        "edges steps either way): the denoiser, bilateral, until the noise level")
+        f"{stair}, with creases (the cross-validated low-pass filter removes only "
+        f"{removed:.2f} of the noise level): the feature-keeping denoiser, bilateral, "
+        "until the noise level"), {}

@@ -16,7 +16,7 @@ import pkgutil
 from ..registry import classes
 
 #: the family modules, in the order of the method table
-FAMILIES = ("laplacian", "area", "volume", "bilateral", "regions")
+FAMILIES = ("laplacian", "area", "volume", "bilateral", "lowpass", "regions")
 
 _found = sorted(m.name for m in pkgutil.iter_modules(__path__)
                 if not m.name.startswith("_") and m.name != "base")

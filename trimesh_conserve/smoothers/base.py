@@ -208,7 +208,7 @@ class Smoother:
                 if tol is not None and (entry["max_move"] < limit
                                         or last - rough < tol * last):
                     break
-                if target is not None and entry["displacement"] >= target:
+                if target is not None and self._auto_done(entry, target):
                     break
         finally:
             if bar is not None:
@@ -217,6 +217,10 @@ class Smoother:
 
     def _sweep(self):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _auto_done(self, entry, target):
+        """``sweeps="auto"``: the displacement has reached the noise level ``target``."""
+        return entry["displacement"] >= target
 
     # -- outputs
     def to_trimesh(self):

@@ -1,0 +1,185 @@
+"""
+Windowed-sinc low-pass filtering of a mesh's vertex positions (Taubin, Zhang and
+Golub 1996), with its degree and pass band chosen by generalized cross-validation
+(Craven and Wahba 1979). These are the targets of ``method="lowpass"``, which
+follows them exactly.
+
+**The filter.** With ``W`` the ring average (umbrella) operator over the edges and
+``S = I - (I - W) / 2`` (eigenvalues in [0, 1] for the frequencies ``k`` in [0, 2]
+of ``I - W``), the filtered positions are ``sum_i c_i T_i(S) x``, ``T_i`` the
+Chebyshev polynomials (three-term recursion: one sparse product per degree). The
+coefficients are a windowed sinc in the angle ``theta = arccos(1 - k / 2)``:
+``c_0 = w_0 (theta_pb + s) / pi``, ``c_i = 2 w_i sin(i (theta_pb + s)) / (i pi)``,
+a Nuttall window ``w``, and the offset ``s`` found by Newton's method so that
+the gain at the pass band ``k_pb`` is 1 to ``NEWTON_TOL`` (with VTK's step). This is the filter
+that VTK's ``vtkWindowedSincPolyDataFilter`` applies with its default window, to
+round-off (checked in the tests when vtk is installed).
+
+**The choice.** The filter is linear, ``y = H x``, so generalized cross-validation
+applies: among the candidate degrees and pass bands, take the one that minimises
+``GCV = m |r|^2 / (m - tr H)^2``, with ``r`` the part of ``x - H x`` along the input
+normals at the ``m`` movable vertices (the tangential part of the move is not
+noise removed). ``tr H = sum_i c_i tr T_i(S)`` comes from one Chebyshev recursion
+on a few random sign vectors (Hutchinson's estimator), for every candidate at once;
+so does ``r``, since ``n . T_i(S) x`` is one vector per degree. The whole choice
+costs about two filters of the largest degree.
+
+References
+----------
+.. [1] G. Taubin, T. Zhang, G. Golub, "Optimal surface smoothing as filter design",
+   ECCV 1996 (IBM research report RC-20404).
+.. [2] P. Craven, G. Wahba, "Smoothing noisy data with spline functions",
+   Numer. Math. 31 (1979) 377-403.
+.. [3] M. F. Hutchinson, "A stochastic estimator of the trace of the influence
+   matrix for Laplacian smoothing splines", Commun. Stat. Simul. Comput. 18 (1989)
+   1059-1076.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["sinc_coefficients", "smoothing_operator", "sinc_filter", "choose_filter",
+           "DEGREES", "PASS_BANDS", "NEWTON_TOL"]
+
+#: candidate degrees (sparse products per filter) and pass bands of the choice
+DEGREES = (5, 8, 13, 20, 30, 50, 100, 200)
+PASS_BANDS = (0.01, 0.03, 0.05, 0.1)
+#: the gain at the pass band is 1 to this (as in VTK; a tighter offset is not a
+#: better filter: at 1e-12 the distances to the truth in the benchmark grow by 10 %)
+NEWTON_TOL = 1e-3
+#: random sign vectors of the trace estimate: about ``PROBE_VERTICES`` vertex values
+#: in all, between 2 and 16 vectors (the estimate's relative error falls with both)
+PROBE_VERTICES, PROBES = 20_000, (2, 16)
+
+
+def sinc_coefficients(degree, pass_band):
+    """
+    Chebyshev coefficients ``c_0..c_degree`` of the windowed sinc low-pass filter.
+
+    Parameters
+    ----------
+    degree : int
+      At least 1.
+    pass_band : float in (0, 2)
+      Frequency ``k`` of ``I - W`` up to which the gain is about 1.
+
+    Returns
+    -------
+    c : (degree + 1,) float
+    """
+    degree = int(degree)
+    if degree < 1:
+        raise ValueError(f"the filter degree must be at least 1, got {degree}")
+    if not 0.0 < float(pass_band) < 2.0:
+        raise ValueError(f"the pass band must be in (0, 2), got {pass_band!r}")
+    i = np.arange(degree + 1, dtype=np.float64)
+    a = i * np.pi / (degree + 1)
+    w = 0.355768 + 0.487396 * np.cos(a) + 0.144232 * np.cos(2 * a) + 0.012604 * np.cos(3 * a)
+    theta = np.arccos(1.0 - 0.5 * pass_band)
+    at_band = np.cos(i * theta)  # T_i at the pass band
+    offset = 0.0
+    for _ in range(500):
+        t = theta + offset
+        c = np.empty(degree + 1)
+        c[0] = w[0] * t / np.pi
+        c[1:] = 2.0 * w[1:] * np.sin(i[1:] * t) / (i[1:] * np.pi)
+        gain = c @ at_band - 1.0
+        if degree == 1 or abs(gain) < NEWTON_TOL:
+            break
+        # the step divides by the slope of the filter in x = 1 - k/2 (the Chebyshev
+        # series of its derivative), not by its derivative in the offset: this is
+        # VTK's step, and where the search stops (within NEWTON_TOL) decides the
+        # filter, so taking the same step gives the same filter
+        slope = np.zeros(degree + 1)
+        if degree > 1:
+            slope[degree - 2] = 2.0 * (degree - 1) * c[degree - 1]
+        for k in range(degree - 3, -1, -1):
+            slope[k] = slope[k + 2] + 2.0 * (k + 1) * c[k + 1]
+        offset -= gain / (slope @ at_band)
+    return c
+
+
+def smoothing_operator(edges, movable, n):
+    """``S = I - (I - W) / 2`` over the edges, identity on the vertices that stay."""
+    e = np.asarray(edges, dtype=np.int64)
+    i, j = e[:, 0], e[:, 1]
+    A = sp.csr_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(n, n))
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    m = np.asarray(movable, dtype=np.float64)
+    W = sp.diags(0.5 * m / np.maximum(deg, 1.0)) @ A
+    return (sp.diags(1.0 - 0.5 * m) + W).tocsr()
+
+
+def sinc_filter(positions, S, coefficients, movable):
+    """The filtered positions ``sum_i c_i T_i(S) x`` (the vertices that stay, as they are)."""
+    P = np.asarray(positions, dtype=np.float64)
+    c = coefficients
+    x0, x1 = P, S @ P
+    out = c[0] * x0 + c[1] * x1
+    for k in range(2, len(c)):
+        x0, x1 = x1, 2.0 * (S @ x1) - x0
+        out += c[k] * x1
+    out[~np.asarray(movable, dtype=bool)] = P[~np.asarray(movable, dtype=bool)]
+    return out
+
+
+def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PASS_BANDS,
+                  seed=0):
+    """
+    The degree and pass band of least generalized cross-validation score.
+
+    Parameters
+    ----------
+    positions, normals : (n, 3) float
+      The input and its unit vertex normals.
+    S : sparse (n, n)
+      From :func:`smoothing_operator`.
+    movable : (n,) bool
+    degrees, pass_bands : sequences
+      The candidates (every pair is scored).
+    seed : int
+      Of the random sign vectors.
+
+    Returns
+    -------
+    degree : int
+    pass_band : float
+    scores : dict
+      ``{(degree, pass_band): (gcv, tr H / m)}`` for every candidate.
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    mov = np.asarray(movable, dtype=bool)
+    m = int(mov.sum())
+    kmax = int(max(degrees))
+    cands = [(int(d), float(b)) for d in degrees for b in pass_bands]
+    coef = np.zeros((len(cands), kmax + 1))
+    for row, (d, b) in enumerate(cands):
+        coef[row, :d + 1] = sinc_coefficients(d, b)
+    probes = int(np.clip(np.ceil(PROBE_VERTICES / max(m, 1)), *PROBES))
+    Z = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(P), probes))
+    Z[~mov] = 0.0
+    N = np.asarray(normals, dtype=np.float64)
+    # one recursion carries the positions and the probes together
+    X0 = np.hstack([P, Z])
+    X1 = S @ X0
+    trace = np.empty(kmax + 1)
+    resid = np.zeros((len(cands), m))  # n . (x - H x) at the movable vertices
+    p_n = np.einsum("ij,ij->i", P[mov], N[mov])
+
+    def take(k, X):
+        trace[k] = np.einsum("ij,ij->", Z, X[:, 3:]) / probes
+        resid[:] -= np.outer(coef[:, k], np.einsum("ij,ij->i", X[mov, :3], N[mov]))
+
+    take(0, X0)
+    take(1, X1)
+    for k in range(2, kmax + 1):
+        X0, X1 = X1, 2.0 * (S @ X1) - X0
+        take(k, X1)
+    resid += p_n[None, :]
+    tr = coef @ trace
+    scores = {}
+    for row, key in enumerate(cands):
+        dof = max(m - tr[row], 1e-12 * max(m, 1))
+        scores[key] = (float(m * (resid[row] @ resid[row]) / dof ** 2), float(tr[row] / max(m, 1)))
+    best = min(scores, key=lambda key: scores[key][0])
+    return best[0], best[1], scores
