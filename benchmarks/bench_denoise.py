@@ -31,7 +31,7 @@ from _common import print_table
 import trimesh_conserve as tc
 
 COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
-CONSERVING = ("volume-node", "volume-edge", "tsur", "bilateral")
+CONSERVING = ("volume-node", "volume-edge", "tsur", "bilateral", "lowpass")
 PEERS = ("trimesh", "open3d", "vtk")
 #: pass bands of VTK's windowed sinc filter (its own default is 0.1)
 PASS_BANDS = (0.01, 0.05, 0.1)

@@ -59,13 +59,18 @@ def test_label_surfaces_are_staircases():
     assert s.method == "volume-edge" and s.choice is None
 
 
-def test_scans_get_the_denoiser_with_the_auto_stop():
-    noisy = samples.noisy_icosphere()
-    method, sweeps, reason = tc.choose_method(noisy)
-    assert (method, sweeps) == ("bilateral", "auto") and "denoiser" in reason
+@pytest.mark.parametrize("make, method", [(samples.noisy_icosphere, "lowpass"),
+                                          (samples.noisy_box, "bilateral")])
+def test_scans_get_a_denoiser_with_the_auto_stop(make, method):
+    noisy = make()
+    picked, sweeps, reason = tc.choose_method(noisy)
+    assert (picked, sweeps) == (method, "auto")
+    assert ("smooth" if method == "lowpass" else "creases") in reason
     s = tc.api.make_smoother(noisy)
     s.run(tc.api.default_sweeps(s, None))
-    assert s.method == "bilateral" and "displacement" in s.history[-1]
+    assert s.method == method and "displacement" in s.history[-1]
+    if method == "lowpass":
+        assert len(s.history) < 50  # it settled
     out = tc.smooth(noisy)
     np.testing.assert_array_equal(out.vertices, s.result().vertices)
     assert abs(out.volume / noisy.volume - 1.0) < 1e-12 * max(1, len(s.history))
@@ -80,7 +85,7 @@ def test_an_explicit_method_or_sweeps_wins():
     assert tc.api.default_sweeps(s, None) == 10
     noisy = samples.noisy_icosphere()
     a = tc.smooth(noisy, sweeps=2)
-    b = tc.api.make_smoother(noisy, "bilateral").run(2).result()
+    b = tc.api.make_smoother(noisy, "lowpass").run(2).result()
     np.testing.assert_array_equal(a.vertices, b.vertices)
 
 
@@ -93,7 +98,7 @@ def test_an_explicit_method_or_sweeps_wins():
 ])
 def test_clean_meshes_stay_nearly_as_they_are(make):
     clean = make()
-    assert tc.choose_method(clean)[0] == "bilateral"
+    assert tc.choose_method(clean)[0] in ("bilateral", "lowpass")
     s = tc.api.make_smoother(clean)
     s.run(tc.api.default_sweeps(s, None))
     out = s.result()

@@ -25,13 +25,21 @@ import numpy as np
 from . import lowpass, noise
 
 __all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
-           "STAIR_EDGES", "HELD_BACK"]
+           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN"]
 
 #: the low-pass filter cross-validation picks removes less than this share of the
 #: noise level: something in the shape (creases) holds it back, and the mesh gets
 #: the feature-keeping denoiser (measured: 0.63-0.75 on the noisy fandisk, 0.88-0.99
 #: on noisy spheres, tori and the Stanford bunny)
 HELD_BACK = 0.8
+#: ... and it is the shape, not noise, that the filter takes away when it removes
+#: more than this share (a clean mesh, whose noise level is about 0, or a low-poly
+#: one): such meshes get ``bilateral``, which stops at once by the noise level
+TOO_MUCH = 1.25
+#: a noise level below this share of the mean edge length is a clean mesh (the
+#: estimate reads 0.001-0.02 on clean spheres, tori and capsules, 0.13-0.25 under the
+#: benchmark's noise of 0.25 edge lengths): it gets ``bilateral``, which stops at once
+CLEAN = 0.03
 
 #: a staircase has at least this share of its area facing one of three orthogonal axes
 STAIR_AREA = 0.8
@@ -107,7 +115,10 @@ def lowpass_share(mesh):
       over :func:`trimesh_conserve.noise_level` (inf for a clean mesh, whose noise
       level is 0).
     filter : dict
-      ``degree`` and ``pass_band`` picked by cross-validation.
+      ``degree`` and ``pass_band`` picked by cross-validation (empty when nothing
+      can move).
+    sigma : float
+      The noise level.
     """
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
@@ -116,7 +127,7 @@ def lowpass_share(mesh):
     _, index, count = np.unique(single, axis=0, return_index=True, return_counts=True)
     movable[single[index[count != 2]].ravel()] = False  # boundary and non-manifold edges
     if not movable.any():
-        return 0.0, {}
+        return 0.0, {}, 0.0
     S = lowpass.smoothing_operator(edges, movable, len(P))
     normals = noise.vertex_normals(P, faces)
     degree, band, _ = lowpass.choose_filter(P, normals, S, movable)
@@ -124,7 +135,7 @@ def lowpass_share(mesh):
     r = np.einsum("ij,ij->i", moved[movable], normals[movable])
     sigma = noise.noise_level(P, faces, edges, movable)
     share = float(np.sqrt(np.mean(r * r)) / sigma) if sigma > 0.0 else float("inf")
-    return share, {"degree": degree, "pass_band": band}
+    return share, {"degree": degree, "pass_band": band}, sigma
 
 
 def choose_method(mesh):
@@ -169,13 +180,21 @@ def _choose(mesh):
             f"{steps:.1%} of the edges are steps either way): volume-edge, 10 sweeps"), {}
     stair = (f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
              "edges steps either way)")
-    removed, filt = lowpass_share(mesh)
-    if removed >= HELD_BACK:
+    removed, filt, sigma = lowpass_share(mesh)
+    el = float(np.mean(mesh.edges_unique_length)) if len(mesh.edges_unique) else 0.0
+    if sigma < CLEAN * el:
+        return "bilateral", "auto", (
+            f"{stair}, clean (noise level {sigma / el if el else 0.0:.3f} edge lengths): "
+            "the denoiser, bilateral, which stops at the noise level"), {}
+    if HELD_BACK <= removed <= TOO_MUCH:
         return "lowpass", "auto", (
             f"{stair}, smooth (the cross-validated low-pass filter, degree "
             f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
             f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt
+    what = ("with creases (the cross-validated low-pass filter removes only "
+            f"{removed:.2f} of the noise level)" if removed < HELD_BACK else
+            "clean or coarse (the cross-validated low-pass filter would remove "
+            f"{min(removed, 99.0):.2f} of the noise level: shape, not noise)")
     return "bilateral", "auto", (
-        f"{stair}, with creases (the cross-validated low-pass filter removes only "
-        f"{removed:.2f} of the noise level): the feature-keeping denoiser, bilateral, "
-        "until the noise level"), {}
+        f"{stair}, {what}: the feature-keeping denoiser, bilateral, until the noise "
+        "level"), {}
