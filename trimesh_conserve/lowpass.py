@@ -111,15 +111,24 @@ def smoothing_operator(edges, movable, n):
 
 
 def sinc_filter(positions, S, coefficients, movable):
-    """The filtered positions ``sum_i c_i T_i(S) x`` (the vertices that stay, as they are)."""
-    P = np.asarray(positions, dtype=np.float64)
+    """
+    The filtered positions ``sum_i c_i T_i(S) x`` (the vertices that stay, as they
+    are), about the centre of the bounding box as VTK's normalised coordinates are:
+    the gain at frequency 0 is 1 only to about 1e-5, so the centre makes the result
+    independent of where the mesh sits.
+    """
+    P0 = np.asarray(positions, dtype=np.float64)
+    centre = 0.5 * (P0.min(axis=0) + P0.max(axis=0)) if len(P0) else np.zeros(P0.shape[1:])
+    P = P0 - centre
     c = coefficients
     x0, x1 = P, S @ P
     out = c[0] * x0 + c[1] * x1
     for k in range(2, len(c)):
         x0, x1 = x1, 2.0 * (S @ x1) - x0
         out += c[k] * x1
-    out[~np.asarray(movable, dtype=bool)] = P[~np.asarray(movable, dtype=bool)]
+    out += centre
+    stay = ~np.asarray(movable, dtype=bool)
+    out[stay] = P0[stay]
     return out
 
 
