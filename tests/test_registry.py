@@ -39,7 +39,7 @@ def test_method_lists_are_derived_from_the_registry():
     conserving = {m for (m, _), c in tc.REGISTRY.items() if c.conserves}
     assert set(tc.CONSERVING_METHODS) == conserving
     assert set(tc.CONSERVING_METHODS) == {"area-node", "area-edge", "volume-node",
-                                          "volume-edge", "tsur", "bilateral"}
+                                          "volume-edge", "tsur", "bilateral", "lowpass"}
     # every registered class says what it is and what it keeps
     for (method, kind), cls in tc.REGISTRY.items():
         assert issubclass(cls, Smoother)

@@ -72,7 +72,7 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
            laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
            regions=None, outside=None, lamb_line=None, sigma=None, monotone=None,
-           fix_junctions=None):
+           fix_junctions=None, degree=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -103,6 +103,9 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
     lamb, mu, pass_band, laplacian_weight, barycenter_weight, anchor_weight
       Options of the baselines (:class:`LaplacianSmoother`, :class:`TaubinSmoother`,
       :class:`GlobalLaplacianSmoother`).
+    degree, pass_band
+      The low-pass filter of ``lowpass`` (:class:`LowpassSmoother`; ``"auto"`` by
+      default: chosen by cross-validation).
     regions, outside, lamb_line
       A multi-region interface mesh: ``regions`` (F, 2) is the ``(front, back)`` label
       pair of every face (:func:`interfaces_from_labels`), ``outside`` the label beyond
@@ -143,7 +146,7 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
         pass_band=pass_band, laplacian_weight=laplacian_weight,
         barycenter_weight=barycenter_weight, anchor_weight=anchor_weight, regions=regions,
         outside=outside, lamb_line=lamb_line, sigma=sigma, monotone=monotone,
-        fix_junctions=fix_junctions)
+        fix_junctions=fix_junctions, degree=degree)
     if isinstance(obj, trimesh.Scene):
         if fixed is not None:
             raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "

@@ -56,6 +56,12 @@ def _add_smoothing_options(p):
                    help="bilateral: range of the normal weights (default: 0.25, about 15 "
                         "degrees, up to 0.8 on coarse low-poly meshes); larger smooths "
                         "more and keeps fewer creases")
+    p.add_argument("--degree", type=int, default=None,
+                   help="lowpass: degree of the windowed-sinc filter (default: chosen with "
+                        "the pass band by cross-validation)")
+    p.add_argument("--pass-band", type=float, default=None, metavar="K",
+                   help="lowpass and taubin: pass band (lowpass default: chosen by "
+                        "cross-validation)")
     p.add_argument("--allow-rougher", action="store_true",
                    help="keep sweeps that raise the mean dihedral angle (by default such a "
                         "sweep is undone and smoothing stops: a clean mesh never gets "
@@ -98,7 +104,8 @@ def _sweeps_arg(text):
 def _options(args):
     opts = {"relax": args.relax, "feature_angle": args.feature_angle,
             "backend": args.backend, "non_manifold": args.non_manifold,
-            "weights": args.weights, "sigma": args.sigma}
+            "weights": args.weights, "sigma": args.sigma, "degree": args.degree,
+            "pass_band": args.pass_band}
     if args.no_guard:
         opts["guard"] = False
     if getattr(args, "allow_rougher", False):
