@@ -10,11 +10,14 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
   ``lowpass`` with ``sweeps="auto"``: the windowed-sinc filter whose degree and
   pass band generalized cross-validation picks, followed exactly until it settles.
 * **Surfaces with creases** (CAD parts, scans of machined parts) get ``bilateral``
-  with ``sweeps="auto"``, which keeps them. A crease shows in the low-pass choice
-  itself: rounding it costs more than the noise removed, so cross-validation picks
-  a filter that removes less than ``HELD_BACK`` times the noise level the mesh shows
-  (:func:`trimesh_conserve.noise_level`). Both stop by themselves, so a clean mesh
-  is left nearly as it is.
+  with ``sweeps="auto"``, which keeps them. Creases show in the low-pass choice
+  itself: the filter cross-validation picks removes about the noise level the mesh
+  shows (:func:`trimesh_conserve.noise_level`) on a smooth surface, less than
+  ``HELD_BACK`` times it where rounding many creases would cost more than the noise
+  removed, and more than ``TOO_MUCH`` times it where a few creases are rounded
+  with the noise. A mesh rougher than ``ROUGH`` edge lengths at the vertex scale
+  (voxel steps under noise) and a clean one (below ``CLEAN``) get ``bilateral`` too;
+  it stops at once on a clean mesh, so that is left nearly as it is.
 
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
@@ -25,17 +28,21 @@ import numpy as np
 from . import lowpass, noise
 
 __all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
-           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN"]
+           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH"]
 
 #: the low-pass filter cross-validation picks removes less than this share of the
 #: noise level: something in the shape (creases) holds it back, and the mesh gets
 #: the feature-keeping denoiser (measured: 0.63-0.75 on the noisy fandisk, 0.88-0.99
 #: on noisy spheres, tori and the Stanford bunny)
 HELD_BACK = 0.8
-#: ... and it is the shape, not noise, that the filter takes away when it removes
-#: more than this share (a clean mesh, whose noise level is about 0, or a low-poly
-#: one): such meshes get ``bilateral``, which stops at once by the noise level
-TOO_MUCH = 1.25
+#: ... and the filter takes away shape as well as noise when it removes more than
+#: this share: a few creases that cost cross-validation less than the noise they let
+#: it remove (1.15 on the noisy box; 0.88-0.99 on the smooth meshes above)
+TOO_MUCH = 1.1
+#: a noise level above this share of the mean edge length is structure at the vertex
+#: scale (voxel steps under noise read 0.43-0.44; noise of a quarter edge length
+#: reads 0.12-0.24): it gets ``bilateral``, which keeps steps as creases
+ROUGH = 0.35
 #: a noise level below this share of the mean edge length is a clean mesh (the
 #: estimate reads 0.001-0.02 on clean spheres, tori and capsules, 0.13-0.25 under the
 #: benchmark's noise of 0.25 edge lengths): it gets ``bilateral``, which stops at once
@@ -186,6 +193,11 @@ def _choose(mesh):
         return "bilateral", "auto", (
             f"{stair}, clean (noise level {sigma / el if el else 0.0:.3f} edge lengths): "
             "the denoiser, bilateral, which stops at the noise level"), {}
+    if sigma > ROUGH * el:
+        return "bilateral", "auto", (
+            f"{stair}, rough beyond noise (noise level {sigma / el:.2f} edge lengths: "
+            "steps or creases at the scale of the faces): the feature-keeping denoiser, "
+            "bilateral, until the noise level"), {}
     if HELD_BACK <= removed <= TOO_MUCH:
         return "lowpass", "auto", (
             f"{stair}, smooth (the cross-validated low-pass filter, degree "
@@ -193,8 +205,8 @@ def _choose(mesh):
             f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt
     what = ("with creases (the cross-validated low-pass filter removes only "
             f"{removed:.2f} of the noise level)" if removed < HELD_BACK else
-            "clean or coarse (the cross-validated low-pass filter would remove "
-            f"{min(removed, 99.0):.2f} of the noise level: shape, not noise)")
+            "with creases (the cross-validated low-pass filter removes "
+            f"{min(removed, 99.0):.2f} of the noise level: shape as well as noise)")
     return "bilateral", "auto", (
         f"{stair}, {what}: the feature-keeping denoiser, bilateral, until the noise "
         "level"), {}

@@ -50,6 +50,9 @@ NEWTON_TOL = 1e-3
 #: random sign vectors of the trace estimate: about ``PROBE_VERTICES`` vertex values
 #: in all, between 2 and 16 vectors (the estimate's relative error falls with both)
 PROBE_VERTICES, PROBES = 20_000, (2, 16)
+#: on meshes of up to about this many vertices the trace is taken exactly (one unit
+#: vector per movable vertex; while vertices x movable <= its square)
+EXACT_TRACE = 1000
 
 
 def sinc_coefficients(degree, pass_band):
@@ -164,9 +167,15 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
     coef = np.zeros((len(cands), kmax + 1))
     for row, (d, b) in enumerate(cands):
         coef[row, :d + 1] = sinc_coefficients(d, b)
-    probes = int(np.clip(np.ceil(PROBE_VERTICES / max(m, 1)), *PROBES))
-    Z = np.random.default_rng(seed).choice([-1.0, 1.0], size=(len(P), probes))
-    Z[~mov] = 0.0
+    exact = m * len(P) <= EXACT_TRACE ** 2
+    if exact:  # the unit vectors of the movable vertices: the trace exactly
+        Z = np.zeros((len(P), m))
+        Z[np.flatnonzero(mov), np.arange(m)] = 1.0
+    else:
+        Z = np.random.default_rng(seed).choice(
+            [-1.0, 1.0], size=(len(P), int(np.clip(np.ceil(PROBE_VERTICES / m), *PROBES))))
+        Z[~mov] = 0.0
+    scale = 1.0 if exact else 1.0 / Z.shape[1]  # a sum, or a mean of estimates
     N = np.asarray(normals, dtype=np.float64)
     # one recursion carries the positions and the probes together
     X0 = np.hstack([P, Z])
@@ -176,7 +185,7 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
     p_n = np.einsum("ij,ij->i", P[mov], N[mov])
 
     def take(k, X):
-        trace[k] = np.einsum("ij,ij->", Z, X[:, 3:]) / probes
+        trace[k] = np.einsum("ij,ij->", Z, X[:, 3:]) * scale
         resid[:] -= np.outer(coef[:, k], np.einsum("ij,ij->i", X[mov, :3], N[mov]))
 
     take(0, X0)
