@@ -17,7 +17,9 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
   removed, and more than ``TOO_MUCH`` times it where a few creases are rounded
   with the noise. A mesh rougher than ``ROUGH`` edge lengths at the vertex scale
   (voxel steps under noise) and a clean one (below ``CLEAN``) get ``bilateral`` too;
-  it stops at once on a clean mesh, so that is left nearly as it is.
+  it stops at once on a clean mesh, so that is left nearly as it is. On a coarse,
+  low-poly mesh (``COARSE``) the noise level counts the shape's own turns, so the
+  share tells nothing: it gets ``lowpass``.
 
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
@@ -28,7 +30,7 @@ import numpy as np
 from . import lowpass, noise
 
 __all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
-           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH"]
+           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE"]
 
 #: the low-pass filter cross-validation picks removes less than this share of the
 #: noise level: something in the shape (creases) holds it back, and the mesh gets
@@ -43,6 +45,11 @@ TOO_MUCH = 1.1
 #: scale (voxel steps under noise read 0.43-0.44; noise of a quarter edge length
 #: reads 0.12-0.24): it gets ``bilateral``, which keeps steps as creases
 ROUGH = 0.35
+#: a mesh this coarse (:func:`trimesh_conserve.noise.coarseness`: 0.48-0.77 on noisy
+#: low-poly capsules, icospheres, tori and the rabbit; 0.15-0.43 on the fine and the
+#: CAD meshes) turns at the vertex scale because of its shape, which the noise level
+#: counts as noise: the share is no sign of creases there, and it gets ``lowpass``
+COARSE = 0.45
 #: a noise level below this share of the mean edge length is a clean mesh (the
 #: estimate reads 0.001-0.02 on clean spheres, tori and capsules, 0.13-0.25 under the
 #: benchmark's noise of 0.25 edge lengths): it gets ``bilateral``, which stops at once
@@ -198,9 +205,11 @@ def _choose(mesh):
             f"{stair}, rough beyond noise (noise level {sigma / el:.2f} edge lengths: "
             "steps or creases at the scale of the faces): the feature-keeping denoiser, "
             "bilateral, until the noise level"), {}
-    if HELD_BACK <= removed <= TOO_MUCH:
+    coarse = noise.coarseness(mesh.vertices, mesh.faces, mesh.edges_unique)[0]
+    if coarse >= COARSE or HELD_BACK <= removed <= TOO_MUCH:
         return "lowpass", "auto", (
-            f"{stair}, smooth (the cross-validated low-pass filter, degree "
+            f"{stair}, {'coarse' if coarse >= COARSE else 'smooth'} (the cross-validated "
+            f"low-pass filter, degree "
             f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
             f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt
     what = ("with creases (the cross-validated low-pass filter removes only "

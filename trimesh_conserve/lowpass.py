@@ -157,7 +157,7 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
     degree : int
     pass_band : float
     scores : dict
-      ``{(degree, pass_band): (gcv, tr H / m)}`` for every candidate.
+      ``{(degree, pass_band): (gcv, tr H / m, |r|^2 / m)}`` for every candidate.
     """
     P = np.asarray(positions, dtype=np.float64)
     mov = np.asarray(movable, dtype=bool)
@@ -198,6 +198,7 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
     scores = {}
     for row, key in enumerate(cands):
         dof = max(m - tr[row], 1e-12 * max(m, 1))
-        scores[key] = (float(m * (resid[row] @ resid[row]) / dof ** 2), float(tr[row] / max(m, 1)))
+        rss = float(resid[row] @ resid[row])
+        scores[key] = (m * rss / dof ** 2, float(tr[row] / max(m, 1)), rss / max(m, 1))
     best = min(scores, key=lambda key: scores[key][0])
     return best[0], best[1], scores
