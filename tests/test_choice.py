@@ -146,3 +146,46 @@ def test_options_of_the_edge_method_pick_it():
     assert tc.api.default_sweeps(s, None) == 10
     with pytest.raises(ValueError, match="no option"):
         tc.api.make_smoother(noisy, lamb=0.5)  # nobody's conserving option: still an error
+
+
+@pytest.mark.parametrize("make", [
+    lambda: trimesh.creation.torus(1.0, 0.4, major_sections=16, minor_sections=8),
+    lambda: trimesh.creation.icosphere(2),
+])
+def test_coarse_smooth_meshes_get_the_low_pass_near_taubins_best(make):
+    clean = make()
+    noisy = _noisy(clean)
+    s = tc.api.make_smoother(noisy)
+    assert s.method == "lowpass" and "coarse" in s.choice["reason"]
+    ours = _distance(s.run("auto").result(), clean)
+    taubin = []
+    for n in range(1, 51):
+        m = noisy.copy()
+        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
+        taubin.append(_distance(m, clean))
+    assert ours <= 1.10 * min(taubin)
+    assert abs(s.result().volume / noisy.volume - 1.0) < 1e-12 * len(s.history)
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda: _noisy(trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide()), "creases"),
+    (samples.noisy_box, "creases"),
+    (lambda: _noisy(samples.voxel_ball()), "rough beyond noise"),
+])
+def test_creases_and_noisy_steps_get_the_feature_keeping_denoiser(make, words):
+    mesh = make()
+    method, sweeps, reason = tc.choose_method(mesh)
+    assert (method, sweeps) == ("bilateral", "auto") and words in reason
+
+
+def test_the_picked_filter_is_what_the_smoother_runs():
+    noisy = samples.noisy_icosphere()
+    s = tc.api.make_smoother(noisy)
+    alone = tc.LowpassSmoother(noisy)
+    assert (s.degree, s.pass_band) == (alone.degree, alone.pass_band)
+    np.testing.assert_array_equal(s.targets(), alone.targets())
+    # a given filter wins over the one the choice found
+    given = tc.api.make_smoother(noisy, degree=8, pass_band=0.05)
+    assert given.method == "lowpass" and (given.degree, given.pass_band) == (8, 0.05)
+    # bilateral's own option picks bilateral
+    assert tc.api.make_smoother(noisy, sigma=0.3).method == "bilateral"
