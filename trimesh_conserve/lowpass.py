@@ -53,6 +53,8 @@ PROBE_VERTICES, PROBES = 20_000, (2, 16)
 #: on meshes of up to about this many vertices the trace is taken exactly (one unit
 #: vector per movable vertex; while vertices x movable <= its square)
 EXACT_TRACE = 1000
+#: degrees whose residual terms are added in one matrix product
+BLOCK = 32
 
 
 def sinc_coefficients(degree, pass_band):
@@ -176,24 +178,32 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
             [-1.0, 1.0], size=(len(P), int(np.clip(np.ceil(PROBE_VERTICES / m), *PROBES))))
         Z[~mov] = 0.0
     scale = 1.0 if exact else 1.0 / Z.shape[1]  # a sum, or a mean of estimates
-    N = np.asarray(normals, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)[mov]
+    # about the bounding-box centre, as the filter itself runs (the gain at frequency
+    # 0 is 1 only to about 1e-5: far from the origin that would read as residual)
+    P = P - 0.5 * (P.min(axis=0) + P.max(axis=0))
+    rows = np.flatnonzero(mov)
     # one recursion carries the positions and the probes together
     X0 = np.hstack([P, Z])
     X1 = S @ X0
     trace = np.empty(kmax + 1)
-    resid = np.zeros((len(cands), m))  # n . (x - H x) at the movable vertices
-    p_n = np.einsum("ij,ij->i", P[mov], N[mov])
+    resid = np.einsum("ij,ij->i", P[rows], N)[None, :].repeat(len(cands), axis=0)
+    block = np.empty((min(BLOCK, kmax + 1), m))  # n . T_k(S) x for a run of degrees k
+    start = 0
 
     def take(k, X):
+        nonlocal start
         trace[k] = np.einsum("ij,ij->", Z, X[:, 3:]) * scale
-        resid[:] -= np.outer(coef[:, k], np.einsum("ij,ij->i", X[mov, :3], N[mov]))
+        block[k - start] = np.einsum("ij,ij->i", X[rows, :3], N)
+        if k - start + 1 == len(block) or k == kmax:  # r -= sum_k c_k (n . T_k x)
+            resid[:] -= coef[:, start:k + 1] @ block[:k + 1 - start]
+            start = k + 1
 
     take(0, X0)
     take(1, X1)
     for k in range(2, kmax + 1):
         X0, X1 = X1, 2.0 * (S @ X1) - X0
         take(k, X1)
-    resid += p_n[None, :]
     tr = coef @ trace
     scores = {}
     for row, key in enumerate(cands):
