@@ -241,7 +241,7 @@ CLEAN_SHARED = ["fandisk.obj", "featuretype.STL", "torus.STL", "rabbit.obj", "qu
                 "voxel_ball.ply", "voxel_torus.ply", "two_bodies.ply"]
 
 
-@pytest.mark.parametrize("method", ["bilateral", "volume-edge", "tsur"])
+@pytest.mark.parametrize("method", ["bilateral", "volume-edge", "tsur", "lowpass"])
 @pytest.mark.parametrize("name", list(_clean_meshes()) + CLEAN_SHARED)
 def test_a_clean_mesh_never_gets_rougher(name, method):
     mesh = _clean_meshes()[name] if name in _clean_meshes() else load_shared(name)
