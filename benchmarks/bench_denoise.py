@@ -214,13 +214,13 @@ def main():
             p = best([k for k in results if k.startswith(PEERS)])  # the best peer
             rows.append({
                 "mesh": name, "noise": kind, "vertices": len(clean.vertices),
-                "best conserving": f"{c[2]:.3f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
+                "best conserving": f"{c[2]:.4f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
                 "bilateral": f"{b[2]:.3f} (N={b[1]})",
-                "default call": f"{a[0]:.3f} ({a[3]}, N={a[1]})",
-                "best peer": f"{p[2]:.3f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
-                "ratio": f"{c[2] / p[2]:.2f}",
-                "auto ratio": f"{a[0] / p[2]:.2f}",
-                "vs taubin": f"{a[0] / min(results['trimesh taubin'][0].values()):.2f}",
+                "default call": f"{a[0]:.4f} ({a[3]}, N={a[1]})",
+                "best peer": f"{p[2]:.4f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
+                "ratio": f"{c[2] / p[2]:.3f}",
+                "auto ratio": f"{a[0] / p[2]:.3f}",
+                "vs taubin": f"{a[0] / min(results['trimesh taubin'][0].values()):.3f}",
             })
             print(f"{name} / {kind}: " + ", ".join(
                 f"{k} {min(v[0].values()):.3f}" for k, v in results.items()), flush=True)
