@@ -174,3 +174,77 @@ def test_given_degree_and_pass_band_are_kept():
     # the same moves in the smoother's frame as in the mesh's
     np.testing.assert_allclose(s.targets() - s.geometry.positions,
                                _filtered(noisy, 20, 0.1) - noisy.vertices, atol=1e-12)
+
+
+def _tetrahedron():
+    return trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
+                           [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+
+
+@pytest.mark.parametrize("make", [_tetrahedron, trimesh.creation.box,
+                                  lambda: trimesh.creation.icosphere(0)])
+@pytest.mark.parametrize("options", [{"degree": 20, "pass_band": 0.1},
+                                     {"degree": 200, "pass_band": 0.01}, {}])
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_meshes_below_the_pass_band_neither_run_away_nor_drift(make, options, backend):
+    # every frequency of these shapes lies above the pass band: the targets collapse
+    # them; once the exact shift ran away (a tetrahedron went to 7e4 and lost 67 %)
+    if backend == "numba":
+        pytest.importorskip("numba")
+    mesh = make()
+    out = tc.LowpassSmoother(mesh, backend=backend, **options).run(20).to_trimesh()
+    assert np.isfinite(out.vertices).all()
+    assert np.ptp(out.vertices, axis=0).max() <= 1.1 * np.ptp(mesh.vertices, axis=0).max()
+    assert abs(out.volume / mesh.volume - 1.0) < 1e-12 * 20
+
+
+def test_a_filter_that_cannot_keep_the_shape_is_refused():
+    # the Newton search finds no offset: the gain at the pass band is not 1
+    with pytest.raises(ValueError, match="keeps the shape"):
+        lowpass.sinc_coefficients(2000, 1e-4)
+    with pytest.raises(ValueError, match="keeps the shape"):
+        tc.LowpassSmoother(trimesh.creation.icosphere(2), degree=2000, pass_band=1e-4)
+    # pass bands near 2 (the Newton search diverges there) and degree 1 (gain 0.14 at
+    # frequency 0) are outside the accepted ranges
+    for options in ({"degree": 3, "pass_band": 1.99}, {"degree": 1}, {"pass_band": 5e-324}):
+        with pytest.raises(ValueError):
+            tc.LowpassSmoother(trimesh.creation.icosphere(2), **options)
+    for degree, band in ((2, 0.1), (3, 1.0), (5, 0.5), (200, 0.01)):  # these keep it
+        c = lowpass.sinc_coefficients(degree, band)
+        assert abs(c.sum() - 1.0) < 0.01
+
+
+def test_one_filter_option_without_a_method_takes_the_low_pass():
+    clean = trimesh.creation.icosphere(3)  # clean: the choice alone says bilateral
+    assert tc.choose_method(clean)[0] == "bilateral"
+    s = tc.api.make_smoother(clean, degree=20)
+    assert s.method == "lowpass" and s.degree == 20 and "degree" in s.choice["reason"]
+    noisy = _noisy(trimesh.creation.icosphere(4))
+    alone = tc.LowpassSmoother(noisy, degree=5)
+    s = tc.api.make_smoother(noisy, degree=5)  # the pass band chosen for that degree
+    assert (s.degree, s.pass_band) == (5, alone.pass_band)
+
+
+def test_the_choice_welds_uv_seams_as_the_smoother_does():
+    clean = _torus()
+    noisy = _noisy(clean, 0.15)
+    c = noisy.triangles_center[:, 0] > noisy.centroid[0]  # split along a plane
+    F, V = noisy.faces.copy(), noisy.vertices.copy()
+    used = np.unique(F[c])
+    remap = np.arange(len(V))
+    remap[used] = np.arange(len(V), len(V) + len(used))
+    F[c] = remap[F[c]]
+    split = trimesh.Trimesh(np.vstack([V, V[used]]), F, process=False)
+    assert len(split.vertices) > len(noisy.vertices)
+    a, b = tc.api.make_smoother(split), tc.api.make_smoother(noisy)
+    assert a.method == b.method == "lowpass"
+    assert (a.degree, a.pass_band) == (b.degree, b.pass_band)
+
+
+def test_a_clean_cylinder_keeps_its_rims():
+    mesh = trimesh.creation.cylinder(0.5, 1.0)
+    s = tc.api.make_smoother(mesh)
+    assert s.method == "bilateral"
+    out = s.run(tc.api.default_sweeps(s, None)).result()
+    assert np.linalg.norm(out.vertices - mesh.vertices, axis=1).max() < 0.05 * (
+        mesh.edges_unique_length.mean())

@@ -41,16 +41,16 @@ def make_smoother(obj, method=None, **options):
             method, sweeps, reason, found = _choose(obj)
             given = {k for k, v in options.items() if v is not None}
             other = sorted(given - set(smoother_class(method, "surface").options))
-            takes = [m for m in ("bilateral", "volume-edge")
+            takes = [m for m in ("lowpass", "bilateral", "volume-edge")
                      if other and not given - set(smoother_class(m, "surface").options)]
             if takes:
                 # options of another method (bilateral's sigma, volume-edge's
                 # feature_angle): it is what was meant
                 method = takes[0]
-                sweeps = "auto" if method == "bilateral" else 10
+                sweeps = 10 if method == "volume-edge" else "auto"
                 reason = (f"{method}, {sweeps} sweeps: the options given "
                           f"({', '.join(other)}) are {method}'s")
-            elif not other:  # the filter the choice found, unless given
+            elif not given & set(found):  # the filter the choice found, unless one is given
                 options = {**found, **{k: v for k, v in options.items() if v is not None}}
             choice = {"method": method, "sweeps": sweeps, "reason": reason}
         else:
@@ -83,9 +83,10 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
     method : str, optional
       One of :data:`METHODS`. Without it a mesh gets what :func:`choose_method`
       picks from the mesh itself: ``"volume-edge"`` for voxel and label staircases,
-      the denoiser ``"bilateral"`` with ``sweeps="auto"`` for everything else (a
-      clean mesh then stays nearly as it is); a path gets ``"area-edge"``, a region
-      mesh ``"volume-edge"``.
+      the denoiser ``"lowpass"`` with ``sweeps="auto"`` for smooth noisy surfaces,
+      ``"bilateral"`` with ``sweeps="auto"`` for the rest (creases; a clean mesh
+      then stays nearly as it is); a path gets ``"area-edge"``, a region mesh
+      ``"volume-edge"``.
     sweeps : int or "auto", optional
       Number of sweeps (every local operation once per sweep); ``"auto"`` (meshes,
       volume-conserving methods) sweeps until the surface has moved by the noise

@@ -30,7 +30,8 @@ import numpy as np
 from . import lowpass, noise
 
 __all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
-           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE"]
+           "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
+           "MIN_VERTICES"]
 
 #: the low-pass filter cross-validation picks removes less than this share of the
 #: noise level: something in the shape (creases) holds it back, and the mesh gets
@@ -50,6 +51,13 @@ ROUGH = 0.35
 #: CAD meshes) turns at the vertex scale because of its shape, which the noise level
 #: counts as noise: the share is no sign of creases there, and it gets ``lowpass``
 COARSE = 0.45
+#: ... when its filter removes between ``HELD_BACK`` / 2 and this share of the noise
+#: level (0.50-1.12 on those meshes; a clean cylinder, whose rims are all there is to
+#: remove, reads 1.34; a noisy one 0.05-0.08)
+COARSE_SHARE = 1.2
+#: the fewest movable vertices that ``lowpass`` is picked for: on fewer the shape
+#: itself lies above any pass band (a box, a tetrahedron)
+MIN_VERTICES = 50
 #: a noise level below this share of the mean edge length is a clean mesh (the
 #: estimate reads 0.001-0.02 on clean spheres, tori and capsules, 0.13-0.25 under the
 #: benchmark's noise of 0.25 edge lengths): it gets ``bilateral``, which stops at once
@@ -129,11 +137,13 @@ def lowpass_share(mesh):
       over :func:`trimesh_conserve.noise_level` (inf for a clean mesh, whose noise
       level is 0).
     filter : dict
-      ``degree`` and ``pass_band`` picked by cross-validation (empty when nothing
-      can move).
+      ``degree`` and ``pass_band`` picked by cross-validation, and the number of
+      ``movable`` vertices (empty when nothing can move).
     sigma : float
       The noise level.
     """
+    mesh = mesh.copy()
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)  # UV seams: as the smoothers weld
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
     movable = np.ones(len(P), dtype=bool)
@@ -149,7 +159,7 @@ def lowpass_share(mesh):
     r = np.einsum("ij,ij->i", moved[movable], normals[movable])
     sigma = noise.noise_level(P, faces, edges, movable)
     share = float(np.sqrt(np.mean(r * r)) / sigma) if sigma > 0.0 else float("inf")
-    return share, {"degree": degree, "pass_band": band}, sigma
+    return share, {"degree": degree, "pass_band": band, "movable": int(movable.sum())}, sigma
 
 
 def choose_method(mesh):
@@ -170,11 +180,12 @@ def choose_method(mesh):
     Examples
     --------
     >>> import trimesh_conserve as tc
-    >>> tc.choose_method(tc.samples.voxel_ball())[0]
+    >>> from trimesh_conserve import samples
+    >>> tc.choose_method(samples.voxel_ball())[0]
     'volume-edge'
-    >>> tc.choose_method(tc.samples.noisy_icosphere())[:2]
+    >>> tc.choose_method(samples.noisy_icosphere())[:2]
     ('lowpass', 'auto')
-    >>> tc.choose_method(tc.samples.noisy_box())[:2]
+    >>> tc.choose_method(samples.noisy_box())[:2]
     ('bilateral', 'auto')
     """
     return _choose(mesh)[:3]
@@ -205,10 +216,13 @@ def _choose(mesh):
             f"{stair}, rough beyond noise (noise level {sigma / el:.2f} edge lengths: "
             "steps or creases at the scale of the faces): the feature-keeping denoiser, "
             "bilateral, until the noise level"), {}
-    coarse = noise.coarseness(mesh.vertices, mesh.faces, mesh.edges_unique)[0]
-    if coarse >= COARSE or HELD_BACK <= removed <= TOO_MUCH:
+    coarse = noise.coarseness(mesh.vertices, mesh.faces, mesh.edges_unique)[0] >= COARSE
+    if filt and filt["movable"] >= MIN_VERTICES and (
+            (coarse and 0.5 * HELD_BACK <= removed <= COARSE_SHARE)
+            or HELD_BACK <= removed <= TOO_MUCH):
+        filt = {k: filt[k] for k in ("degree", "pass_band")}
         return "lowpass", "auto", (
-            f"{stair}, {'coarse' if coarse >= COARSE else 'smooth'} (the cross-validated "
+            f"{stair}, {'coarse' if coarse else 'smooth'} (the cross-validated "
             f"low-pass filter, degree "
             f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
             f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt

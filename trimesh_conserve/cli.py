@@ -39,8 +39,9 @@ __all__ = ["main"]
 def _add_smoothing_options(p):
     p.add_argument("--method", choices=methods(), default=None,
                    help="smoothing method (default: picked from a mesh, volume-edge for "
-                        "voxel staircases and bilateral with --sweeps auto for the rest; "
-                        "area-edge for 2-D drawings, volume-edge for label images)")
+                        "voxel staircases, lowpass for smooth noisy surfaces and bilateral "
+                        "for the rest, both with --sweeps auto; area-edge for 2-D "
+                        "drawings, volume-edge for label images)")
     p.add_argument("--sweeps", type=_sweeps_arg, default=None,
                    help="number of sweeps (default 10, or 'auto' with the picked "
                         "denoiser), or 'auto': until the surface has moved by the noise "
@@ -56,7 +57,7 @@ def _add_smoothing_options(p):
                    help="bilateral: range of the normal weights (default: 0.25, about 15 "
                         "degrees, up to 0.8 on coarse low-poly meshes); larger smooths "
                         "more and keeps fewer creases")
-    p.add_argument("--degree", type=int, default=None,
+    p.add_argument("--degree", type=_whole_or_auto, default=None,
                    help="lowpass: degree of the windowed-sinc filter (default: chosen with "
                         "the pass band by cross-validation)")
     p.add_argument("--pass-band", type=float, default=None, metavar="K",
@@ -88,15 +89,17 @@ def _add_smoothing_options(p):
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
-def _sweeps_arg(text):
-    if text == "auto":
-        return text
+def _whole_or_auto(text):
     try:
-        value = int(text)
+        return text if text == "auto" else int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected a whole number or 'auto', got {text!r}") from None
-    if value < 0:
+
+
+def _sweeps_arg(text):
+    value = _whole_or_auto(text)
+    if value != "auto" and value < 0:
         raise argparse.ArgumentTypeError("--sweeps must be >= 0")
     return value
 

@@ -44,6 +44,9 @@ __all__ = ["sinc_coefficients", "smoothing_operator", "sinc_filter", "choose_fil
 #: candidate degrees (sparse products per filter) and pass bands of the choice
 DEGREES = (5, 8, 13, 20, 30, 50, 100, 200)
 PASS_BANDS = (0.01, 0.03, 0.05, 0.1)
+#: the pass bands accepted: below, the filter needs more degrees than ``MAX_DEGREE``
+#: to keep the shape; above, it hardly smooths
+MIN_PASS_BAND, MAX_PASS_BAND = 1e-4, 1.0
 #: the gain at the pass band is 1 to this (as in VTK; a tighter offset is not a
 #: better filter: at 1e-12 the distances to the truth in the benchmark grow by 10 %)
 NEWTON_TOL = 1e-3
@@ -64,19 +67,26 @@ def sinc_coefficients(degree, pass_band):
     Parameters
     ----------
     degree : int
-      At least 1.
-    pass_band : float in (0, 2)
+      At least 2.
+    pass_band : float in [1e-4, 1]
       Frequency ``k`` of ``I - W`` up to which the gain is about 1.
 
     Returns
     -------
     c : (degree + 1,) float
+
+    Raises
+    ------
+    ValueError
+      When the Newton search finds no offset (the filter would not keep the shape).
     """
     degree = int(degree)
-    if degree < 1:
-        raise ValueError(f"the filter degree must be at least 1, got {degree}")
-    if not 0.0 < float(pass_band) < 2.0:
-        raise ValueError(f"the pass band must be in (0, 2), got {pass_band!r}")
+    if degree < 2:
+        raise ValueError(f"the filter degree must be at least 2, got {degree} (of degree 1 "
+                         "the filter's gain at frequency 0 is 0.14: it shrinks the mesh)")
+    if not MIN_PASS_BAND <= float(pass_band) <= MAX_PASS_BAND:
+        raise ValueError(f"the pass band must be in [{MIN_PASS_BAND:g}, {MAX_PASS_BAND:g}], "
+                         f"got {pass_band!r} (0.01 to 0.1 are usual; VTK's default is 0.1)")
     i = np.arange(degree + 1, dtype=np.float64)
     a = i * np.pi / (degree + 1)
     w = 0.355768 + 0.487396 * np.cos(a) + 0.144232 * np.cos(2 * a) + 0.012604 * np.cos(3 * a)
@@ -89,7 +99,7 @@ def sinc_coefficients(degree, pass_band):
         c[0] = w[0] * t / np.pi
         c[1:] = 2.0 * w[1:] * np.sin(i[1:] * t) / (i[1:] * np.pi)
         gain = c @ at_band - 1.0
-        if degree == 1 or abs(gain) < NEWTON_TOL:
+        if abs(gain) < NEWTON_TOL:
             break
         # the step divides by the slope of the filter in x = 1 - k/2 (the Chebyshev
         # series of its derivative), not by its derivative in the offset: this is
@@ -101,6 +111,11 @@ def sinc_coefficients(degree, pass_band):
         for k in range(degree - 3, -1, -1):
             slope[k] = slope[k + 2] + 2.0 * (k + 1) * c[k + 1]
         offset -= gain / (slope @ at_band)
+    if not (np.isfinite(c).all() and abs(gain) < NEWTON_TOL and abs(c.sum() - 1.0) < 0.01):
+        raise ValueError(
+            f"no windowed-sinc filter of degree {degree} keeps the shape at pass band "
+            f"{pass_band:g} (gain {gain + 1.0:.3g} at the pass band, {c.sum():.3g} at 0): "
+            "take another degree, or a pass band of 0.01 to 0.1")
     return c
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import _area_and_ring, _cross, _node_allowed, _pair_allowed
-from .tolerances import TINY
+from .tolerances import SHIFT_TRUST, TINY
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
@@ -376,7 +376,9 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
     of ``sweep_volume_edge`` with ``d_i = relax (T_i - X_i)`` in place of the joint
     Laplacian moves. The common shift ``h u`` removes what the pair would change of
     the volume (the pair's mean move along its area vector) and keeps the rest, so
-    any target field (a better filter's output) is followed exactly conserving.
+    any target field (a better filter's output) is followed exactly conserving. An
+    operation whose shift is longer than ``SHIFT_TRUST`` times its longer move is
+    skipped (the pair's area vectors cancel; the shift would run away).
     """
     for bt in range(len(offsets) - 1):
         lo = offsets[bt]
@@ -395,7 +397,9 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             d2z = relax * (T[j, 2] - P[j, 2])
             ok, h, ux, uy, uz = _common_shift(P, wings[e, 0], wings[e, 1], a1x, a1y, a1z,
                                               a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
-            if not ok:
+            reach = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                        np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+            if not ok or abs(h) > SHIFT_TRUST * reach:  # a runaway shift: skipped
                 continue
             _apply_pair(P, G, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
                         d2y + h * uy, d2z + h * uz, guard, vf_off, vf_next, vf_prev, vf_ref,

@@ -11,7 +11,7 @@ import numpy as np
 
 from ._batch import CHUNK, batches as _batches, dot as _dot, gather as _gather
 from .guard_numpy import _area_and_ring, _faces_flip
-from .tolerances import TINY
+from .tolerances import SHIFT_TRUST, TINY
 
 __all__ = ["sweep_volume_node", "sweep_volume_edge", "sweep_tsur_edge", "sweep_target_edge",
            "signed_volume", "mean_edge_length", "mean_dihedral"]
@@ -163,7 +163,11 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
     def propose(i, j, Es):
         A1 = _area_and_ring(P, i, vf_off, vf_next, vf_prev)[0]
         A2 = _area_and_ring(P, j, vf_off, vf_next, vf_prev)[0]
-        return _exact_pair(P, wings[Es], A1, A2, relax * (T[i] - P[i]), relax * (T[j] - P[j]))
+        d1, d2 = relax * (T[i] - P[i]), relax * (T[j] - P[j])
+        ok, m1, m2 = _exact_pair(P, wings[Es], A1, A2, d1, d2)
+        shift = np.sqrt(_dot(m1 - d1, m1 - d1))  # |h|: the shift is a unit vector's h
+        reach = np.maximum(np.sqrt(_dot(d1, d1)), np.sqrt(_dot(d2, d2)))
+        return ok & (shift <= SHIFT_TRUST * reach), m1, m2
 
     _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, guard, moved,
                  rejected, propose)

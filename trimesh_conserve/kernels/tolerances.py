@@ -6,7 +6,8 @@ cached kernels: :func:`trimesh_conserve.kernels._refresh_compiled_cache` digests
 this file too).
 """
 
-__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL", "ROUNDOFF"]
+__all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL", "ROUNDOFF",
+           "SHIFT_TRUST"]
 
 #: relative size below which a length, an area vector or a denominator is taken as
 #: zero (an operation is skipped, a face counts as collapsed)
@@ -26,3 +27,10 @@ ROUNDOFF = 1e-15
 #: labels around one vertex or edge that the compiled region kernels hold (a voxel
 #: corner has at most 8)
 KMAX = 24
+#: a pair move toward given targets is skipped when its volume-keeping shift is longer
+#: than this many times the longer of its two moves: the pair's area vectors (nearly)
+#: cancel, as on a mesh that the targets collapse (a tetrahedron under a low-pass
+#: filter), and the exact shift would run away. Where the area vectors agree the
+#: shift is at most the mean move along them, and at a right-angle crease sqrt(2)
+#: times the longer move
+SHIFT_TRUST = 2.0

@@ -54,8 +54,8 @@ def _check_degree(degree):
     if isinstance(degree, str) and degree == "auto":
         return degree
     if isinstance(degree, bool) or not isinstance(degree, numbers.Integral) or not (
-            1 <= degree <= MAX_DEGREE):
-        raise ValueError(f"`degree` must be a whole number in [1, {MAX_DEGREE}] or \"auto\" "
+            2 <= degree <= MAX_DEGREE):
+        raise ValueError(f"`degree` must be a whole number in [2, {MAX_DEGREE}] or \"auto\" "
                          f"(the filter's number of sparse products; VTK calls it iterations, "
                          f"default 20), got {degree!r}")
     return int(degree)
@@ -65,8 +65,10 @@ def _check_pass_band(pass_band):
     if isinstance(pass_band, str) and pass_band == "auto":
         return pass_band
     ok = isinstance(pass_band, numbers.Real) and not isinstance(pass_band, bool)
-    if not ok or not (0.0 < float(pass_band) < 2.0):
-        raise ValueError(f"`pass_band` must be a number in (0, 2) or \"auto\" (the frequency "
+    lo, hi = lowpass.MIN_PASS_BAND, lowpass.MAX_PASS_BAND
+    if not ok or not (lo <= float(pass_band) <= hi):
+        raise ValueError(f"`pass_band` must be a number in [{lo:g}, {hi:g}] or \"auto\" (the "
+                         f"frequency "
                          f"up to which the filter keeps the shape; VTK's default is 0.1, "
                          f"smaller smooths more), got {pass_band!r}")
     return float(pass_band)
@@ -93,7 +95,7 @@ class LowpassSmoother(_VolumeSmoother):
     degree : int or "auto"
       Degree of the filter (its sparse products); with ``"auto"`` chosen with the
       pass band. The value taken is ``smoother.degree``.
-    pass_band : float in (0, 2) or "auto"
+    pass_band : float in [1e-4, 1] or "auto"
       Frequency of the umbrella operator up to which the shape is kept (VTK's
       ``PassBand``); with ``"auto"`` chosen. The value taken is ``smoother.pass_band``.
     fixed : (k,) int or (N,) bool, optional
@@ -157,8 +159,24 @@ class LowpassSmoother(_VolumeSmoother):
         return self._targets
 
     def _sweep(self):
-        return self._run_edge(self._edges, self.kernels.sweep_target_edge,
-                              targets=self._targets)
+        """
+        The pair moves toward the targets. A sweep that leaves the vertices farther
+        from their targets (root mean square) than before is undone, exactly, and
+        ends the run (``converged``): the following only approaches a target it can
+        reach; on a mesh whose shape lies above the pass band (a box under a filter
+        of degree 20) the targets collapse it, and following them would not end.
+        """
+        g = self.geometry
+        mov = g.movable
+        before = _rms(g.positions[mov] - self._targets[mov])
+        saved = g.positions.copy()
+        max_move, rejected = self._run_edge(self._edges, self.kernels.sweep_target_edge,
+                                            targets=self._targets)
+        if _rms(g.positions[mov] - self._targets[mov]) > before * (1.0 + 1e-9):
+            g.positions[...] = saved
+            self.converged = True
+            return 0.0, rejected
+        return max_move, rejected
 
     def _auto_done(self, entry, target):
         """``sweeps="auto"``: the following has settled on the targets (``AUTO_SETTLE``)."""
