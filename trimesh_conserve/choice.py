@@ -194,10 +194,11 @@ def choose_method(mesh):
 def _choose(mesh):
     """:func:`choose_method`, and the options found on the way (the low-pass filter)."""
     faces, n = np.asarray(mesh.faces), len(mesh.vertices)
-    if (faces.size and (faces.min() < 0 or faces.max() >= n)) or not np.isfinite(
+    if not faces.size or faces.min() < 0 or faces.max() >= n or not np.isfinite(
             np.asarray(mesh.vertices, dtype=np.float64)).all():
         # not a mesh yet: the smoother's own checks say what is wrong with it
-        return "volume-edge", 10, "not a valid mesh (faces index missing vertices, or NaN)", {}
+        return "volume-edge", 10, ("not a valid mesh (no faces, faces index missing "
+                                   "vertices, or NaN)"), {}
     share, steps = staircase_fraction(mesh)
     if share >= STAIR_AREA and steps >= STAIR_EDGES:
         return "volume-edge", 10, (
