@@ -9,7 +9,10 @@ lengths: the mean of (smoothed vertices -> clean surface) and (clean vertices ->
 smoothed surface); the second term keeps a filter that collapses thin parts from
 looking good. Every method gets its best sweep (iteration) count from
 {1, 2, 3, 5, 8, 13, 20, 30, 50}. Prints the table and writes a PNG of error against
-sweeps per mesh. Every conserving method runs at its default options. "default
+sweeps per mesh. Every conserving method runs at its default options (``lowpass``:
+the filter chosen by cross-validation, N its following sweeps); "lowpass (degree
+N)" is also searched as the VTK peer is, its degree N over the same counts and its
+pass band over the peer's, followed until it settles. "default
 call" is ``tc.smooth(noisy)`` with no knob (the method picked from the mesh, its
 sweeps by the noise level), and "auto ratio" is that result over the best peer's
 ("vs taubin": over trimesh's Taubin at its best N).
@@ -33,6 +36,8 @@ import trimesh_conserve as tc
 COUNTS = (1, 2, 3, 5, 8, 13, 20, 30, 50)
 CONSERVING = ("volume-node", "volume-edge", "tsur", "bilateral", "lowpass")
 PEERS = ("trimesh", "open3d", "vtk")
+#: lowpass searched as the VTK peer is: degree N and pass band (the filter given)
+LOWPASS_N = "lowpass (degree N)"
 #: pass bands of VTK's windowed sinc filter (its own default is 0.1)
 PASS_BANDS = (0.01, 0.05, 0.1)
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared",
@@ -92,6 +97,24 @@ def ours(noisy, method, clean, el):
         done = n
         out[n] = distance(s.to_trimesh(), clean, el)
         drift[n] = s.history[-1]["drift"]
+    return out, drift
+
+
+def lowpass_filters(noisy, clean, el):
+    """``lowpass`` on VTK's terms: its degree N in the counts and every pass band of the
+    peer, followed until it settles (``sweeps="auto"``); the best band per N."""
+    out, drift = {}, {}
+    for n in COUNTS:
+        if n < 2:  # degree 1 does not keep the shape
+            continue
+        best = None
+        for band in PASS_BANDS:
+            s = tc.LowpassSmoother(noisy, degree=n, pass_band=band, non_manifold="pin")
+            s.run("auto")
+            d = distance(s.to_trimesh(), clean, el)
+            if best is None or d < best[0]:
+                best = (d, s.history[-1]["drift"] if s.history else 0.0)
+        out[n], drift[n] = best
     return out, drift
 
 
@@ -192,6 +215,7 @@ def main():
             results = {}
             for method in CONSERVING:
                 results[method] = ours(noisy, method, clean, el)
+            results[LOWPASS_N] = lowpass_filters(noisy, clean, el)
             a = default_call(noisy, clean, el)
             for f in ("laplacian", "taubin", "humphrey"):
                 results["trimesh " + f] = trimesh_filter(noisy, f, clean, el)
@@ -209,7 +233,7 @@ def main():
                 n = min(results[k][0], key=results[k][0].get)
                 return k, n, results[k][0][n], results[k][1][n]
 
-            c = best(list(CONSERVING))
+            c = best(list(CONSERVING) + [LOWPASS_N])
             b = best(["bilateral"])
             p = best([k for k in results if k.startswith(PEERS)])  # the best peer
             rows.append({
@@ -239,7 +263,7 @@ def main():
         fig, axes = plt.subplots(rows_n, cols, figsize=(11, 3.2 * rows_n), squeeze=False)
         for ax, key in zip(axes.ravel(), keys):
             for method, values in curves[key].items():
-                style = "-" if method in CONSERVING else "--"
+                style = "-" if method in CONSERVING + (LOWPASS_N,) else "--"
                 ax.plot(list(values), list(values.values()), style, marker=".", label=method)
             ax.set_xscale("log")
             ax.set_title(f"{key[0]}, noise {key[1]}")

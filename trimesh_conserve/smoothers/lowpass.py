@@ -39,13 +39,17 @@ from .. import lowpass, noise
 from ..registry import serves
 from .volume import _VolumeSmoother
 
-__all__ = ["LowpassSmoother", "AUTO_SETTLE", "MAX_DEGREE"]
+__all__ = ["LowpassSmoother", "AUTO_SETTLE", "AWAY", "MAX_DEGREE"]
 
 #: ``sweeps="auto"`` stops when a sweep moved the vertices (root mean square) by less
 #: than this share of their initial distance to the targets: the following has
 #: settled (on a noisy torus the distance to the truth is then within 2 % of where
 #: 50 sweeps bring it)
 AUTO_SETTLE = 5e-4
+#: a sweep that leaves the vertices this share farther from their targets than before
+#: is undone and ends the run: the targets cannot be reached (near creases the
+#: distance can grow a little while the surface still improves)
+AWAY = 0.05
 #: the largest filter degree accepted (sparse products per filter)
 MAX_DEGREE = 2000
 
@@ -161,10 +165,11 @@ class LowpassSmoother(_VolumeSmoother):
     def _sweep(self):
         """
         The pair moves toward the targets. A sweep that leaves the vertices farther
-        from their targets (root mean square) than before is undone, exactly, and
-        ends the run (``converged``): the following only approaches a target it can
-        reach; on a mesh whose shape lies above the pass band (a box under a filter
-        of degree 20) the targets collapse it, and following them would not end.
+        from their targets (root mean square) by more than ``AWAY`` is undone,
+        exactly, and ends the run (``converged``): the following only approaches a
+        target it can reach; on a mesh whose shape lies above the pass band (a box
+        under a filter of degree 20) the targets collapse it, and following them
+        would not end.
         """
         g = self.geometry
         mov = g.movable
@@ -172,7 +177,7 @@ class LowpassSmoother(_VolumeSmoother):
         saved = g.positions.copy()
         max_move, rejected = self._run_edge(self._edges, self.kernels.sweep_target_edge,
                                             targets=self._targets)
-        if _rms(g.positions[mov] - self._targets[mov]) > before * (1.0 + 1e-9):
+        if _rms(g.positions[mov] - self._targets[mov]) > before * (1.0 + AWAY):
             g.positions[...] = saved
             self.converged = True
             return 0.0, rejected
