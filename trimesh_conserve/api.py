@@ -9,7 +9,7 @@ import inspect
 import trimesh
 from trimesh.path import Path2D
 
-from .choice import _choose, choose_method
+from .choice import choose_with_filter
 from .geometry import input_kind
 from .regions.plane import RegionPathAdapter
 from .registry import check_method, default_method, smoother_class
@@ -38,7 +38,7 @@ def make_smoother(obj, method=None, **options):
     choice = None
     if method is None:
         if kind is None and input_kind(obj) == "surface":
-            method, sweeps, reason, found = _choose(obj)
+            method, sweeps, reason, found = choose_with_filter(obj)
             given = {k for k, v in options.items() if v is not None}
             other = sorted(given - set(smoother_class(method, "surface").options))
             takes = [m for m in ("lowpass", "bilateral", "volume-edge")

@@ -29,7 +29,7 @@ import numpy as np
 
 from . import lowpass, noise
 
-__all__ = ["choose_method", "staircase_fraction", "lowpass_share", "STAIR_AREA",
+__all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share", "STAIR_AREA",
            "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
            "MIN_VERTICES"]
 
@@ -188,11 +188,16 @@ def choose_method(mesh):
     >>> tc.choose_method(samples.noisy_box())[:2]
     ('bilateral', 'auto')
     """
-    return _choose(mesh)[:3]
+    return choose_with_filter(mesh)[:3]
 
 
-def _choose(mesh):
-    """:func:`choose_method`, and the options found on the way (the low-pass filter)."""
+def choose_with_filter(mesh):
+    """
+    :func:`choose_method`, and the options found on the way: ``(method, sweeps,
+    reason, options)``, with ``options`` the low-pass filter (``degree``,
+    ``pass_band``) when ``lowpass`` is picked, so that the smoother need not choose it
+    again.
+    """
     faces, n = np.asarray(mesh.faces), len(mesh.vertices)
     if not faces.size or faces.min() < 0 or faces.max() >= n or not np.isfinite(
             np.asarray(mesh.vertices, dtype=np.float64)).all():

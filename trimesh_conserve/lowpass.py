@@ -95,7 +95,7 @@ def sinc_coefficients(degree, pass_band):
     offset = 0.0
     for _ in range(500):
         t = theta + offset
-        c = np.empty(degree + 1)
+        c = np.zeros(degree + 1)
         c[0] = w[0] * t / np.pi
         c[1:] = 2.0 * w[1:] * np.sin(i[1:] * t) / (i[1:] * np.pi)
         gain = c @ at_band - 1.0
@@ -201,9 +201,9 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
     # one recursion carries the positions and the probes together
     X0 = np.hstack([P, Z])
     X1 = S @ X0
-    trace = np.empty(kmax + 1)
+    trace = np.zeros(kmax + 1)
     resid = np.einsum("ij,ij->i", P[rows], N)[None, :].repeat(len(cands), axis=0)
-    block = np.empty((min(BLOCK, kmax + 1), m))  # n . T_k(S) x for a run of degrees k
+    block = np.zeros((min(BLOCK, kmax + 1), m))  # n . T_k(S) x for a run of degrees k
     start = 0
 
     def take(k, X):
