@@ -29,7 +29,8 @@ import numpy as np
 
 from . import lowpass, noise
 
-__all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share", "STAIR_AREA",
+__all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share",
+           "STAIR_AREA",
            "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
            "MIN_VERTICES"]
 
