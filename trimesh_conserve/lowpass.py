@@ -1,7 +1,7 @@
 """
 Windowed-sinc low-pass filtering of a mesh's vertex positions (Taubin, Zhang and
-Golub 1996), with its degree and pass band chosen by generalized cross-validation
-(Craven and Wahba 1979). These are the targets of ``method="lowpass"``, which
+Golub 1996 [1]_), with its degree and pass band chosen by generalized cross-validation
+(Craven and Wahba 1979 [2]_). These are the targets of ``method="lowpass"``, which
 follows them exactly.
 
 **The filter.** With ``W`` the ring average (umbrella) operator over the edges and
@@ -20,7 +20,7 @@ applies: among the candidate degrees and pass bands, take the one that minimises
 ``GCV = m |r|^2 / (m - tr H)^2``, with ``r`` the part of ``x - H x`` along the input
 normals at the ``m`` movable vertices (the tangential part of the move is not
 noise removed). ``tr H = sum_i c_i tr T_i(S)`` comes from one Chebyshev recursion
-on a few random sign vectors (Hutchinson's estimator), for every candidate at once;
+on a few random sign vectors (Hutchinson's estimator [3]_), for every candidate at once;
 so does ``r``, since ``n . T_i(S) x`` is one vector per degree. The whole choice
 costs about two filters of the largest degree.
 
