@@ -83,3 +83,28 @@ def sheet_reference(vertices, faces, regions):
     ref = np.zeros_like(A)
     np.add.at(ref, f, ring[group] * turn[f, None])
     return ref
+
+
+def noisy_copy(mesh, amount=0.25, seed=0):
+    """Noise of ``amount`` mean edge lengths along the vertex normals (seeded)."""
+    rng = np.random.default_rng(seed)
+    el = mesh.edges_unique_length.mean()
+    d = mesh.vertex_normals * rng.normal(0.0, amount * el, (len(mesh.vertices), 1))
+    return trimesh.Trimesh(mesh.vertices + d, mesh.faces, process=False)
+
+
+def surface_distance(a, clean):
+    """Symmetric mean surface distance, in mean edge lengths of the clean mesh."""
+    _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
+    _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
+    return 0.5 * (d1.mean() + d2.mean()) / clean.edges_unique_length.mean()
+
+
+def taubin_best(noisy, clean, counts=range(1, 51)):
+    """trimesh's Taubin filter at its best iteration count: the distance it reaches."""
+    best = np.inf
+    for n in counts:
+        m = noisy.copy()
+        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
+        best = min(best, surface_distance(m, clean))
+    return best

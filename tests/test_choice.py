@@ -9,20 +9,7 @@ from trimesh_conserve import samples
 from trimesh_conserve.choice import staircase_fraction
 from trimesh_conserve.smoothers.bilateral import SIGMA_COARSE, SIGMA_FINE
 
-
-def _noisy(mesh, amount=0.25, seed=0):
-    """Noise of ``amount`` mean edge lengths along the vertex normals."""
-    rng = np.random.default_rng(seed)
-    el = mesh.edges_unique_length.mean()
-    d = mesh.vertex_normals * rng.normal(0.0, amount * el, (len(mesh.vertices), 1))
-    return trimesh.Trimesh(mesh.vertices + d, mesh.faces, process=False)
-
-
-def _distance(a, clean):
-    """Symmetric mean surface distance, in mean edge lengths of the clean mesh."""
-    _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
-    _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
-    return 0.5 * (d1.mean() + d2.mean()) / clean.edges_unique_length.mean()
+from _helpers import noisy_copy, surface_distance, taubin_best
 
 
 def _rotated(mesh, seed=1):
@@ -117,8 +104,8 @@ def test_staircase_fraction_tells_steps_from_a_box():
 
 
 def test_auto_sigma_widens_on_coarse_meshes_only():
-    coarse = _noisy(trimesh.creation.capsule(1.0, 0.5, count=[8, 8]))
-    fine = _noisy(trimesh.creation.icosphere(4))
+    coarse = noisy_copy(trimesh.creation.capsule(1.0, 0.5, count=[8, 8]))
+    fine = noisy_copy(trimesh.creation.icosphere(4))
     assert tc.BilateralSmoother(coarse).sigma > 0.6
     assert tc.BilateralSmoother(fine).sigma == SIGMA_FINE
     assert SIGMA_FINE < tc.BilateralSmoother(coarse).sigma <= SIGMA_COARSE
@@ -129,14 +116,10 @@ def test_auto_sigma_widens_on_coarse_meshes_only():
 
 def test_coarse_noisy_mesh_default_call_near_taubins_best():
     clean = trimesh.creation.capsule(1.0, 0.5, count=[8, 8])  # 66 vertices
-    noisy = _noisy(clean)
-    ours = _distance(tc.smooth(noisy), clean)
-    taubin = []
-    for n in range(1, 51):
-        m = noisy.copy()
-        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
-        taubin.append(_distance(m, clean))
-    assert ours <= 1.10 * min(taubin)
+    noisy = noisy_copy(clean)
+    ours = surface_distance(tc.smooth(noisy), clean)
+    taubin = taubin_best(noisy, clean)
+    assert ours <= 1.10 * taubin
 
 
 def test_options_of_the_edge_method_pick_it():
@@ -154,23 +137,19 @@ def test_options_of_the_edge_method_pick_it():
 ])
 def test_coarse_smooth_meshes_get_the_low_pass_near_taubins_best(make):
     clean = make()
-    noisy = _noisy(clean)
+    noisy = noisy_copy(clean)
     s = tc.api.make_smoother(noisy)
     assert s.method == "lowpass" and "coarse" in s.choice["reason"]
-    ours = _distance(s.run("auto").result(), clean)
-    taubin = []
-    for n in range(1, 51):
-        m = noisy.copy()
-        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
-        taubin.append(_distance(m, clean))
-    assert ours <= 1.10 * min(taubin)
+    ours = surface_distance(s.run("auto").result(), clean)
+    taubin = taubin_best(noisy, clean)
+    assert ours <= 1.10 * taubin
     assert abs(s.result().volume / noisy.volume - 1.0) < 1e-12 * len(s.history)
 
 
 @pytest.mark.parametrize("make, words", [
-    (lambda: _noisy(trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide()), "creases"),
+    (lambda: noisy_copy(trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide()), "creases"),
     (samples.noisy_box, "creases"),
-    (lambda: _noisy(samples.voxel_ball()), "rough beyond noise"),
+    (lambda: noisy_copy(samples.voxel_ball()), "rough beyond noise"),
 ])
 def test_creases_and_noisy_steps_get_the_feature_keeping_denoiser(make, words):
     mesh = make()

@@ -7,20 +7,7 @@ import trimesh
 import trimesh_conserve as tc
 from trimesh_conserve import lowpass, noise
 
-from _helpers import needs_numba
-
-
-def _noisy(mesh, amount=0.25, seed=0):
-    rng = np.random.default_rng(seed)
-    el = mesh.edges_unique_length.mean()
-    d = mesh.vertex_normals * rng.normal(0.0, amount * el, (len(mesh.vertices), 1))
-    return trimesh.Trimesh(mesh.vertices + d, mesh.faces, process=False)
-
-
-def _distance(a, clean):
-    _, d1, _ = trimesh.proximity.closest_point(clean, a.vertices)
-    _, d2, _ = trimesh.proximity.closest_point(a, clean.vertices)
-    return 0.5 * (d1.mean() + d2.mean()) / clean.edges_unique_length.mean()
+from _helpers import needs_numba, noisy_copy, surface_distance, taubin_best
 
 
 def _torus():
@@ -41,7 +28,7 @@ def test_the_filter_is_vtks_windowed_sinc(degree, band):
     from vtkmodules.vtkCommonCore import vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
 
-    noisy = _noisy(_torus())
+    noisy = noisy_copy(_torus())
     noisy.apply_translation([3.0, -1.0, 2.0])  # off the origin: both filter about the centre
     pts = vtkPoints()
     pts.SetData(numpy_to_vtk(np.ascontiguousarray(noisy.vertices, dtype=np.float64), deep=True))
@@ -92,28 +79,25 @@ def test_the_trace_estimate_matches_the_exact_trace():
 
 def test_cross_validation_picks_a_filter_near_the_best_one():
     clean = _torus()
-    noisy = _noisy(clean)
+    noisy = noisy_copy(clean)
     s = tc.LowpassSmoother(noisy)
-    picked = _distance(trimesh.Trimesh(s.targets(), noisy.faces, process=False), clean)
-    every = [_distance(trimesh.Trimesh(_filtered(noisy, d, b), noisy.faces, process=False), clean)
+    picked = surface_distance(trimesh.Trimesh(s.targets(), noisy.faces, process=False), clean)
+    every = [surface_distance(trimesh.Trimesh(_filtered(noisy, d, b), noisy.faces,
+                                              process=False), clean)
              for d in lowpass.DEGREES for b in lowpass.PASS_BANDS]
     assert picked <= 1.15 * min(every)
     assert (s.degree, s.pass_band) in s.scores
     # and it beats VTK's default filter (20, 0.1) and trimesh's Taubin at its best N
-    assert picked < _distance(trimesh.Trimesh(_filtered(noisy, 20, 0.1), noisy.faces,
+    assert picked < surface_distance(trimesh.Trimesh(_filtered(noisy, 20, 0.1), noisy.faces,
                                               process=False), clean)
-    taubin = []
-    for n in (1, 2, 3, 5, 8, 13, 20, 30, 50):
-        m = noisy.copy()
-        trimesh.smoothing.filter_taubin(m, lamb=0.5, nu=0.53, iterations=n)
-        taubin.append(_distance(m, clean))
+    taubin = taubin_best(noisy, clean, (1, 2, 3, 5, 8, 13, 20, 30, 50))
     out = s.run("auto").to_trimesh()
-    assert _distance(out, clean) < min(taubin)
+    assert surface_distance(out, clean) < taubin
 
 
 @pytest.mark.parametrize("make", [_torus, lambda: trimesh.creation.icosphere(4)])
 def test_lowpass_keeps_the_volume_every_sweep(make):
-    noisy = _noisy(make())
+    noisy = noisy_copy(make())
     s = tc.LowpassSmoother(noisy)
     for k in range(1, 6):
         s.run(1)
@@ -123,7 +107,7 @@ def test_lowpass_keeps_the_volume_every_sweep(make):
 def test_lowpass_on_an_open_surface_keeps_its_boundary():
     grid = trimesh.creation.icosphere(3)
     grid = grid.slice_plane([0, 0, 0.3], [0, 0, 1])  # a cap with a boundary loop
-    noisy = _noisy(grid)
+    noisy = noisy_copy(grid)
     s = tc.LowpassSmoother(noisy).run(5)
     out = s.to_trimesh()
     edges = noisy.edges_sorted
@@ -135,18 +119,19 @@ def test_lowpass_on_an_open_surface_keeps_its_boundary():
 
 
 def test_auto_settles_and_stops():
-    noisy = _noisy(_torus())
+    noisy = noisy_copy(_torus())
     s = tc.LowpassSmoother(noisy).run("auto")
     assert 2 <= len(s.history) < 50
     more = tc.LowpassSmoother(noisy).run(50)
     # 50 sweeps bring it no more than 5 % closer to the targets' own shape
     clean = _torus()
-    assert _distance(s.to_trimesh(), clean) <= 1.05 * _distance(more.to_trimesh(), clean)
+    assert surface_distance(s.to_trimesh(), clean) <= 1.05 * surface_distance(
+        more.to_trimesh(), clean)
 
 
 @needs_numba
 def test_lowpass_backends_agree():
-    noisy = _noisy(_torus())
+    noisy = noisy_copy(_torus())
     a = tc.LowpassSmoother(noisy, backend="numba").run(4)
     b = tc.LowpassSmoother(noisy, backend="numpy").run(4)
     assert (a.degree, a.pass_band) == (b.degree, b.pass_band)
@@ -165,7 +150,7 @@ def test_bad_options_are_value_errors(options, words):
 
 
 def test_given_degree_and_pass_band_are_kept():
-    noisy = _noisy(trimesh.creation.icosphere(3))
+    noisy = noisy_copy(trimesh.creation.icosphere(3))
     s = tc.LowpassSmoother(noisy, degree=20, pass_band=0.1)
     assert (s.degree, s.pass_band, s.scores) == (20, 0.1, None)
     s = tc.LowpassSmoother(noisy, degree=30)
@@ -219,7 +204,7 @@ def test_one_filter_option_without_a_method_takes_the_low_pass():
     assert tc.choose_method(clean)[0] == "bilateral"
     s = tc.api.make_smoother(clean, degree=20)
     assert s.method == "lowpass" and s.degree == 20 and "degree" in s.choice["reason"]
-    noisy = _noisy(trimesh.creation.icosphere(4))
+    noisy = noisy_copy(trimesh.creation.icosphere(4))
     alone = tc.LowpassSmoother(noisy, degree=5)
     s = tc.api.make_smoother(noisy, degree=5)  # the pass band chosen for that degree
     assert (s.degree, s.pass_band) == (5, alone.pass_band)
@@ -227,7 +212,7 @@ def test_one_filter_option_without_a_method_takes_the_low_pass():
 
 def test_the_choice_welds_uv_seams_as_the_smoother_does():
     clean = _torus()
-    noisy = _noisy(clean, 0.15)
+    noisy = noisy_copy(clean, 0.15)
     c = noisy.triangles_center[:, 0] > noisy.centroid[0]  # split along a plane
     F, V = noisy.faces.copy(), noisy.vertices.copy()
     used = np.unique(F[c])

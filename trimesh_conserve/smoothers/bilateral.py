@@ -41,7 +41,23 @@ from ..options import check_positive
 from ..registry import serves
 from .volume import _VolumeSmoother
 
-__all__ = ["BilateralSmoother", "auto_sigma", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS"]
+__all__ = ["BilateralSmoother", "auto_sigma", "NORMAL_ITERATIONS", "VERTEX_ITERATIONS",
+           "FOLLOWING_PARAMETERS"]
+
+#: the parameters of the smoothers that follow targets exactly (``bilateral``,
+#: ``lowpass``), for their docstrings' ``{following}``
+FOLLOWING_PARAMETERS = """\
+fixed : (k,) int or (N,) bool, optional
+      Vertices (indices of ``mesh.vertices``) that must not move.
+    guard : bool
+      Refuse moves that would flip or collapse an incident face.
+    backend : {"auto", "numba", "numpy"}
+    weld : bool
+      Weld vertices at the same position (UV seams) for topology.
+    non_manifold : {"raise", "pin"}
+      Edges with more than two faces raise a ValueError, or have their end points
+      held fixed.
+"""
 
 #: normal-filtering passes per sweep
 NORMAL_ITERATIONS = 2
@@ -92,16 +108,7 @@ class BilateralSmoother(_VolumeSmoother):
       angles because of the shape (:func:`trimesh_conserve.noise.coarseness`);
       with the fine value a low-poly mesh would keep its noise as creases. The
       value taken is ``smoother.sigma``.
-    fixed : (k,) int or (N,) bool, optional
-      Vertices (indices of ``mesh.vertices``) that must not move.
-    guard : bool
-      Refuse moves that would flip or collapse an incident face.
-    backend : {"auto", "numba", "numpy"}
-    weld : bool
-      Weld vertices at the same position (UV seams) for topology.
-    non_manifold : {"raise", "pin"}
-      Edges with more than two faces raise a ValueError, or have their end points
-      held fixed.
+    {following}
     monotone : bool
       Undo a sweep that raises the mean dihedral angle and stop there.
 
@@ -157,6 +164,15 @@ class BilateralSmoother(_VolumeSmoother):
     def _sweep(self):
         return self._run_edge(self._edges, self.kernels.sweep_target_edge,
                               targets=self.targets())
+
+
+def following_doc(cls):
+    """Fill ``{following}`` in a target-following smoother's docstring."""
+    cls.__doc__ = cls.__doc__.replace("{following}", FOLLOWING_PARAMETERS.strip())
+    return cls
+
+
+following_doc(BilateralSmoother)
 
 
 def auto_sigma(positions, faces, edges):

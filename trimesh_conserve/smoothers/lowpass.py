@@ -37,6 +37,7 @@ import numpy as np
 
 from .. import lowpass, noise
 from ..registry import serves
+from .bilateral import following_doc
 from .volume import _VolumeSmoother
 
 __all__ = ["LowpassSmoother", "AUTO_SETTLE", "AWAY", "MAX_DEGREE"]
@@ -78,6 +79,7 @@ def _check_pass_band(pass_band):
     return float(pass_band)
 
 
+@following_doc
 @serves("lowpass")
 class LowpassSmoother(_VolumeSmoother):
     """
@@ -102,16 +104,7 @@ class LowpassSmoother(_VolumeSmoother):
     pass_band : float in [1e-4, 1] or "auto"
       Frequency of the umbrella operator up to which the shape is kept (VTK's
       ``PassBand``); with ``"auto"`` chosen. The value taken is ``smoother.pass_band``.
-    fixed : (k,) int or (N,) bool, optional
-      Vertices (indices of ``mesh.vertices``) that must not move.
-    guard : bool
-      Refuse moves that would flip or collapse an incident face.
-    backend : {"auto", "numba", "numpy"}
-    weld : bool
-      Weld vertices at the same position (UV seams) for topology.
-    non_manifold : {"raise", "pin"}
-      Edges with more than two faces raise a ValueError, or have their end points
-      held fixed.
+    {following}
     monotone : bool
       Undo a sweep that raises the mean dihedral angle and stop there (off: following
       a smooth target can raise it for a sweep on the way).
