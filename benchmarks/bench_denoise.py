@@ -21,6 +21,11 @@ installed, and VTK's windowed sinc (``vtkWindowedSincPolyDataFilter``, which
 pyvista's ``smooth_taubin`` calls) at pass bands 0.01, 0.05 and 0.1 when vtk is.
 
     python benchmarks/bench_denoise.py [--meshes fandisk torus ...] [--png FILE]
+        [--seeds 0 1 2] [--default-only]
+
+``--seeds`` repeats every case with other noise seeds (the table's seed column);
+``--default-only`` runs the default call and the peers alone (no best N of ours),
+which is how the choice of method is checked across seeds.
 """
 
 import argparse
@@ -205,17 +210,21 @@ def main():
                              "bunny", "voxel_ball", "noisy_box"])
     ap.add_argument("--noise", nargs="+", default=["normal", "isotropic"])
     ap.add_argument("--png", default="bench_denoise.png")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0])
+    ap.add_argument("--default-only", action="store_true")
     args = ap.parse_args()
     meshes = load_meshes(args.meshes)
     rows, curves = [], {}
     for name, clean in meshes.items():
         el = clean.edges_unique_length.mean()
-        for kind in args.noise:
-            noisy = add_noise(clean, kind)
+        for kind, seed in ((k, sd) for k in args.noise for sd in args.seeds):
+            noisy = add_noise(clean, kind, seed=seed)
             results = {}
-            for method in CONSERVING:
+            mine = () if args.default_only else CONSERVING
+            for method in mine:
                 results[method] = ours(noisy, method, clean, el)
-            results[LOWPASS_N] = lowpass_filters(noisy, clean, el)
+            if mine:
+                results[LOWPASS_N] = lowpass_filters(noisy, clean, el)
             a = default_call(noisy, clean, el)
             for f in ("laplacian", "taubin", "humphrey"):
                 results["trimesh " + f] = trimesh_filter(noisy, f, clean, el)
@@ -226,30 +235,31 @@ def main():
                 sinc = vtk_sinc(noisy, clean, el, band)
                 if sinc is not None:
                     results[f"vtk sinc {band:g}"] = sinc
-            curves[(name, kind)] = {k: v[0] for k, v in results.items()}
+            curves[(name, kind, seed)] = {k: v[0] for k, v in results.items()}
 
             def best(keys):
                 k = min(keys, key=lambda k: min(results[k][0].values()))
                 n = min(results[k][0], key=results[k][0].get)
                 return k, n, results[k][0][n], results[k][1][n]
 
-            c = best(list(CONSERVING) + [LOWPASS_N])
-            b = best(["bilateral"])
             p = best([k for k in results if k.startswith(PEERS)])  # the best peer
+            c = best(list(CONSERVING) + [LOWPASS_N]) if mine else None
+            b = best(["bilateral"]) if mine else None
             rows.append({
-                "mesh": name, "noise": kind, "vertices": len(clean.vertices),
-                "best conserving": f"{c[2]:.4f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})",
-                "bilateral": f"{b[2]:.3f} (N={b[1]})",
+                "mesh": name, "noise": kind, "seed": seed, "vertices": len(clean.vertices),
+                "best conserving": f"{c[2]:.4f} ({c[0]}, N={c[1]}, drift {c[3]:.0e})"
+                if c else "-",
+                "bilateral": f"{b[2]:.3f} (N={b[1]})" if b else "-",
                 "default call": f"{a[0]:.4f} ({a[3]}, N={a[1]})",
                 "best peer": f"{p[2]:.4f} ({p[0]}, N={p[1]}, volume {p[3]:+.1%})",
-                "ratio": f"{c[2] / p[2]:.3f}",
+                "ratio": f"{c[2] / p[2]:.3f}" if c else "-",
                 "auto ratio": f"{a[0] / p[2]:.3f}",
                 "vs taubin": f"{a[0] / min(results['trimesh taubin'][0].values()):.3f}",
             })
-            print(f"{name} / {kind}: " + ", ".join(
+            print(f"{name} / {kind} / seed {seed}: " + ", ".join(
                 f"{k} {min(v[0].values()):.3f}" for k, v in results.items()), flush=True)
     print()
-    print_table(rows, ["mesh", "noise", "vertices", "best conserving", "bilateral",
+    print_table(rows, ["mesh", "noise", "seed", "vertices", "best conserving", "bilateral",
                        "default call", "best peer", "ratio", "auto ratio", "vs taubin"])
     try:
         import matplotlib
@@ -266,7 +276,7 @@ def main():
                 style = "-" if method in CONSERVING + (LOWPASS_N,) else "--"
                 ax.plot(list(values), list(values.values()), style, marker=".", label=method)
             ax.set_xscale("log")
-            ax.set_title(f"{key[0]}, noise {key[1]}")
+            ax.set_title(f"{key[0]}, noise {key[1]}, seed {key[2]}")
             ax.set_xlabel("sweeps / iterations")
             ax.set_ylabel("distance (edge lengths)")
         axes.ravel()[0].legend(fontsize=7)
