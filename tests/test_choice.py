@@ -168,3 +168,39 @@ def test_the_picked_filter_is_what_the_smoother_runs():
     assert given.method == "lowpass" and (given.degree, given.pass_band) == (8, 0.05)
     # bilateral's own option picks bilateral
     assert tc.api.make_smoother(noisy, sigma=0.3).method == "bilateral"
+
+
+def test_monte_carlo_gcv_of_the_followed_filter_is_the_filters_exact_score():
+    """The Monte-Carlo divergence of ``denoiser_gcv`` against the exact trace of the
+    low-pass filter it follows (choose_filter's score of the same filter)."""
+    from trimesh_conserve import lowpass, noise
+    from trimesh_conserve.choice import denoiser_gcv
+
+    mesh = noisy_copy(trimesh.creation.icosphere(3), seed=0)
+    P = np.asarray(mesh.vertices)
+    movable = np.ones(len(P), dtype=bool)
+    S = lowpass.smoothing_operator(mesh.edges_unique, movable, len(P))
+    d, b, scores = lowpass.choose_filter(P, noise.vertex_normals(P, mesh.faces), S, movable)
+    gcv, share, sweeps = denoiser_gcv(mesh, "lowpass", {"degree": d, "pass_band": b})
+    assert sweeps > 1
+    assert gcv == pytest.approx(scores[(d, b)][0], rel=0.15)
+    assert 0.0 < share < 2.0 * scores[(d, b)][1]
+
+
+def test_flat_patches_that_read_as_smooth_get_the_feature_keeping_denoiser():
+    """A noisy cylinder (flat caps, sharp rims) whose low-pass share reads smooth: the
+    cross-validated results pick bilateral, whose result is the closer one to the
+    clean cylinder (measured here); a noisy sphere keeps lowpass."""
+    clean = trimesh.creation.cylinder(1.0, 2.0, sections=48)
+    noisy = noisy_copy(clean, seed=1)
+    share = tc.choice.lowpass_share(noisy)[0]
+    assert tc.choice.HELD_BACK <= share <= tc.choice.TOO_MUCH  # the share alone says smooth
+    method, sweeps, reason = tc.choose_method(noisy)
+    assert (method, sweeps) == ("bilateral", "auto")
+    assert "cross-validates worse" in reason
+    picked = surface_distance(tc.smooth(noisy), clean)
+    other = surface_distance(tc.smooth(noisy, "lowpass", sweeps="auto"), clean)
+    assert picked < 0.8 * other
+    sphere = noisy_copy(trimesh.creation.icosphere(3), seed=0)
+    method, _, reason = tc.choose_method(sphere)
+    assert method == "lowpass" and "cross-validates better" in reason

@@ -21,16 +21,32 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
   low-poly mesh (``COARSE``) the noise level counts the shape's own turns, so the
   share tells nothing: it gets ``lowpass``.
 
+Where the share says ``lowpass`` on a fine mesh, a surface of flat patches and
+creases can read like a smooth one (the noisy fandisk reads 0.75-0.90 with normal
+noise). There both denoisers run and the one whose result cross-validates better
+is taken (:func:`denoiser_gcv`): the generalized cross-validation score of each
+result, its divergence estimated by Monte Carlo (Ramani, Blu and Unser 2008 [1]_).
+That costs about three more runs of a denoiser, on those meshes only.
+
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
+
+References
+----------
+.. [1] S. Ramani, T. Blu, M. Unser, "Monte-Carlo SURE: a black-box optimization of
+   regularization parameters for general denoising algorithms", IEEE Trans. Image
+   Process. 17 (2008) 1540-1554.
 """
 
 import numpy as np
+import trimesh
 
 from . import lowpass, noise
+from .smoothers.bilateral import BilateralSmoother
+from .smoothers.lowpass import LowpassSmoother
 
 __all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share",
-           "STAIR_AREA",
+           "denoiser_gcv", "PROBE", "STAIR_AREA",
            "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
            "MIN_VERTICES"]
 
@@ -56,6 +72,9 @@ COARSE = 0.45
 #: level (0.50-1.12 on those meshes; a clean cylinder, whose rims are all there is to
 #: remove, reads 1.34; a noisy one 0.05-0.08)
 COARSE_SHARE = 1.2
+#: the Monte-Carlo probe of :func:`denoiser_gcv`: random moves of this share of the
+#: mean edge length along the normals
+PROBE = 0.01
 #: the fewest movable vertices that ``lowpass`` is picked for: on fewer the shape
 #: itself lies above any pass band (a box, a tetrahedron)
 MIN_VERTICES = 50
@@ -127,6 +146,67 @@ def staircase_fraction(mesh):
     return share, float(min(np.mean(step & convex), np.mean(step & ~convex)))
 
 
+def _welded(mesh):
+    """A copy welded at its UV seams, as the smoothers weld, and its movable vertices
+    (not on boundary or non-manifold edges)."""
+    mesh = mesh.copy()
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    movable = np.ones(len(mesh.vertices), dtype=bool)
+    single = np.asarray(mesh.edges_sorted)
+    _, index, count = np.unique(single, axis=0, return_index=True, return_counts=True)
+    movable[single[index[count != 2]].ravel()] = False
+    return mesh, movable
+
+
+def denoiser_gcv(mesh, method, options=None, seed=0):
+    """
+    Generalized cross-validation score of a denoiser's result, for a method that is
+    no linear filter: ``GCV = m |r|^2 / (m - div)^2``, with ``r`` the result's move
+    along the input normals at the ``m`` movable vertices and ``div`` the
+    divergence of the method, estimated by Monte Carlo [1]_: the same run on the
+    input moved by ``e b`` along the normals (``b`` random signs, ``e = PROBE`` mean
+    edge lengths), ``div = b . (n . (y' - y)) / e``. The first run stops by its
+    ``sweeps="auto"`` rule; the second takes as many sweeps.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+      Welded (as :func:`lowpass_share` welds).
+    method : {"bilateral", "lowpass"}
+    options : dict, optional
+      Of the method (``lowpass``: its ``degree`` and ``pass_band``).
+    seed : int
+      Of the signs.
+
+    Returns
+    -------
+    gcv : float
+    share : float
+      ``div / m``, the degrees of freedom the result keeps per vertex.
+    sweeps : int
+    """
+    cls = {"bilateral": BilateralSmoother, "lowpass": LowpassSmoother}[method]
+    options = dict(options or {})
+    P0 = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    normals = noise.vertex_normals(P0, faces)
+    _, movable = _welded(mesh)
+    first = cls(mesh, non_manifold="pin", **options).run("auto")
+    sweeps = max(len(first.history), 1)
+    if not first.history:
+        first.run(1)
+    y = np.asarray(first.to_trimesh().vertices)
+    e = PROBE * float(np.mean(mesh.edges_unique_length))
+    b = np.random.default_rng(seed).choice([-1.0, 1.0], len(P0))
+    moved = trimesh.Trimesh(P0 + e * b[:, None] * normals, faces, process=False)
+    y2 = np.asarray(cls(moved, non_manifold="pin", **options).run(sweeps).to_trimesh().vertices)
+    n = int(movable.sum())
+    r = np.einsum("ij,ij->i", P0 - y, normals)[movable]
+    div = float(np.sum((b * np.einsum("ij,ij->i", y2 - y, normals))[movable]) / e)
+    dof = max(n - div, 1e-12 * n)
+    return float(n * (r @ r) / dof ** 2), div / max(n, 1), sweeps
+
+
 def lowpass_share(mesh):
     """
     How much of its noise level the low-pass filter of ``lowpass`` removes.
@@ -143,14 +223,9 @@ def lowpass_share(mesh):
     sigma : float
       The noise level.
     """
-    mesh = mesh.copy()
-    mesh.merge_vertices(merge_tex=True, merge_norm=True)  # UV seams: as the smoothers weld
+    mesh, movable = _welded(mesh)  # UV seams: as the smoothers weld
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
-    movable = np.ones(len(P), dtype=bool)
-    single = np.asarray(mesh.edges_sorted)
-    _, index, count = np.unique(single, axis=0, return_index=True, return_counts=True)
-    movable[single[index[count != 2]].ravel()] = False  # boundary and non-manifold edges
     if not movable.any():
         return 0.0, {}, 0.0
     S = lowpass.smoothing_operator(edges, movable, len(P))
@@ -228,11 +303,25 @@ def choose_with_filter(mesh):
             (coarse and 0.5 * HELD_BACK <= removed <= COARSE_SHARE)
             or HELD_BACK <= removed <= TOO_MUCH):
         filt = {k: filt[k] for k in ("degree", "pass_band")}
+        versus = ""
+        if not coarse:  # flat patches and creases can read as smooth: both are tried
+            welded = _welded(mesh)[0]
+            low = denoiser_gcv(welded, "lowpass", filt)[0]
+            bil = denoiser_gcv(welded, "bilateral")[0]
+            versus = (f", and its result cross-validates better than bilateral's (GCV "
+                      f"{low:.3g} against {bil:.3g})")
+            if bil < low:
+                return "bilateral", "auto", (
+                    f"{stair}, smooth by the low-pass filter's share ({removed:.2f} of the "
+                    f"noise level), but its result cross-validates worse than bilateral's "
+                    f"(GCV {low:.3g} against {bil:.3g}): flat patches and creases, the "
+                    "feature-keeping denoiser, bilateral, until the noise level"), {}
         return "lowpass", "auto", (
             f"{stair}, {'coarse' if coarse else 'smooth'} (the cross-validated "
             f"low-pass filter, degree "
             f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
-            f"{min(removed, 99.0):.2f} of the noise level): lowpass until it settles"), filt
+            f"{min(removed, 99.0):.2f} of the noise level{versus}): lowpass until it "
+            "settles"), filt
     what = ("with creases (the cross-validated low-pass filter removes only "
             f"{removed:.2f} of the noise level)" if removed < HELD_BACK else
             "with creases (the cross-validated low-pass filter removes "
