@@ -24,9 +24,10 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
 Where the share says ``lowpass`` on a fine mesh, a surface of flat patches and
 creases can read like a smooth one (the noisy fandisk reads 0.75-0.90 with normal
 noise). There both denoisers run and the one whose result cross-validates better
-is taken (:func:`denoiser_gcv`): the generalized cross-validation score of each
-result, its divergence estimated by Monte Carlo (Ramani, Blu and Unser 2008 [1]_).
-That costs about three more runs of a denoiser, on those meshes only.
+is taken: the generalized cross-validation score of the filter (:func:`filter_gcv`)
+against that of bilateral's result, whose divergence is estimated by Monte Carlo
+(:func:`denoiser_gcv`; Ramani, Blu and Unser 2008 [1]_). That costs two runs of
+bilateral on those meshes only, on a patch of ``PATCH`` vertices of a larger one.
 
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
@@ -40,13 +41,14 @@ References
 
 import numpy as np
 import trimesh
+from scipy.sparse.csgraph import breadth_first_order
 
 from . import lowpass, noise
 from .smoothers.bilateral import BilateralSmoother
 from .smoothers.lowpass import LowpassSmoother
 
 __all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share",
-           "denoiser_gcv", "PROBE", "STAIR_AREA",
+           "denoiser_gcv", "filter_gcv", "PROBE", "PATCH", "MARGIN", "STAIR_AREA",
            "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
            "MIN_VERTICES"]
 
@@ -75,6 +77,14 @@ COARSE_SHARE = 1.2
 #: the Monte-Carlo probe of :func:`denoiser_gcv`: random moves of this share of the
 #: mean edge length along the normals
 PROBE = 0.01
+#: bilateral's result wins the cross-validation only with a score lower than the
+#: filter's by more than this share: the filter's score runs about 2 % above that of
+#: its exact following (noisy icospheres), and closer calls are within the scatter
+#: of the Monte-Carlo estimate (the wins measured: 6 % to 60 %)
+MARGIN = 0.05
+#: meshes with more vertices are cross-validated on a connected patch of about this
+#: many (both denoisers act locally; the whole mesh would cost several runs)
+PATCH = 20_000
 #: the fewest movable vertices that ``lowpass`` is picked for: on fewer the shape
 #: itself lies above any pass band (a box, a tetrahedron)
 MIN_VERTICES = 50
@@ -207,6 +217,35 @@ def denoiser_gcv(mesh, method, options=None, seed=0):
     return float(n * (r @ r) / dof ** 2), div / max(n, 1), sweeps
 
 
+def filter_gcv(mesh, degree, pass_band):
+    """The generalized cross-validation score of one low-pass filter on a mesh (its
+    trace exact or estimated as :func:`trimesh_conserve.lowpass.choose_filter` takes
+    it): what :func:`denoiser_gcv` estimates for its exact following."""
+    mesh, movable = _welded(mesh)
+    P = np.asarray(mesh.vertices, dtype=np.float64)
+    S = lowpass.smoothing_operator(mesh.edges_unique, movable, len(P))
+    normals = noise.vertex_normals(P, np.asarray(mesh.faces))
+    _, _, scores = lowpass.choose_filter(P, normals, S, movable, (degree,), (pass_band,))
+    return scores[(int(degree), float(pass_band))][0]
+
+
+def _patch(mesh, size=PATCH):
+    """A connected patch of about ``size`` vertices (breadth first from the vertex
+    nearest the centroid), as a mesh of its own; the mesh itself when smaller."""
+    n = len(mesh.vertices)
+    if n <= size:
+        return mesh
+    P = np.asarray(mesh.vertices)
+    start = int(np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1)))
+    order = breadth_first_order(mesh.edges_sparse, start, directed=False,
+                                return_predecessors=False)[:size]
+    inside = np.zeros(n, dtype=bool)
+    inside[order] = True
+    faces = np.asarray(mesh.faces)
+    keep = inside[faces].all(axis=1)
+    return mesh.submesh([np.flatnonzero(keep)], append=True, repair=False)
+
+
 def lowpass_share(mesh):
     """
     How much of its noise level the low-pass filter of ``lowpass`` removes.
@@ -305,12 +344,12 @@ def choose_with_filter(mesh):
         filt = {k: filt[k] for k in ("degree", "pass_band")}
         versus = ""
         if not coarse:  # flat patches and creases can read as smooth: both are tried
-            welded = _welded(mesh)[0]
-            low = denoiser_gcv(welded, "lowpass", filt)[0]
-            bil = denoiser_gcv(welded, "bilateral")[0]
+            patch = _patch(_welded(mesh)[0])
+            low = filter_gcv(patch, filt["degree"], filt["pass_band"])
+            bil = denoiser_gcv(patch, "bilateral")[0]
             versus = (f", and its result cross-validates better than bilateral's (GCV "
                       f"{low:.3g} against {bil:.3g})")
-            if bil < low:
+            if bil < (1.0 - MARGIN) * low:
                 return "bilateral", "auto", (
                     f"{stair}, smooth by the low-pass filter's share ({removed:.2f} of the "
                     f"noise level), but its result cross-validates worse than bilateral's "
