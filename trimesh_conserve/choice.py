@@ -48,7 +48,8 @@ from .smoothers.bilateral import BilateralSmoother
 from .smoothers.lowpass import LowpassSmoother
 
 __all__ = ["choose_method", "choose_with_filter", "staircase_fraction", "lowpass_share",
-           "denoiser_gcv", "filter_gcv", "PROBE", "PATCH", "MARGIN", "STAIR_AREA",
+           "denoiser_gcv", "filter_gcv", "PROBE", "PATCH", "MARGIN", "GCV_SWEEPS",
+           "STAIR_AREA",
            "STAIR_EDGES", "HELD_BACK", "TOO_MUCH", "CLEAN", "ROUGH", "COARSE", "COARSE_SHARE",
            "MIN_VERTICES"]
 
@@ -82,9 +83,12 @@ PROBE = 0.01
 #: its exact following (noisy icospheres), and closer calls are within the scatter
 #: of the Monte-Carlo estimate (the wins measured: 6 % to 60 %)
 MARGIN = 0.05
+#: the sweeps of bilateral's run in the cross-validation at most (its own stop may
+#: come later; the choice is the same on the benchmark's 60 cases at 20 as at 50)
+GCV_SWEEPS = 20
 #: meshes with more vertices are cross-validated on a connected patch of about this
 #: many (both denoisers act locally; the whole mesh would cost several runs)
-PATCH = 20_000
+PATCH = 10_000
 #: the fewest movable vertices that ``lowpass`` is picked for: on fewer the shape
 #: itself lies above any pass band (a box, a tetrahedron)
 MIN_VERTICES = 50
@@ -168,7 +172,7 @@ def _welded(mesh):
     return mesh, movable
 
 
-def denoiser_gcv(mesh, method, options=None, seed=0):
+def denoiser_gcv(mesh, method, options=None, seed=0, max_sweeps=None):
     """
     Generalized cross-validation score of a denoiser's result, for a method that is
     no linear filter: ``GCV = m |r|^2 / (m - div)^2``, with ``r`` the result's move
@@ -187,6 +191,8 @@ def denoiser_gcv(mesh, method, options=None, seed=0):
       Of the method (``lowpass``: its ``degree`` and ``pass_band``).
     seed : int
       Of the signs.
+    max_sweeps : int, optional
+      Where the first run stops if its own rule has not stopped it before.
 
     Returns
     -------
@@ -201,7 +207,9 @@ def denoiser_gcv(mesh, method, options=None, seed=0):
     faces = np.asarray(mesh.faces)
     normals = noise.vertex_normals(P0, faces)
     _, movable = _welded(mesh)
-    first = cls(mesh, non_manifold="pin", **options).run("auto")
+    first = cls(mesh, non_manifold="pin", **options).run(
+        "auto", callback=lambda entry, sm: max_sweeps is not None
+        and len(sm.history) >= max_sweeps)
     sweeps = max(len(first.history), 1)
     if not first.history:
         first.run(1)
@@ -262,7 +270,11 @@ def lowpass_share(mesh):
     sigma : float
       The noise level.
     """
-    mesh, movable = _welded(mesh)  # UV seams: as the smoothers weld
+    return _lowpass_share(*_welded(mesh))  # UV seams: as the smoothers weld
+
+
+def _lowpass_share(mesh, movable):
+    """:func:`lowpass_share` of a welded mesh."""
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
     if not movable.any():
@@ -326,7 +338,8 @@ def choose_with_filter(mesh):
             f"{steps:.1%} of the edges are steps either way): volume-edge, 10 sweeps"), {}
     stair = (f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
              "edges steps either way)")
-    removed, filt, sigma = lowpass_share(mesh)
+    welded, movable = _welded(mesh)
+    removed, filt, sigma = _lowpass_share(welded, movable)
     el = float(np.mean(mesh.edges_unique_length)) if len(mesh.edges_unique) else 0.0
     if sigma < CLEAN * el:
         return "bilateral", "auto", (
@@ -344,9 +357,9 @@ def choose_with_filter(mesh):
         filt = {k: filt[k] for k in ("degree", "pass_band")}
         versus = ""
         if not coarse:  # flat patches and creases can read as smooth: both are tried
-            patch = _patch(_welded(mesh)[0])
+            patch = _patch(welded)
             low = filter_gcv(patch, filt["degree"], filt["pass_band"])
-            bil = denoiser_gcv(patch, "bilateral")[0]
+            bil = denoiser_gcv(patch, "bilateral", max_sweeps=GCV_SWEEPS)[0]
             versus = (f", and its result cross-validates better than bilateral's (GCV "
                       f"{low:.3g} against {bil:.3g})")
             if bil < (1.0 - MARGIN) * low:

@@ -165,7 +165,7 @@ class Smoother:
           Show a progress bar (tqdm).
         callback : callable, optional
           Called as ``callback(entry, smoother)`` after every sweep; it may add keys to
-          the history entry.
+          the history entry, and it stops the run by returning True.
 
         Returns
         -------
@@ -201,14 +201,15 @@ class Smoother:
                     last = rough
                     rough = entry["roughness"] if self.monotone else self.roughness()
                     entry["roughness"] = rough
-                if callback is not None:
-                    callback(entry, self)
+                stop = callback is not None and callback(entry, self) is True
                 if bar is not None:
                     bar.update(1)
                 if tol is not None and (entry["max_move"] < limit
                                         or last - rough < tol * last):
                     break
                 if target is not None and self._auto_done(entry, target):
+                    break
+                if stop:
                     break
         finally:
             if bar is not None:
