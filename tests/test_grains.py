@@ -111,6 +111,50 @@ def test_every_grain_is_a_closed_manifold_with_its_volume(case):
         assert c.max() == (4 if case == "checkerboard" else 2)
 
 
+def _crossings(P, faces, near, eps=1e-9):
+    """
+    Pairs of faces that cross (an edge of one passes through the inside of the
+    other), among the faces with a vertex in ``near`` and every face whose centre lies
+    within two voxels of theirs; faces that share a vertex are not compared. A plain
+    segment-triangle test (Moller-Trumbore, strict in every parameter).
+    """
+    from scipy.spatial import cKDTree
+
+    f = np.asarray(faces)
+    X = P[f]
+    centre = X.mean(axis=1)
+    mine = np.flatnonzero(np.isin(f, near).any(axis=1))
+    if not len(mine):
+        return 0
+    hits = cKDTree(centre).query_ball_point(centre[mine], 2.0)
+    a = np.repeat(mine, [len(h) for h in hits])
+    b = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])
+    keep = (a != b) & ~(f[a][:, :, None] == f[b][:, None, :]).any(axis=(1, 2))
+    a, b = a[keep], b[keep]
+
+    def edge_through(s, t):  # an edge of face s through the inside of face t
+        out = np.zeros(len(s), dtype=bool)
+        A, B, C = X[t, 0], X[t, 1], X[t, 2]
+        e1, e2 = B - A, C - A
+        for k in range(3):
+            p, q = X[s, k], X[s, (k + 1) % 3]
+            d = q - p
+            h = np.cross(d, e2)
+            det = np.einsum("ij,ij->i", e1, h)
+            ok = np.abs(det) > 1e-14
+            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+            w = p - A
+            u = np.einsum("ij,ij->i", w, h) * inv
+            qv = np.cross(w, e1)
+            v = np.einsum("ij,ij->i", d, qv) * inv
+            r = np.einsum("ij,ij->i", e2, qv) * inv
+            out |= (ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (r > eps)
+                    & (r < 1 - eps))
+        return out
+
+    return int((edge_through(a, b) | edge_through(b, a)).sum())
+
+
 @needs_numba
 @pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])
 @pytest.mark.parametrize("case", ["voronoi-0", "checkerboard", "diagonal-edge",
@@ -127,8 +171,27 @@ def test_grains_stay_closed_and_exact_after_smoothing(case, method):
     same = (P0[order[1:]] == P0[order[:-1]]).all(axis=1)
     a, b = order[1:][same], order[:-1][same]
     np.testing.assert_array_equal(P1[a], P1[b])
+    # and no face near them passes through another (the checker finds none at the
+    # start either); on the Voronoi volume, no face anywhere with the edge methods
+    # (volume-node's line moves fold sheets across each other near some junctions
+    # there: 10 crossing pairs after 10 sweeps, an open defect)
+    whole = case == "voronoi-0" and method != "volume-node"
+    near = np.arange(len(P0)) if whole else np.union1d(a, b)
+    assert _crossings(P0, mesh.faces, near) == 0
+    assert _crossings(P1, out.faces, near) == 0
     if case == "voronoi-0":
         assert np.abs(P1 - P0).max() > 0.1  # and the grains did smooth
+
+
+def test_the_crossing_check_sees_crossing_faces():
+    """The check of the test above: two triangles through each other are seen, two
+    apart are not."""
+    P = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0],
+                  [0.2, 0.2, -0.5], [0.2, 0.2, 0.5], [0.9, 0.9, 0.5]], dtype=float)
+    faces = np.array([[0, 1, 2], [3, 4, 5]])
+    assert _crossings(P, faces, [0]) == 1
+    P[3:, 2] += 1.0
+    assert _crossings(P, faces, [0]) == 0
 
 
 def test_grains_of_many_volumes_are_closed():

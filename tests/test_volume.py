@@ -437,3 +437,13 @@ def test_edge_move_is_the_joint_target_plus_a_common_shift(weights):
         shift_i = P[i] - X[0]
         shift_j = P[j] - X[1]
         np.testing.assert_allclose(shift_i, shift_j, atol=1e-12)  # common shift h n
+
+
+def test_a_callback_returning_true_stops_the_run():
+    """``callback`` may stop a run (the cross-validation of the default's choice
+    caps bilateral so); any other return value, None included, does not."""
+    mesh = trimesh.creation.icosphere(3)
+    s = tc.VolumeEdgeSmoother(mesh).run(10, callback=lambda entry, sm: len(sm.history) >= 3)
+    assert len(s.history) == 3
+    s = tc.VolumeEdgeSmoother(mesh).run(4, callback=lambda entry, sm: 1)
+    assert len(s.history) == 4
