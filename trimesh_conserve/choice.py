@@ -41,7 +41,7 @@ References
 
 import numpy as np
 import trimesh
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from . import lowpass, noise
 from .smoothers.bilateral import BilateralSmoother
@@ -238,13 +238,18 @@ def filter_gcv(mesh, degree, pass_band):
 
 
 def _patch(mesh, size=PATCH):
-    """A connected patch of about ``size`` vertices (breadth first from the vertex
-    nearest the centroid), as a mesh of its own; the mesh itself when smaller."""
+    """A connected patch of about ``size`` vertices (breadth first from the vertex of
+    the largest body nearest its centroid), as a mesh of its own; the mesh itself
+    when smaller."""
     n = len(mesh.vertices)
     if n <= size:
         return mesh
     P = np.asarray(mesh.vertices)
-    start = int(np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1)))
+    # in the largest body (a small one near the centroid would be all the patch)
+    _, body = connected_components(mesh.edges_sparse, directed=False)
+    largest = np.flatnonzero(body == np.argmax(np.bincount(body)))
+    start = int(largest[np.argmin(np.linalg.norm(P[largest] - P[largest].mean(axis=0),
+                                                 axis=1))])
     order = breadth_first_order(mesh.edges_sparse, start, directed=False,
                                 return_predecessors=False)[:size]
     inside = np.zeros(n, dtype=bool)
