@@ -204,3 +204,22 @@ def test_flat_patches_that_read_as_smooth_get_the_feature_keeping_denoiser():
     sphere = noisy_copy(trimesh.creation.icosphere(3), seed=0)
     method, _, reason = tc.choose_method(sphere)
     assert method == "lowpass" and "cross-validates better" in reason
+
+
+def test_the_cross_validation_never_fails_a_mesh_the_smoothers_take():
+    """The choice welds as the smoothers do (at 1e-8 of the size): two vertices of a
+    2 mm part 3.5 nm apart stay apart, and the mesh gets a method, as ``lowpass``
+    itself takes it. A run that moves nothing has no score (not a perfect one)."""
+    from trimesh_conserve.choice import denoiser_gcv
+
+    m = noisy_copy(trimesh.creation.icosphere(4), seed=60)
+    m.apply_scale(1e-3)
+    V = m.vertices.copy()
+    e = m.edges_unique[100]
+    V[e[0]] = np.round(V[e[0]], 8)
+    V[e[1]] = V[e[0]] + 2e-9
+    close = trimesh.Trimesh(V, m.faces, process=False)
+    tc.smooth(close, "lowpass", sweeps="auto")
+    assert tc.choose_method(close)[:2] == ("lowpass", "auto")
+    box = trimesh.creation.box().subdivide().subdivide()  # clean: its first sweep undone
+    assert denoiser_gcv(box, "bilateral", max_sweeps=20)[0] == np.inf

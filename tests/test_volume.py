@@ -447,3 +447,10 @@ def test_a_callback_returning_true_stops_the_run():
     assert len(s.history) == 3
     s = tc.VolumeEdgeSmoother(mesh).run(4, callback=lambda entry, sm: 1)
     assert len(s.history) == 4
+
+
+def test_a_callback_may_stop_the_run_with_a_numpy_bool():
+    mesh = trimesh.creation.icosphere(3)
+    s = tc.VolumeEdgeSmoother(mesh).run(
+        10, callback=lambda entry, sm: np.float64(len(sm.history)) >= 2.0)
+    assert len(s.history) == 2

@@ -44,6 +44,7 @@ import trimesh
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from . import lowpass, noise
+from .adapters import weld_digits
 from .smoothers.bilateral import BilateralSmoother
 from .smoothers.lowpass import LowpassSmoother
 
@@ -80,9 +81,10 @@ COARSE_SHARE = 1.2
 PROBE = 0.01
 #: bilateral's result wins the cross-validation only with a score lower than the
 #: filter's by more than this share: the filter's score runs about 2 % above that of
-#: its exact following (noisy icospheres), and closer calls are within the scatter
-#: of the Monte-Carlo estimate (the wins measured: 6 % to 60 %)
-MARGIN = 0.05
+#: its exact following (noisy icospheres), and on smooth spheres with little noise
+#: bilateral's reads up to 5 % below it while lowpass is closer to the truth; the
+#: wins on flat patches and creases measured 16 % to 60 %
+MARGIN = 0.1
 #: the sweeps of bilateral's run in the cross-validation at most (its own stop may
 #: come later; the choice is the same on the benchmark's 60 cases at 20 as at 50)
 GCV_SWEEPS = 20
@@ -164,7 +166,12 @@ def _welded(mesh):
     """A copy welded at its UV seams, as the smoothers weld, and its movable vertices
     (not on boundary or non-manifold edges)."""
     mesh = mesh.copy()
-    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    if len(v):  # at 1e-8 of the size, about the centroid (far off, int64 would overflow)
+        centre = v.mean(axis=0)
+        mesh.apply_translation(-centre)
+        mesh.merge_vertices(merge_tex=True, merge_norm=True, digits_vertex=weld_digits(v))
+        mesh.apply_translation(centre)
     movable = np.ones(len(mesh.vertices), dtype=bool)
     single = np.asarray(mesh.edges_sorted)
     _, index, count = np.unique(single, axis=0, return_index=True, return_counts=True)
@@ -214,6 +221,8 @@ def denoiser_gcv(mesh, method, options=None, seed=0, max_sweeps=None):
     if not first.history:
         first.run(1)
     y = np.asarray(first.to_trimesh().vertices)
+    if np.array_equal(y, P0):  # nothing moved (its first sweep undone): no score
+        return float("inf"), 0.0, sweeps
     e = PROBE * float(np.mean(mesh.edges_unique_length))
     b = np.random.default_rng(seed).choice([-1.0, 1.0], len(P0))
     moved = trimesh.Trimesh(P0 + e * b[:, None] * normals, faces, process=False)
@@ -363,10 +372,15 @@ def choose_with_filter(mesh):
         versus = ""
         if not coarse:  # flat patches and creases can read as smooth: both are tried
             patch = _patch(welded)
-            low = filter_gcv(patch, filt["degree"], filt["pass_band"])
-            bil = denoiser_gcv(patch, "bilateral", max_sweeps=GCV_SWEEPS)[0]
-            versus = (f", and its result cross-validates better than bilateral's (GCV "
-                      f"{low:.3g} against {bil:.3g})")
+            try:
+                low = filter_gcv(patch, filt["degree"], filt["pass_band"])
+                bil = denoiser_gcv(patch, "bilateral", max_sweeps=GCV_SWEEPS)[0]
+            except ValueError as err:  # the smoother's own checks say it on the mesh
+                low = bil = float("nan")
+                versus = f"; not cross-validated against bilateral ({str(err)[:60]})"
+            else:
+                versus = (f", and its result cross-validates better than bilateral's "
+                          f"(GCV {low:.3g} against {bil:.3g})")
             if bil < (1.0 - MARGIN) * low:
                 return "bilateral", "auto", (
                     f"{stair}, smooth by the low-pass filter's share ({removed:.2f} of the "

@@ -165,7 +165,8 @@ class Smoother:
           Show a progress bar (tqdm).
         callback : callable, optional
           Called as ``callback(entry, smoother)`` after every sweep; it may add keys to
-          the history entry, and it stops the run by returning True.
+          the history entry, and it stops the run by returning True (a bool or a numpy
+          bool; anything else, None included, goes on).
 
         Returns
         -------
@@ -201,7 +202,8 @@ class Smoother:
                     last = rough
                     rough = entry["roughness"] if self.monotone else self.roughness()
                     entry["roughness"] = rough
-                stop = callback is not None and callback(entry, self) is True
+                said = None if callback is None else callback(entry, self)
+                stop = said is True or (isinstance(said, np.bool_) and bool(said))
                 if bar is not None:
                     bar.update(1)
                 if tol is not None and (entry["max_move"] < limit
