@@ -181,13 +181,15 @@ def _welded(mesh):
 
 def denoiser_gcv(mesh, method, options=None, seed=0, max_sweeps=None):
     """
-    Generalized cross-validation score of a denoiser's result, for a method that is
-    no linear filter: ``GCV = m |r|^2 / (m - div)^2``, with ``r`` the result's move
-    along the input normals at the ``m`` movable vertices and ``div`` the
-    divergence of the method, estimated by Monte Carlo [1]_: the same run on the
-    input moved by ``e b`` along the normals (``b`` random signs, ``e = PROBE`` mean
-    edge lengths), ``div = b . (n . (y' - y)) / e``. The first run stops by its
-    ``sweeps="auto"`` rule; the second takes as many sweeps.
+    Generalized cross-validation score of a denoiser's result, for methods that are
+    no linear filter.
+
+    ``GCV = m |r|^2 / (m - div)^2``, with ``r`` the result's move along the input
+    normals at the ``m`` movable vertices and ``div`` the divergence of the method,
+    estimated by Monte Carlo (Ramani, Blu and Unser 2008; see the module notes):
+    the same run on the input moved by ``e b`` along the normals (``b`` random
+    signs, ``e = PROBE`` mean edge lengths), ``div = sum b n (y' - y) / e``. The
+    first run stops by its ``sweeps="auto"`` rule; the second takes as many sweeps.
 
     Parameters
     ----------
