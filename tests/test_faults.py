@@ -193,7 +193,10 @@ def test_ctrl_c_stops_promptly_with_a_partial_report(tmp_path, jobs):
     slow_inputs(tmp_path / "in", 6)
     rep, out = tmp_path / "r.json", tmp_path / "out"
     p = subprocess.Popen(CMD + ["batch", str(tmp_path / "in"), "--out-dir", str(out),
-                                "--jobs", jobs, "--sweeps", "300", "--report", str(rep)],
+                                "--jobs", jobs, "--sweeps", "300", "--report", str(rep),
+                                # the method given: the default's choice cross-validates
+                                # with bilateral, whose first compile would be timed here
+                                "--method", "lowpass"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert wait_for(lambda: out.exists() and any(n.endswith(".ply") for n in os.listdir(out)))
     time.sleep(0.5)  # its record is sent
