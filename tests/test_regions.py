@@ -76,9 +76,15 @@ def test_every_region_keeps_its_volume(case, method):
     for a in range(3):
         on = np.isclose(mesh.vertices[:, a], lo[a]) | np.isclose(mesh.vertices[:, a], hi[a])
         assert np.array_equal(out.vertices[on, a], mesh.vertices[on, a])
-    # quadruple points and corners (rank 3) do not move
-    fixed = g.rank == 3
-    assert np.array_equal(out.vertices[fixed], mesh.vertices[fixed])
+    # box corners do not move; junctions (rank 3) move only in pairs with a line
+    # neighbour (volume-edge)
+    corner = g.box_axes.all(axis=1)
+    assert corner.any()
+    assert np.array_equal(out.vertices[corner], mesh.vertices[corner])
+    stay = g.rank == 3
+    if method == "volume-edge":
+        stay &= ~np.isin(np.arange(g.n_points), g.edges[g.junction_edges])
+    assert np.array_equal(out.vertices[stay], mesh.vertices[stay])
     # no face turned against the input orientation of its sheet around it (the
     # corners' rings, as for single surfaces), and almost none against its voxel face
     ref = sheet_reference(mesh.vertices, mesh.faces, regions)

@@ -15,9 +15,9 @@ from numba import njit, prange
 
 from .guard_numba import _allowed, _area, _area_and_ring, _cross, _move_pair
 from .rows_numba import _CHUNKS, _ROWS, _normals, _orthonormalise, _piece, _slot_of
-from .rows_numba import _vertex_rows
+from .rows_numba import _edge_terms, _vertex_rows
 from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
-from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
+from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
            "region_laplacian_sweep"]
@@ -207,39 +207,16 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
             moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True)
-def _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S):
-    """
-    ``N_R(x1)`` (rows ``0 ..`` of S) and ``N_R(x2)`` (rows ``KMAX ..``) of edge (i, j),
-    and ``w_R`` with the summed ``|y_f|`` of its terms (columns 3-5 and 7 of x1's
-    rows): the regions of the faces holding both ends are regions of both.
-    """
-    ci, _ = _normals(P, i, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
-    cj, _ = _normals(P, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, KMAX)
-    lo, hi = vr_off[i], vr_off[i + 1]
-    for s in range(vf_off[i], vf_off[i + 1]):
-        f = vf_faces[s]
-        sf = 0.0
-        y = -1
-        for c in range(3):
-            if faces[f, c] == i:
-                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
-            elif faces[f, c] != j:
-                y = faces[f, c]
-        if not (faces[f, 0] == j or faces[f, 1] == j or faces[f, 2] == j):
-            continue
-        ylen = np.sqrt(P[y, 0] ** 2 + P[y, 1] ** 2 + P[y, 2] ** 2)
-        for side in range(2):
-            lab = ridx[f, side]
-            if lab == L:
-                continue
-            k = _slot_of(vr_lab, lo, hi, lab)
-            sign = sf if side == 1 else -sf
-            S[k, 3] += sign * P[y, 0]
-            S[k, 4] += sign * P[y, 1]
-            S[k, 5] += sign * P[y, 2]
-            S[k, 7] += ylen
-    return ci, cj
+@njit(cache=True, inline="always")
+def _end_target(P, v, vv_off, vv_idx, line_nb):
+    """The step of a junction pair's end toward its target: the midpoint of its two
+    line neighbours, or (a junction) the centroid of its ring."""
+    if line_nb[v, 1] >= 0:
+        a, b = line_nb[v, 0], line_nb[v, 1]
+        return (0.5 * (P[a, 0] + P[b, 0]) - P[v, 0], 0.5 * (P[a, 1] + P[b, 1]) - P[v, 1],
+                0.5 * (P[a, 2] + P[b, 2]) - P[v, 2])
+    total, sx, sy, sz, _ = _ring(P, v, vv_off, vv_idx, False, -1)
+    return sx / total - P[v, 0], sy / total - P[v, 1], sz / total - P[v, 2]
 
 
 @njit(cache=True)
@@ -248,7 +225,11 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
     """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
     that keeps every region and box plane. Returns (ok, d1, d2)."""
     s1x = s1y = s1z = s2x = s2y = s2z = 0.0
-    if triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
+    junction = triple[e] == 2
+    if junction:  # each end toward its own target: the line's midpoint, the ring's centroid
+        s1x, s1y, s1z = _end_target(P, i, vv_off, vv_idx, line_nb)
+        s2x, s2y, s2z = _end_target(P, j, vv_off, vv_idx, line_nb)
+    elif triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
         x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
         x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
         s1x = (2.0 * P[x0, 0] + P[x3, 0]) / 3.0 - P[i, 0]
@@ -349,7 +330,18 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
             for c in range(4):
                 S[k0 + before, c] = S[m, c]
     cx = cy = cz = 0.0
-    if r == 1:
+    if r == 3 and junction:  # the unique shift: c = sum_k g_k (a_k+1 x a_k+2) / det
+        det = 0.0
+        for k in range(3):
+            a, b = k0 + (k + 1) % 3, k0 + (k + 2) % 3
+            ux, uy, uz = _cross(S[a, 0], S[a, 1], S[a, 2], S[b, 0], S[b, 1], S[b, 2])
+            cx += S[k0 + k, 3] * ux
+            cy += S[k0 + k, 3] * uy
+            cz += S[k0 + k, 3] * uz
+            if k == 0:
+                det = S[k0, 0] * ux + S[k0, 1] * uy + S[k0, 2] * uz
+        cx, cy, cz = cx / det, cy / det, cz / det
+    elif r == 1:
         cx, cy, cz = S[k0, 3] * S[k0, 0], S[k0, 3] * S[k0, 1], S[k0, 3] * S[k0, 2]
     elif r == 2:
         # the least-norm solution of a . c = ga, b . c = gb by cross products:
@@ -386,7 +378,12 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
         d2y = 0.0
     if box[j, 2]:
         d2z = 0.0
-    ok = not (lost or r > 2 or resid > RESIDUAL_RTOL * max(scale, 1e-300))
+    ok = not (lost or r > (3 if junction else 2)
+              or resid > RESIDUAL_RTOL * max(scale, 1e-300))
+    # a junction pair's shift is not the least move but the only one: it is taken
+    # when it is not much longer than the moves (SHIFT_TRUST)
+    ok = ok and not (junction and np.sqrt(cx * cx + cy * cy + cz * cz)
+                     > SHIFT_TRUST * max(s1n, s2n))
     ok = ok and np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z)
     return ok, d1x, d1y, d1z, d2x, d2y, d2z
 

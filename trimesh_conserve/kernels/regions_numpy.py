@@ -19,7 +19,7 @@ import numpy as np
 
 from ..arrays import gather
 from .rows_numpy import _area_vectors, _constraints, _orthonormal
-from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, TINY
+from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
            "region_laplacian_sweep"]
@@ -165,12 +165,28 @@ def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, gu
     skipped[rows] = ~ok
 
 
-def _pair_targets(P, VI, VJ, line, box, vv_off, vv_idx, line_nb, relax, weighted):
-    """Joint Laplacian targets (interface edges) or the 1/3, 2/3 targets along a line."""
+def _end_targets(P, V, vv_off, vv_idx, line_nb):
+    """A junction pair's ends: toward the midpoint of their two line neighbours, or (a
+    junction) the centroid of their ring."""
+    total, sums, _ = _ring_sums(P, V, vv_off, vv_idx, False)
+    out = sums / np.maximum(total, 1e-300)[:, None]
+    two = line_nb[V, 1] >= 0
+    ln = line_nb[V[two]]
+    out[two] = 0.5 * (P[ln[:, 0]] + P[ln[:, 1]])
+    return out - P[V]
+
+
+def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted):
+    """Joint Laplacian targets (interface edges), the 1/3, 2/3 targets along a line, or
+    each end's own (a junction and a line neighbour)."""
     s1 = np.zeros((len(VI), 3))
     s2 = np.zeros((len(VI), 3))
-    iface = ~line
+    line, junction = kind == 1, kind == 2
+    iface = kind == 0
     singular = np.zeros(len(VI), dtype=bool)
+    if junction.any():
+        s1[junction] = _end_targets(P, VI[junction], vv_off, vv_idx, line_nb)
+        s2[junction] = _end_targets(P, VJ[junction], vv_off, vv_idx, line_nb)
     if iface.any():  # joint Laplacian targets, thesis eq. 4.3-4.4
         a, b = VI[iface], VJ[iface]
         W1, S1, w = _ring_sums(P, a, vv_off, vv_idx, weighted, skip=b)
@@ -282,13 +298,26 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     t = np.cross(a, b)
     t2 = t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1] + t[:, 2] * t[:, 2]
     c[two] = (KG[two, 0:1] * np.cross(b, t) + KG[two, 1:2] * np.cross(t, a)) / t2[:, None]
+    # rank 3, a junction pair: the unique shift, c = sum_k g_k (a_k+1 x a_k+2) / det
+    junction = triple[E] == 2
+    three = (rank == 3) & junction
+    if three.any():
+        R, g3 = K[three, :3], KG[three, :3]
+        u = np.stack([np.cross(R[:, (k + 1) % 3], R[:, (k + 2) % 3]) for k in range(3)], 1)
+        det = np.einsum("ij,ij->i", R[:, 0], u[:, 0])
+        c[three] = np.einsum("bk,bkj->bj", g3, u) / det[:, None]
     resid = np.abs(np.einsum("bmj,bj->bm", C, c) - G).max(axis=1)
     # the size of the terms of the constraints: g_R sums products of the targets
     # with N_R, and may cancel to round-off (targets that already conserve)
     size = (np.linalg.norm(s1, axis=1) + np.linalg.norm(s2, axis=1)
             + np.linalg.norm(c, axis=1))
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
-    ok = (rank <= 2) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)) & ~lost
+    ok = (rank <= np.where(junction, 3, 2)) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300))
+    ok &= ~lost
+    # a junction pair's shift is not the least move but the only one: it is taken when
+    # it is not much longer than the moves (SHIFT_TRUST)
+    reach = np.maximum(np.linalg.norm(s1, axis=1), np.linalg.norm(s2, axis=1))
+    ok &= ~(junction & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
     ok &= (np.diff(vr_off)[VI] <= KMAX) & (np.diff(vr_off)[VJ] <= KMAX)
     # in a box plane to round-off: exactly so
     d1 = np.where(box[VI], 0.0, s1 + c)

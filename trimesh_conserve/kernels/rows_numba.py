@@ -269,3 +269,38 @@ def sheet_dihedral(P, faces, f0, f1, sign):
         c = sign[k] * (ax * bx + ay * by + az * bz)
         total += np.arccos(min(max(c, -1.0), 1.0))
     return np.degrees(total / len(f0)) if len(f0) else 0.0
+
+
+@njit(cache=True)
+def _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S):
+    """
+    ``N_R(x1)`` (rows ``0 ..`` of S) and ``N_R(x2)`` (rows ``KMAX ..``) of edge (i, j),
+    and ``w_R`` with the summed ``|y_f|`` of its terms (columns 3-5 and 7 of x1's
+    rows): the regions of the faces holding both ends are regions of both.
+    """
+    ci, _ = _normals(P, i, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
+    cj, _ = _normals(P, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, KMAX)
+    lo, hi = vr_off[i], vr_off[i + 1]
+    for s in range(vf_off[i], vf_off[i + 1]):
+        f = vf_faces[s]
+        sf = 0.0
+        y = -1
+        for c in range(3):
+            if faces[f, c] == i:
+                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
+            elif faces[f, c] != j:
+                y = faces[f, c]
+        if not (faces[f, 0] == j or faces[f, 1] == j or faces[f, 2] == j):
+            continue
+        ylen = np.sqrt(P[y, 0] ** 2 + P[y, 1] ** 2 + P[y, 2] ** 2)
+        for side in range(2):
+            lab = ridx[f, side]
+            if lab == L:
+                continue
+            k = _slot_of(vr_lab, lo, hi, lab)
+            sign = sf if side == 1 else -sf
+            S[k, 3] += sign * P[y, 0]
+            S[k, 4] += sign * P[y, 1]
+            S[k, 5] += sign * P[y, 2]
+            S[k, 7] += ylen
+    return ci, cj

@@ -28,7 +28,10 @@ from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
 from .measure import _closes, _open_edges, check_regions
 
-__all__ = ["RegionGeometry"]
+__all__ = ["RegionGeometry", "JUNCTION_PAIRS"]
+
+#: junctions (rank 3) move in pairs with their line neighbours
+JUNCTION_PAIRS = True
 
 
 def _area_vectors(P, faces):
@@ -219,6 +222,11 @@ class RegionGeometry:
             movable[check_indices(fixed, n)] = False
         movable &= ~rim
         self.movable = movable
+        # junctions (rank 3: a quadruple point, a triple line on the box) that may move
+        # in a pair with a line neighbour: the pair's common shift is then unique
+        free3 = (self.rank == 3) & ~self.contact_vertices & (box.sum(axis=1) < 3) & ~rim
+        if fixed is not None:
+            free3[check_indices(fixed, n)] = False
         # pair operations: both ends movable and of one class, along a line or not
         a, b = edges[:, 0], edges[:, 1]
         both = movable[a] & movable[b]
@@ -226,6 +234,15 @@ class RegionGeometry:
         mutual = (((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
                   & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a)))
         self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
+        ends_a = movable[b] & (self.rank[b] == 2) & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a))
+        ends_b = movable[a] & (self.rank[a] == 2) & ((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
+        self.junction_edges = line_edge & ((free3[a] & ends_a) | (free3[b] & ends_b))
+        if not JUNCTION_PAIRS:
+            self.junction_edges[:] = False
+        del free3, ends_a, ends_b
+        # the kind of every pair operation: 1 along a line, 2 a junction and a line
+        # neighbour, 0 otherwise
+        self.edge_kind = (self.triple_edges + 2 * self.junction_edges).astype(np.int8)
         # TSUR undulation removal: interface edges inside the box between two regions
         two_regions = np.diff(self.vr_offsets) == 2
         any_box = box[:, 0] | box[:, 1] | box[:, 2]

@@ -270,7 +270,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
 
     def _plan(self):
         g = self.geometry
-        active = g.interface_edges | g.triple_edges
+        active = g.interface_edges | g.triple_edges | g.junction_edges
         self.edge_plan = edge_schedule(g, active, backend="auto")
         covered = np.zeros(g.n_points, dtype=bool)
         covered[g.edges[active].ravel()] = True
@@ -282,7 +282,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         g, sch = self.geometry, self.edge_plan
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_edge_sweep(
-            g.positions, sch.order, sch.offsets, g.edges, g.triple_edges, g.faces, g.ridx,
+            g.positions, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
             g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
             g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
