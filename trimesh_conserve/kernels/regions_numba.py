@@ -14,8 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import _allowed, _area, _area_and_ring, _cross, _move_pair
-from .rows_numba import _CHUNKS, _ROWS, _normals, _orthonormalise, _piece, _slot_of
-from .rows_numba import _edge_terms, _vertex_rows
+from .rows_numba import _CHUNKS, _ROWS, _edge_terms, _orthonormalise, _piece, _vertex_rows
 from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
