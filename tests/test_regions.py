@@ -323,3 +323,29 @@ def test_set_up_and_measure_twins_agree(case):
     P = g.positions + 0.1 * np.sin(7 * g.positions)
     assert nb.sheet_dihedral(P, g.faces, f0, f1, sign) == pytest.approx(
         npy.sheet_dihedral(P, g.faces, f0, f1, sign), rel=1e-12)
+
+
+def test_junctions_move_in_pairs_and_smooth_more(monkeypatch):
+    """A quadruple point and a line neighbour share the one common shift that keeps
+    their four regions: the junctions move, every region stays exact (the test
+    above), and the sheets end smoother than with the junctions pinned."""
+    from trimesh_conserve.regions import geometry
+
+    lab = tc.potts_grains((20, 18, 16), seeds=12, sweeps=10, seed=5)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    rough = {}
+    for pairs in (False, True):
+        monkeypatch.setattr(geometry, "JUNCTION_PAIRS", pairs)
+        s = RegionEdgeSmoother(mesh, regions=regions).run(10)
+        g = s.geometry
+        junction = (g.rank == 3) & ~g.box_axes.all(axis=1)
+        moved = np.linalg.norm(g.positions - g._initial, axis=1) > 1e-9
+        assert junction.sum() > 20
+        assert moved[junction].mean() > (0.9 if pairs else -1)
+        assert pairs or not moved[junction].any()
+        assert g.junction_edges.any() == pairs
+        v = tc.region_volumes(s.to_trimesh(), regions)
+        counts = dict(zip(*np.unique(lab, return_counts=True)))
+        assert max(abs(v[k] / counts[k] - 1) for k in counts) < 1e-12 * 10
+        rough[pairs] = g.roughness()
+    assert rough[True] < 0.97 * rough[False], rough

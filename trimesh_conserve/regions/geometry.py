@@ -12,7 +12,9 @@ class is the numerical rank of its constraints, the ``N_R`` of its regions (not
 
 * rank 1, an *interface* vertex (two regions, or one region on a box face);
 * rank 2, a *line* vertex (a triple line, an interface meeting the box, a box edge);
-* rank 3 (quadruple points, box corners): fixed.
+* rank 3 (quadruple points, a triple line meeting the box, box corners): fixed
+  alone; a junction that is not a box corner moves in a pair with a line neighbour
+  (``junction_edges``), whose common shift its constraints then fix uniquely.
 """
 
 import warnings

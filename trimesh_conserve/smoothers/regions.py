@@ -14,7 +14,8 @@ and the sweeps are kernels (``kernels/regions_numba.py`` and its numpy twin
   moves along the line, toward the midpoint of its two line neighbours (Kuprat et
   al. 2001, Alg 5);
 * rank 3 (quadruple points, box corners) and line vertices without exactly two line
-  neighbours stay fixed, and are counted.
+  neighbours stay fixed, and are counted; with ``volume-edge`` a junction that is not
+  a box corner moves in a pair with a line neighbour.
 
 Every move is orthogonal to every constraint at the current positions, so every
 region keeps its volume to round-off and the outer box stays a box. A move whose
@@ -261,7 +262,12 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     so every region gives one linear constraint ``c . A_R = g_R``, and so does every
     box plane the ends lie on. c is the least-norm solution of these constraints;
     an edge whose system has rank 3, or does not solve to round-off, is skipped and
-    counted. Line vertices at the ends of lines (and every vertex without an edge
+    counted. A junction (rank 3: a quadruple point, or a triple line meeting the box)
+    and a line neighbour are the exception: their 4 regions (or 3 and a box plane)
+    give rank 3, so c is the unique solution; the junction moves toward the centroid
+    of its ring, its neighbour toward the midpoint of its line neighbours, and the
+    pair is taken when c is at most ``SHIFT_TRUST`` times the longer of those moves
+    (the 3-D analogue of the junction pairs of 2-D label maps). Line vertices at the ends of lines (and every vertex without an edge
     operation) are relaxed by the node operation of :class:`RegionNodeSmoother` in
     the same sweep. Parameters as :class:`RegionNodeSmoother`.
     """
