@@ -268,8 +268,9 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     of its ring, its neighbour toward the midpoint of its line neighbours, and the
     pair is taken when c is at most ``SHIFT_TRUST`` times the longer of those moves
     (the 3-D analogue of the junction pairs of 2-D label maps). Line vertices at the
-    ends of lines (and every vertex without an edge operation) are relaxed by the node operation of :class:`RegionNodeSmoother` in
-    the same sweep. Parameters as :class:`RegionNodeSmoother`.
+    ends of lines (and every vertex without an edge operation) are relaxed by the node
+    operation of :class:`RegionNodeSmoother` in the same sweep. Parameters as
+    :class:`RegionNodeSmoother`.
     """
 
     method = "volume-edge"
