@@ -264,8 +264,9 @@ def test_staircase_lines_are_not_split_into_flat_triangles():
     s = tc.REGISTRY[("volume-edge", "regions")](mesh, regions=regions)
     s.run(10)
     rejected = sum(h["rejected"] for h in s.history)
-    # with every quad split along one diagonal: 2.8 % of the faces, 4.6 deg, 3685 refused
-    assert s.geometry.roughness() < 4.0 and rejected < 2000
+    # with every quad split along one diagonal: 2.8 % of the faces, 4.6 deg, 3685
+    # refused (the pairs of two classes then refused 2020 and reached 2.45 deg)
+    assert s.geometry.roughness() < 4.0 and rejected < 2600
     counts = dict(zip(*np.unique(lab, return_counts=True)))
     after = tc.region_volumes(s.to_trimesh(), regions)
     assert max(abs(after[k] / counts[k] - 1) for k in counts) < 1e-12 * 10

@@ -77,13 +77,13 @@ def test_every_region_keeps_its_volume(case, method):
         on = np.isclose(mesh.vertices[:, a], lo[a]) | np.isclose(mesh.vertices[:, a], hi[a])
         assert np.array_equal(out.vertices[on, a], mesh.vertices[on, a])
     # box corners do not move; junctions (rank 3) move only in pairs with a line
-    # neighbour (volume-edge)
+    # neighbour (volume-edge's pairs of two classes)
     corner = g.box_axes.all(axis=1)
     assert corner.any()
     assert np.array_equal(out.vertices[corner], mesh.vertices[corner])
     stay = g.rank == 3
     if method == "volume-edge":
-        stay &= ~np.isin(np.arange(g.n_points), g.edges[g.junction_edges])
+        stay &= ~np.isin(np.arange(g.n_points), g.edges[g.mixed_edges])
     assert np.array_equal(out.vertices[stay], mesh.vertices[stay])
     # no face turned against the input orientation of its sheet around it (the
     # corners' rings, as for single surfaces), and almost none against its voxel face
@@ -325,27 +325,32 @@ def test_set_up_and_measure_twins_agree(case):
         npy.sheet_dihedral(P, g.faces, f0, f1, sign), rel=1e-12)
 
 
-def test_junctions_move_in_pairs_and_smooth_more(monkeypatch):
-    """A quadruple point and a line neighbour share the one common shift that keeps
-    their four regions: the junctions move, every region stays exact (the test
-    above), and the sheets end smoother than with the junctions pinned."""
+def test_pairs_of_two_classes_move_junctions_and_smooth_more(monkeypatch):
+    """A line vertex pairs with its sheet neighbours and its junctions (a quadruple
+    point and a line neighbour share the one common shift that keeps their four
+    regions): the junctions move, every region stays exact, and the sheets end
+    smoother than with line vertices paired only along their lines."""
     from trimesh_conserve.regions import geometry
 
     lab = tc.potts_grains((20, 18, 16), seeds=12, sweeps=10, seed=5)
     mesh, regions = tc.interfaces_from_labels(lab)
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
     rough = {}
     for pairs in (False, True):
-        monkeypatch.setattr(geometry, "JUNCTION_PAIRS", pairs)
+        monkeypatch.setattr(geometry, "MIXED_PAIRS", pairs)
         s = RegionEdgeSmoother(mesh, regions=regions).run(10)
         g = s.geometry
         junction = (g.rank == 3) & ~g.box_axes.all(axis=1)
         moved = np.linalg.norm(g.positions - g._initial, axis=1) > 1e-9
         assert junction.sum() > 20
-        assert moved[junction].mean() > (0.9 if pairs else -1)
-        assert pairs or not moved[junction].any()
-        assert g.junction_edges.any() == pairs
+        if pairs:
+            assert moved[junction].mean() > 0.9
+            kinds = g.rank[g.edges[g.mixed_edges]]
+            assert ((kinds == 1) & (kinds == 2)[:, ::-1]).any()  # a sheet and a line
+            assert ((kinds == 3) & (kinds == 2)[:, ::-1]).any()  # a junction and a line
+        else:
+            assert not moved[junction].any() and not g.mixed_edges.any()
         v = tc.region_volumes(s.to_trimesh(), regions)
-        counts = dict(zip(*np.unique(lab, return_counts=True)))
         assert max(abs(v[k] / counts[k] - 1) for k in counts) < 1e-12 * 10
         rough[pairs] = g.roughness()
-    assert rough[True] < 0.97 * rough[False], rough
+    assert rough[True] < 0.9 * rough[False], rough

@@ -208,8 +208,8 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
 
 @njit(cache=True, inline="always")
 def _end_target(P, v, vv_off, vv_idx, line_nb):
-    """The step of a junction pair's end toward its target: the midpoint of its two
-    line neighbours, or (a junction) the centroid of its ring."""
+    """The step of an end of a pair of two classes toward its own target: the midpoint
+    of its two line neighbours (a line vertex), else the centroid of its ring."""
     if line_nb[v, 1] >= 0:
         a, b = line_nb[v, 0], line_nb[v, 1]
         return (0.5 * (P[a, 0] + P[b, 0]) - P[v, 0], 0.5 * (P[a, 1] + P[b, 1]) - P[v, 1],
@@ -219,16 +219,16 @@ def _end_target(P, v, vv_off, vv_idx, line_nb):
 
 
 @njit(cache=True)
-def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
                line_nb, vr_off, vr_lab, relax, weighted, rtol, S):
     """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
     that keeps every region and box plane. Returns (ok, d1, d2)."""
     s1x = s1y = s1z = s2x = s2y = s2z = 0.0
-    junction = triple[e] == 2
-    if junction:  # each end toward its own target: the line's midpoint, the ring's centroid
+    mixed = kind[e] == 2
+    if mixed:  # two classes: each end toward its own target
         s1x, s1y, s1z = _end_target(P, i, vv_off, vv_idx, line_nb)
         s2x, s2y, s2z = _end_target(P, j, vv_off, vv_idx, line_nb)
-    elif triple[e]:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
+    elif kind[e] == 1:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
         x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
         x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
         s1x = (2.0 * P[x0, 0] + P[x3, 0]) / 3.0 - P[i, 0]
@@ -329,7 +329,8 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
             for c in range(4):
                 S[k0 + before, c] = S[m, c]
     cx = cy = cz = 0.0
-    if r == 3 and junction:  # the unique shift: c = sum_k g_k (a_k+1 x a_k+2) / det
+    if r == 3 and mixed:  # with a junction, the unique shift:
+        # c = sum_k g_k (a_k+1 x a_k+2) / det
         det = 0.0
         for k in range(3):
             a, b = k0 + (k + 1) % 3, k0 + (k + 2) % 3
@@ -377,22 +378,23 @@ def _edge_move(P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_
         d2y = 0.0
     if box[j, 2]:
         d2z = 0.0
-    ok = not (lost or r > (3 if junction else 2)
+    ok = not (lost or r > (3 if mixed else 2)
               or resid > RESIDUAL_RTOL * max(scale, 1e-300))
-    # a junction pair's shift is not the least move but the only one: it is taken
+    # a pair of two classes is taken when its shift (unique with a junction) is
     # when it is not much longer than the moves (SHIFT_TRUST)
-    ok = ok and not (junction and np.sqrt(cx * cx + cy * cy + cz * cz)
+    ok = ok and not (mixed and np.sqrt(cx * cx + cy * cy + cz * cz)
                      > SHIFT_TRUST * max(s1n, s2n))
     ok = ok and np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z)
     return ok, d1x, d1y, d1z, d2x, d2y, d2z
 
 
 @njit(cache=True, parallel=True)
-def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
+def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
-    """Pair operations on interface and triple-line edges, every region exact."""
+    """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
+    per edge), every region exact."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
         for c in prange(_CHUNKS):
@@ -425,7 +427,7 @@ def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, 
                     skipped[t] = 1
                     continue
                 ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
-                    P, i, j, triple, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
+                    P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                     box, line_nb, vr_off, vr_lab, relax, weighted, rtol, scratch[c])
                 if not ok:
                     skipped[t] = 1

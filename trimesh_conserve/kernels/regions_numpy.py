@@ -166,8 +166,9 @@ def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, gu
 
 
 def _end_targets(P, V, vv_off, vv_idx, line_nb):
-    """A junction pair's ends: toward the midpoint of their two line neighbours, or (a
-    junction) the centroid of their ring."""
+    """The steps of the ends of pairs of two classes toward their own targets: the
+    midpoint of their two line neighbours (line vertices), else the centroid of their
+    ring."""
     total, sums, _ = _ring_sums(P, V, vv_off, vv_idx, False)
     out = sums / np.maximum(total, 1e-300)[:, None]
     two = line_nb[V, 1] >= 0
@@ -178,15 +179,15 @@ def _end_targets(P, V, vv_off, vv_idx, line_nb):
 
 def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted):
     """Joint Laplacian targets (interface edges), the 1/3, 2/3 targets along a line, or
-    each end's own (a junction and a line neighbour)."""
+    each end's own (a pair of two classes)."""
     s1 = np.zeros((len(VI), 3))
     s2 = np.zeros((len(VI), 3))
-    line, junction = kind == 1, kind == 2
+    line, mixed = kind == 1, kind == 2
     iface = kind == 0
     singular = np.zeros(len(VI), dtype=bool)
-    if junction.any():
-        s1[junction] = _end_targets(P, VI[junction], vv_off, vv_idx, line_nb)
-        s2[junction] = _end_targets(P, VJ[junction], vv_off, vv_idx, line_nb)
+    if mixed.any():
+        s1[mixed] = _end_targets(P, VI[mixed], vv_off, vv_idx, line_nb)
+        s2[mixed] = _end_targets(P, VJ[mixed], vv_off, vv_idx, line_nb)
     if iface.any():  # joint Laplacian targets, thesis eq. 4.3-4.4
         a, b = VI[iface], VJ[iface]
         W1, S1, w = _ring_sums(P, a, vv_off, vv_idx, weighted, skip=b)
@@ -213,10 +214,10 @@ def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted
     return s1, s2
 
 
-def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
                 line_nb, vr_off, relax, weighted, rtol):
     B = len(E)
-    s1, s2 = _pair_targets(P, VI, VJ, triple[E], box, vv_off, vv_idx, line_nb, relax,
+    s1, s2 = _pair_targets(P, VI, VJ, kind[E], box, vv_off, vv_idx, line_nb, relax,
                            weighted)
     Lb = L + 1  # the last bucket collects `outside`
     rows = np.arange(B)
@@ -298,9 +299,9 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     t = np.cross(a, b)
     t2 = t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1] + t[:, 2] * t[:, 2]
     c[two] = (KG[two, 0:1] * np.cross(b, t) + KG[two, 1:2] * np.cross(t, a)) / t2[:, None]
-    # rank 3, a junction pair: the unique shift, c = sum_k g_k (a_k+1 x a_k+2) / det
-    junction = triple[E] == 2
-    three = (rank == 3) & junction
+    # rank 3, a pair with a junction: the unique shift, c = sum_k g_k (a_k+1 x a_k+2) / det
+    mixed = kind[E] == 2
+    three = (rank == 3) & mixed
     if three.any():
         R, g3 = K[three, :3], KG[three, :3]
         u = np.stack([np.cross(R[:, (k + 1) % 3], R[:, (k + 2) % 3]) for k in range(3)], 1)
@@ -312,12 +313,12 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     size = (np.linalg.norm(s1, axis=1) + np.linalg.norm(s2, axis=1)
             + np.linalg.norm(c, axis=1))
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
-    ok = (rank <= np.where(junction, 3, 2)) & (resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300))
-    ok &= ~lost
-    # a junction pair's shift is not the least move but the only one: it is taken when
+    ok = (rank <= np.where(mixed, 3, 2)) & ~lost
+    ok &= resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)
+    # a pair of two classes is taken when its shift (unique with a junction) is when
     # it is not much longer than the moves (SHIFT_TRUST)
     reach = np.maximum(np.linalg.norm(s1, axis=1), np.linalg.norm(s2, axis=1))
-    ok &= ~(junction & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
+    ok &= ~(mixed & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
     ok &= (np.diff(vr_off)[VI] <= KMAX) & (np.diff(vr_off)[VJ] <= KMAX)
     # in a box plane to round-off: exactly so
     d1 = np.where(box[VI], 0.0, s1 + c)
@@ -325,15 +326,16 @@ def _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces, vv_off, 
     return d1, d2, ok
 
 
-def region_edge_sweep(P, order, offsets, edges, triple, faces, ridx, L, vf_off, vf_faces,
+def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
-    """Pair operations on interface and triple-line edges, every region exact."""
+    """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
+    per edge), every region exact."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]
         VI, VJ = edges[E, 0], edges[E, 1]
-        d1, d2, ok = _pair_moves(P, E, VI, VJ, triple, faces, ridx, L, vf_off, vf_faces,
+        d1, d2, ok = _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces,
                                  vv_off, vv_idx, box, line_nb, vr_off, relax, weighted, rtol)
         _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,
                      slice(lo, lo + len(E)), moved, rejected, skipped)

@@ -13,8 +13,13 @@ class is the numerical rank of its constraints, the ``N_R`` of its regions (not
 * rank 1, an *interface* vertex (two regions, or one region on a box face);
 * rank 2, a *line* vertex (a triple line, an interface meeting the box, a box edge);
 * rank 3 (quadruple points, a triple line meeting the box, box corners): fixed
-  alone; a junction that is not a box corner moves in a pair with a line neighbour
-  (``junction_edges``), whose common shift its constraints then fix uniquely.
+  alone; a junction that is not a box corner moves in a pair with a line neighbour.
+
+Pairs of two classes (``mixed_edges``): a line vertex and a sheet neighbour, or a
+line vertex and a junction. Each end moves toward its own target; the pair's common
+shift keeps the regions of both (rank 2, or 3 with a junction, where it is unique).
+Such a pair is how a triple line trades volume with the sheets beside it: alone, a
+line moves sideways only as far as its own pairs keep their three regions.
 """
 
 import warnings
@@ -30,10 +35,11 @@ from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
 from .measure import _closes, _open_edges, check_regions
 
-__all__ = ["RegionGeometry", "JUNCTION_PAIRS"]
+__all__ = ["RegionGeometry", "MIXED_PAIRS"]
 
-#: junctions (rank 3) move in pairs with their line neighbours
-JUNCTION_PAIRS = True
+#: pairs of two classes (a line vertex and a sheet neighbour or a junction) move
+#: together (off: line vertices pair only along their lines, junctions stay)
+MIXED_PAIRS = True
 
 
 def _area_vectors(P, faces):
@@ -238,13 +244,15 @@ class RegionGeometry:
         self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
         ends_a = movable[b] & (self.rank[b] == 2) & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a))
         ends_b = movable[a] & (self.rank[a] == 2) & ((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
-        self.junction_edges = line_edge & ((free3[a] & ends_a) | (free3[b] & ends_b))
-        if not JUNCTION_PAIRS:
-            self.junction_edges[:] = False
-        del free3, ends_a, ends_b
-        # the kind of every pair operation: 1 along a line, 2 a junction and a line
-        # neighbour, 0 otherwise
-        self.edge_kind = (self.triple_edges + 2 * self.junction_edges).astype(np.int8)
+        r1, r2 = self.rank[a], self.rank[b]
+        self.mixed_edges = ((line_edge & ((free3[a] & ends_a) | (free3[b] & ends_b)))
+                            | (both & ~line_edge & (((r1 == 1) & (r2 == 2))
+                                                    | ((r1 == 2) & (r2 == 1)))))
+        if not MIXED_PAIRS:
+            self.mixed_edges[:] = False
+        del free3, ends_a, ends_b, r1, r2
+        # the kind of every pair operation: 1 along a line, 2 of two classes, 0 else
+        self.edge_kind = (self.triple_edges + 2 * self.mixed_edges).astype(np.int8)
         # TSUR undulation removal: interface edges inside the box between two regions
         two_regions = np.diff(self.vr_offsets) == 2
         any_box = box[:, 0] | box[:, 1] | box[:, 2]

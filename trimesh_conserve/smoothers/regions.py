@@ -262,12 +262,15 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     so every region gives one linear constraint ``c . A_R = g_R``, and so does every
     box plane the ends lie on. c is the least-norm solution of these constraints;
     an edge whose system has rank 3, or does not solve to round-off, is skipped and
-    counted. A junction (rank 3: a quadruple point, or a triple line meeting the box)
-    and a line neighbour are the exception: their 4 regions (or 3 and a box plane)
-    give rank 3, so c is the unique solution; the junction moves toward the centroid
-    of its ring, its neighbour toward the midpoint of its line neighbours, and the
-    pair is taken when c is at most ``SHIFT_TRUST`` times the longer of those moves
-    (the 3-D analogue of the junction pairs of 2-D label maps). Line vertices at the
+    counted. Pairs of two classes (``RegionGeometry.mixed_edges``: a line vertex with
+    a sheet neighbour or with a junction) move too, each end toward its own target
+    (a line vertex toward the midpoint of its line neighbours, a sheet vertex or a
+    junction toward the centroid of its ring), with the least-norm shift; a junction
+    (rank 3: a quadruple point, or a triple line meeting the box) with its 4 regions
+    (or 3 and a box plane) makes the shift unique, the 3-D analogue of the junction
+    pairs of 2-D label maps. These pairs are taken when the shift is at most
+    ``SHIFT_TRUST`` times the longer of the moves. They let a triple line trade
+    volume with the sheets beside it, which its pairs along itself cannot. Line vertices at the
     ends of lines (and every vertex without an edge operation) are relaxed by the node
     operation of :class:`RegionNodeSmoother` in the same sweep. Parameters as
     :class:`RegionNodeSmoother`.
@@ -277,7 +280,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
 
     def _plan(self):
         g = self.geometry
-        active = g.interface_edges | g.triple_edges | g.junction_edges
+        active = g.interface_edges | g.triple_edges | g.mixed_edges
         self.edge_plan = edge_schedule(g, active, backend="auto")
         covered = np.zeros(g.n_points, dtype=bool)
         covered[g.edges[active].ravel()] = True
