@@ -270,3 +270,18 @@ def test_staircase_lines_are_not_split_into_flat_triangles():
     counts = dict(zip(*np.unique(lab, return_counts=True)))
     after = tc.region_volumes(s.to_trimesh(), regions)
     assert max(abs(after[k] / counts[k] - 1) for k in counts) < 1e-12 * 10
+
+
+@needs_numba
+def test_no_faces_cross_on_a_fragmented_volume():
+    """Random labels (a third of the vertices are pinned copies of split corners):
+    after 10 sweeps of volume-edge no face passes through another. Pairs of two
+    classes beside the pinned copies folded the pinched sides through each other
+    there (10 crossing pairs); they are not formed beside them."""
+    lab = np.random.default_rng(0).integers(1, 4, (8, 8, 8))
+    mesh, regions = tc.interfaces_from_labels(lab)
+    out = tc.smooth(mesh, "volume-edge", regions=regions, sweeps=10)
+    P = np.asarray(out.vertices)
+    assert np.abs(P - mesh.vertices).max() > 0.1
+    assert _crossings(P, out.faces, np.arange(len(P))) == 0
+    _check_grains(out, regions, extract.label_counts(lab), vertex_check=False)

@@ -248,6 +248,15 @@ class RegionGeometry:
         self.mixed_edges = ((line_edge & ((free3[a] & ends_a) | (free3[b] & ends_b)))
                             | (both & ~line_edge & (((r1 == 1) & (r2 == 2))
                                                     | ((r1 == 2) & (r2 == 1)))))
+        # not beside a pinned copy of a split corner: a line moving sideways there
+        # folds the pinched sides through each other (crossing faces on fragmented
+        # volumes)
+        pinned = self.contact_vertices
+        beside = pinned.copy()
+        beside[b[pinned[a]]] = True
+        beside[a[pinned[b]]] = True
+        self.mixed_edges &= ~beside[a] & ~beside[b]
+        del beside
         if not MIXED_PAIRS:
             self.mixed_edges[:] = False
         del free3, ends_a, ends_b, r1, r2

@@ -263,16 +263,17 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     box plane the ends lie on. c is the least-norm solution of these constraints;
     an edge whose system has rank 3, or does not solve to round-off, is skipped and
     counted. Pairs of two classes (``RegionGeometry.mixed_edges``: a line vertex with
-    a sheet neighbour or with a junction) move too, each end toward its own target
-    (a line vertex toward the midpoint of its line neighbours, a sheet vertex or a
-    junction toward the centroid of its ring), with the least-norm shift; a junction
-    (rank 3: a quadruple point, or a triple line meeting the box) with its 4 regions
-    (or 3 and a box plane) makes the shift unique, the 3-D analogue of the junction
-    pairs of 2-D label maps. These pairs are taken when the shift is at most
-    ``SHIFT_TRUST`` times the longer of the moves. They let a triple line trade
-    volume with the sheets beside it, which its pairs along itself cannot. Line vertices at the
-    ends of lines (and every vertex without an edge operation) are relaxed by the node
-    operation of :class:`RegionNodeSmoother` in the same sweep. Parameters as
+    a sheet neighbour or with a junction, not beside a pinned copy of a split corner)
+    move too, each end toward its own target (a line vertex toward the midpoint of
+    its line neighbours, a sheet vertex or a junction toward the centroid of its
+    ring), with the least-norm shift; a junction (rank 3: a quadruple point, or a
+    triple line meeting the box) with its 4 regions (or 3 and a box plane) makes the
+    shift unique, the 3-D analogue of the junction pairs of 2-D label maps. These
+    pairs are taken when the shift is at most ``SHIFT_TRUST`` times the longer of
+    the moves. They let a triple line trade volume with the sheets beside it, which
+    its pairs along itself cannot. Line vertices at the ends of lines (and every
+    vertex without an edge operation) are relaxed by the node operation of
+    :class:`RegionNodeSmoother` in the same sweep. Parameters as
     :class:`RegionNodeSmoother`.
     """
 
