@@ -188,15 +188,25 @@ def test_bad_input_and_folders(tmp_path):
         tc.region_volumes(str(tmp_path / "mine"))
 
 
-def _job(tmp_path, out, extra=""):
-    """A script that runs a chunked job in its own process (sync: deterministic)."""
-    script = tmp_path / "job.py"
+def _job(tmp_path, out, extra="", slow=False):
+    """A script that runs a chunked job in its own process (sync: deterministic);
+    ``slow``: every chunk of pass 2 then takes 0.3 s more (the same result), so that
+    a Ctrl-C sent once its first records are written lands before the job ends."""
+    script = tmp_path / ("slow.py" if slow else "job.py")
     script.write_text(
-        "import sys, numpy as np\n"
+        "import sys, time, numpy as np\n"
         f"sys.path.insert(0, {os.path.join(ROOT, 'tests')!r})\n"
         "import trimesh_conserve as tc\n"
+        "from trimesh_conserve.batch import chunked\n"
         "from test_grains import voronoi\n"
-        "lab = voronoi(36, 20, 6)\n"
+        + ("run = chunked.run_chunk\n"
+           "def slow(spec):\n"
+           "    rec = run(spec)\n"
+           "    if spec['pass'] == 2:\n"
+           "        time.sleep(0.3)\n"
+           "    return rec\n"
+           "chunked.run_chunk = slow\n" if slow else "")
+        + "lab = voronoi(36, 20, 6)\n"
         f"tc.smooth_labels(lab, {str(out)!r}, chunks=12, passes=2, sweeps=4, "
         f"scheduler='sync'{extra})\n")
     return [sys.executable, str(script)]
@@ -206,7 +216,8 @@ def test_resume_after_ctrl_c_redoes_a_truncated_chunk(tmp_path):
     ref = tmp_path / "ref"
     subprocess.run(_job(tmp_path, ref), check=True, cwd=ROOT)
     out = tmp_path / "out"
-    p = subprocess.Popen(_job(tmp_path, out), cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(_job(tmp_path, out, slow=True), cwd=ROOT, stderr=subprocess.PIPE,
+                         text=True)
     records = out / ".work" / "records-2"
     deadline = time.time() + 120
     while time.time() < deadline and not (records.exists() and len(os.listdir(records)) >= 3):
