@@ -44,7 +44,12 @@ MIXED_PAIRS = True
 
 def _area_vectors(P, faces):
     a = P[faces[:, 0]]
-    return np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a)
+    u = P[faces[:, 1]]
+    u -= a
+    v = P[faces[:, 2]]
+    v -= a
+    del a
+    return np.cross(u, v)
 
 
 def _coincident(P):
@@ -79,7 +84,7 @@ class RegionGeometry:
     ----------
     positions : (n, 3) float64
       Working positions relative to ``origin`` (the vertex centroid).
-    faces : (F, 3) int64
+    faces : (F, 3) int32 (int64 beyond 2**31 slots)
     regions : (F, 2) int64
     labels : (k,) int64
       The real regions (not ``outside``), in increasing order.
@@ -106,8 +111,10 @@ class RegionGeometry:
         P0 = np.asarray(mesh.vertices, dtype=np.float64)
         if not np.isfinite(P0).all():
             raise ValueError("mesh vertices contain NaN or inf: repair them first")
-        faces = np.asarray(mesh.faces, dtype=np.int64)
         n = len(P0)
+        # 32-bit indices, as the single-surface tables (the slots count 3 per face)
+        it = np.int32 if max(3 * len(mesh.faces), n) < 2 ** 31 - 1 else np.int64
+        faces = np.ascontiguousarray(mesh.faces, dtype=it)
         self.faces, self.regions = faces, r
         self.origin = P0.mean(axis=0)
         self._source = P0
@@ -121,7 +128,8 @@ class RegionGeometry:
                 "`outside` (interfaces_from_labels uses -1)", stacklevel=3)
         # label indices for the compiled sweeps: 0 .. L - 1, and L for `outside`
         self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
-                                                  np.searchsorted(self.labels, r)))
+                                                  np.searchsorted(self.labels, r)),
+                                         dtype=np.int32)
         # vertex -> face slots (every corner of every face)
         # the table code of single surfaces: vertex -> faces, unique edges and the
         # edge of every half-edge, vertex -> neighbours (ascending)
@@ -280,8 +288,12 @@ class RegionGeometry:
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + any_box >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
-        el = np.linalg.norm(self.positions[edges[:, 0]] - self.positions[edges[:, 1]], axis=1)
-        self.mean_edge_length = float(el.mean()) if len(el) else 0.0
+        # the mean edge length, one coordinate at a time (no (e, 3) temporaries)
+        el2 = np.zeros(len(edges))
+        for c in range(3):
+            el2 += (self.positions[edges[:, 0], c] - self.positions[edges[:, 1], c]) ** 2
+        self.mean_edge_length = float(np.sqrt(el2).mean()) if len(el2) else 0.0
+        del el2
 
     def _sheet_tables(self, halfedge_edge, corner):
         """

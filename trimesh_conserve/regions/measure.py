@@ -91,8 +91,11 @@ def _open_edges(faces, regions, edge):
     sign = np.where(a < b, 1.0, -1.0)
     bad = np.zeros(int(edge.max()) + 1 if len(edge) else 0, dtype=bool)
     for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
-        h = (regions * mult) % (1 << 30)
-        w = sign * (np.repeat(h[:, 1], 3) - np.repeat(h[:, 0], 3)).astype(np.float64)
+        # one value per face, repeated once per half-edge (fewer temporaries)
+        h = ((regions[:, 1] * mult) % (1 << 30) - (regions[:, 0] * mult) % (1 << 30))
+        w = np.repeat(h.astype(np.float64), 3)
+        del h
+        w *= sign
         bad |= np.bincount(edge, weights=w, minlength=len(bad)) != 0
     return bad
 
