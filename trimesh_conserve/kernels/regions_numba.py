@@ -206,28 +206,18 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
             moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True, inline="always")
-def _end_target(P, v, vv_off, vv_idx, line_nb):
-    """The step of an end of a pair of two classes toward its own target: the midpoint
-    of its two line neighbours (a line vertex), else the centroid of its ring."""
-    if line_nb[v, 1] >= 0:
-        a, b = line_nb[v, 0], line_nb[v, 1]
-        return (0.5 * (P[a, 0] + P[b, 0]) - P[v, 0], 0.5 * (P[a, 1] + P[b, 1]) - P[v, 1],
-                0.5 * (P[a, 2] + P[b, 2]) - P[v, 2])
-    total, sx, sy, sz, _ = _ring(P, v, vv_off, vv_idx, False, -1)
-    return sx / total - P[v, 0], sy / total - P[v, 1], sz / total - P[v, 2]
-
-
 @njit(cache=True)
 def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
-               line_nb, vr_off, vr_lab, relax, weighted, rtol, S):
+               rank, line_nb, vr_off, vr_lab, relax, weighted, rtol, S):
     """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
     that keeps every region and box plane. Returns (ok, d1, d2)."""
     s1x = s1y = s1z = s2x = s2y = s2z = 0.0
     mixed = kind[e] == 2
-    if mixed:  # two classes: each end toward its own target
-        s1x, s1y, s1z = _end_target(P, i, vv_off, vv_idx, line_nb)
-        s2x, s2y, s2z = _end_target(P, j, vv_off, vv_idx, line_nb)
+    if mixed:  # two classes: each end toward its node target (ring or line midpoint)
+        tx, ty, tz = _targets(P, i, vv_off, vv_idx, rank, line_nb, False)
+        s1x, s1y, s1z = tx - P[i, 0], ty - P[i, 1], tz - P[i, 2]
+        tx, ty, tz = _targets(P, j, vv_off, vv_idx, rank, line_nb, False)
+        s2x, s2y, s2z = tx - P[j, 0], ty - P[j, 1], tz - P[j, 2]
     elif kind[e] == 1:  # Kuprat Alg 6: 1/3 and 2/3 along x0 x3
         x0 = line_nb[i, 1] if line_nb[i, 0] == j else line_nb[i, 0]
         x3 = line_nb[j, 1] if line_nb[j, 0] == i else line_nb[j, 0]
@@ -380,8 +370,8 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
         d2z = 0.0
     ok = not (lost or r > (3 if mixed else 2)
               or resid > RESIDUAL_RTOL * max(scale, 1e-300))
-    # a pair of two classes is taken when its shift (unique with a junction) is
-    # when it is not much longer than the moves (SHIFT_TRUST)
+    # a pair of two classes is taken only when its shift (unique with a junction) is
+    # not much longer than its moves (SHIFT_TRUST)
     ok = ok and not (mixed and np.sqrt(cx * cx + cy * cy + cz * cz)
                      > SHIFT_TRUST * max(s1n, s2n))
     ok = ok and np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z)
@@ -390,7 +380,7 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
 
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
+                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
@@ -428,7 +418,7 @@ def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf
                     continue
                 ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
                     P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                    box, line_nb, vr_off, vr_lab, relax, weighted, rtol, scratch[c])
+                    box, rank, line_nb, vr_off, vr_lab, relax, weighted, rtol, scratch[c])
                 if not ok:
                     skipped[t] = 1
                     continue

@@ -165,19 +165,7 @@ def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, gu
     skipped[rows] = ~ok
 
 
-def _end_targets(P, V, vv_off, vv_idx, line_nb):
-    """The steps of the ends of pairs of two classes toward their own targets: the
-    midpoint of their two line neighbours (line vertices), else the centroid of their
-    ring."""
-    total, sums, _ = _ring_sums(P, V, vv_off, vv_idx, False)
-    out = sums / np.maximum(total, 1e-300)[:, None]
-    two = line_nb[V, 1] >= 0
-    ln = line_nb[V[two]]
-    out[two] = 0.5 * (P[ln[:, 0]] + P[ln[:, 1]])
-    return out - P[V]
-
-
-def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted):
+def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, rank, line_nb, relax, weighted):
     """Joint Laplacian targets (interface edges), the 1/3, 2/3 targets along a line, or
     each end's own (a pair of two classes)."""
     s1 = np.zeros((len(VI), 3))
@@ -185,9 +173,10 @@ def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted
     line, mixed = kind == 1, kind == 2
     iface = kind == 0
     singular = np.zeros(len(VI), dtype=bool)
-    if mixed.any():
-        s1[mixed] = _end_targets(P, VI[mixed], vv_off, vv_idx, line_nb)
-        s2[mixed] = _end_targets(P, VJ[mixed], vv_off, vv_idx, line_nb)
+    if mixed.any():  # each end toward its node target (ring or line midpoint)
+        a, b = VI[mixed], VJ[mixed]
+        s1[mixed] = _targets(P, a, vv_off, vv_idx, rank, line_nb) - P[a]
+        s2[mixed] = _targets(P, b, vv_off, vv_idx, rank, line_nb) - P[b]
     if iface.any():  # joint Laplacian targets, thesis eq. 4.3-4.4
         a, b = VI[iface], VJ[iface]
         W1, S1, w = _ring_sums(P, a, vv_off, vv_idx, weighted, skip=b)
@@ -215,9 +204,9 @@ def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, line_nb, relax, weighted
 
 
 def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
-                line_nb, vr_off, relax, weighted, rtol):
+                rank, line_nb, vr_off, relax, weighted, rtol):
     B = len(E)
-    s1, s2 = _pair_targets(P, VI, VJ, kind[E], box, vv_off, vv_idx, line_nb, relax,
+    s1, s2 = _pair_targets(P, VI, VJ, kind[E], box, vv_off, vv_idx, rank, line_nb, relax,
                            weighted)
     Lb = L + 1  # the last bucket collects `outside`
     rows = np.arange(B)
@@ -315,8 +304,8 @@ def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
     ok = (rank <= np.where(mixed, 3, 2)) & ~lost
     ok &= resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)
-    # a pair of two classes is taken when its shift (unique with a junction) is when
-    # it is not much longer than the moves (SHIFT_TRUST)
+    # a pair of two classes is taken only when its shift (unique with a junction) is
+    # not much longer than its moves (SHIFT_TRUST)
     reach = np.maximum(np.linalg.norm(s1, axis=1), np.linalg.norm(s2, axis=1))
     ok &= ~(mixed & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
     ok &= (np.diff(vr_off)[VI] <= KMAX) & (np.diff(vr_off)[VJ] <= KMAX)
@@ -327,7 +316,7 @@ def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv
 
 
 def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
+                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
@@ -336,7 +325,8 @@ def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf
         lo = offsets[b]
         VI, VJ = edges[E, 0], edges[E, 1]
         d1, d2, ok = _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces,
-                                 vv_off, vv_idx, box, line_nb, vr_off, relax, weighted, rtol)
+                                 vv_off, vv_idx, box, rank, line_nb, vr_off, relax, weighted,
+                                 rtol)
         _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,
                      slice(lo, lo + len(E)), moved, rejected, skipped)
 

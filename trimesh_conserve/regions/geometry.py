@@ -233,27 +233,28 @@ class RegionGeometry:
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
         self.contact_vertices |= _coincident(P0)
-        movable &= ~self.contact_vertices
+        held = self.contact_vertices | rim
         if fixed is not None:
-            movable[check_indices(fixed, n)] = False
-        movable &= ~rim
+            held[check_indices(fixed, n)] = True
+        movable &= ~held
         self.movable = movable
         # junctions (rank 3: a quadruple point, a triple line on the box) that may move
         # in a pair with a line neighbour: the pair's common shift is then unique
-        free3 = (self.rank == 3) & ~self.contact_vertices & (box.sum(axis=1) < 3) & ~rim
-        if fixed is not None:
-            free3[check_indices(fixed, n)] = False
+        free3 = (self.rank == 3) & (box.sum(axis=1) < 3) & ~held
+        del held
         # pair operations: both ends movable and of one class, along a line or not
         a, b = edges[:, 0], edges[:, 1]
         both = movable[a] & movable[b]
         self.interface_edges = both & (self.rank[a] == 1) & (self.rank[b] == 1) & ~line_edge
-        mutual = (((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
-                  & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a)))
-        self.triple_edges = both & (self.rank[a] == 2) & (self.rank[b] == 2) & line_edge & mutual
-        ends_a = movable[b] & (self.rank[b] == 2) & ((line_nb[b, 0] == a) | (line_nb[b, 1] == a))
-        ends_b = movable[a] & (self.rank[a] == 2) & ((line_nb[a, 0] == b) | (line_nb[a, 1] == b))
         r1, r2 = self.rank[a], self.rank[b]
-        self.mixed_edges = ((line_edge & ((free3[a] & ends_a) | (free3[b] & ends_b)))
+        b_of_a = (line_nb[a, 0] == b) | (line_nb[a, 1] == b)  # b is a line neighbour of a
+        a_of_b = (line_nb[b, 0] == a) | (line_nb[b, 1] == a)
+        self.triple_edges = both & (r1 == 2) & (r2 == 2) & line_edge & b_of_a & a_of_b
+        # pairs of two classes: a junction and a movable line vertex it ends, or a line
+        # vertex and a sheet neighbour
+        line_a, line_b = movable[a] & (r1 == 2), movable[b] & (r2 == 2)
+        self.mixed_edges = ((line_edge & ((free3[a] & line_b & a_of_b)
+                                          | (free3[b] & line_a & b_of_a)))
                             | (both & ~line_edge & (((r1 == 1) & (r2 == 2))
                                                     | ((r1 == 2) & (r2 == 1)))))
         # not beside a pinned copy of a split corner: a line moving sideways there
@@ -267,7 +268,7 @@ class RegionGeometry:
         del beside
         if not MIXED_PAIRS:
             self.mixed_edges[:] = False
-        del free3, ends_a, ends_b, r1, r2
+        del free3, line_a, line_b, b_of_a, a_of_b, r1, r2
         # the kind of every pair operation: 1 along a line, 2 of two classes, 0 else
         self.edge_kind = (self.triple_edges + 2 * self.mixed_edges).astype(np.int8)
         # TSUR undulation removal: interface edges inside the box between two regions

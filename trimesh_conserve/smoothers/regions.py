@@ -295,7 +295,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         self.kernels.region_edge_sweep(
             g.positions, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
+            g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
             g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
             moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
