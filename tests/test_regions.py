@@ -311,14 +311,29 @@ def test_set_up_and_measure_twins_agree(case):
     _, halfedge_edge, _, _ = triangle_edges(g.faces, g.n_points)
     corner = np.argsort(g.faces.ravel(), kind="stable")
     for k in (nb, npy):
-        out = (np.zeros(len(g.vf_faces), np.int32), np.zeros(len(g.vf_faces), np.int32),
-               np.zeros(g.n_points, bool), np.full((len(g.edges), 2), -1, np.int32))
-        k.sheet_slots(g.faces, g.ridx, g.vf_offsets, g.vf_faces, corner, g.vr_offsets,
-                      g.vr_labels, candidate, halfedge_edge, g.edges, *out)
-        tables.append(out)
+        turned = (np.zeros(len(g.vf_faces), np.int32), np.zeros(len(g.vf_faces), np.int32),
+                  np.zeros((len(g.vf_faces), 3), np.uint8))
+        k.turned_slots(g.faces, g.ridx, g.vf_offsets, g.vf_faces, corner, g.vr_offsets,
+                       g.vr_labels, *turned)
+        out = (np.zeros(g.n_points, bool), np.full((len(g.edges), 2), -1, np.int32))
+        k.sheet_slots(g.faces, g.vf_offsets, g.vf_faces, corner, candidate, halfedge_edge,
+                      g.edges, turned[0], turned[1], *out)
+        tables.append(turned + out)
     for a, b in zip(*tables):
         np.testing.assert_array_equal(a, b)
-    assert tables[0][2].any()
+    assert tables[0][3].any()
+    # every slot's codes name its turned front and back among its vertex's regions
+    owner = np.repeat(np.arange(g.n_points), np.diff(g.vf_offsets))
+    codes = tables[0][2].astype(np.int64)
+    lo = g.vr_labels[g.vr_offsets[:-1].clip(max=len(g.vr_labels) - 1)][owner]
+    flip = g.ridx[g.vf_faces, 1] != lo
+    np.testing.assert_array_equal(codes[:, 2], flip)
+    for side in range(2):
+        lab = np.where(flip, g.ridx[g.vf_faces, 1 - side], g.ridx[g.vf_faces, side])
+        real = lab != len(g.labels)
+        assert np.all(codes[~real, side] == 255)
+        at = g.vr_offsets[owner[real]] + codes[real, side]
+        np.testing.assert_array_equal(g.vr_labels[at], lab[real])
     f0, f1, sign = g._sheet_pairs()
     P = g.positions + 0.1 * np.sin(7 * g.positions)
     assert nb.sheet_dihedral(P, g.faces, f0, f1, sign) == pytest.approx(

@@ -318,8 +318,9 @@ def _area(P, faces, f):
     return _cross(ux, uy, uz, vx, vy, vz)
 
 
-# -- the guard of the region sweeps (regions_numba.py): faces by their corners, one
-# reference per face (RegionGeometry.face_ref)
+# -- the guard of the region sweeps (regions_numba.py): faces by the turned slots of
+# their corners (RegionGeometry.slot_next, slot_prev; slot_codes[:, 2] = 1 where a
+# slot's face is turned), one reference per face (RegionGeometry.face_ref)
 
 @njit(cache=True, inline="always")
 def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
@@ -331,18 +332,25 @@ def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
 
 
 @njit(cache=True)
-def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz):
+def _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, v, i, ix, iy, iz, j, jx, jy,
+           jz):
     """True if a face around v turns past its reference once i and j move to their
-    new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)``."""
+    new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)`` (each face as v's slot turns
+    it, its reference turned alike)."""
+    px, py, pz = P[v, 0], P[v, 1], P[v, 2]
     for s in range(vf_off[v], vf_off[v + 1]):
+        a, b = s_next[s], s_prev[s]
+        ox, oy, oz = _cross(P[a, 0] - px, P[a, 1] - py, P[a, 2] - pz,
+                            P[b, 0] - px, P[b, 1] - py, P[b, 2] - pz)
         f = vf_faces[s]
-        ox, oy, oz = _area(P, faces, f)
         rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
+        if codes[s, 2]:
+            rx, ry, rz = -rx, -ry, -rz
         if ox * rx + oy * ry + oz * rz <= 0.0:
             continue  # already turned: may unfold
-        x0, y0, z0 = _at(P, faces[f, 0], i, ix, iy, iz, j, jx, jy, jz)
-        x1, y1, z1 = _at(P, faces[f, 1], i, ix, iy, iz, j, jx, jy, jz)
-        x2, y2, z2 = _at(P, faces[f, 2], i, ix, iy, iz, j, jx, jy, jz)
+        x0, y0, z0 = _at(P, v, i, ix, iy, iz, j, jx, jy, jz)
+        x1, y1, z1 = _at(P, a, i, ix, iy, iz, j, jx, jy, jz)
+        x2, y2, z2 = _at(P, b, i, ix, iy, iz, j, jx, jy, jz)
         ax, ay, az = _cross(x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0)
         norm = np.sqrt(ox * ox + oy * oy + oz * oz)
         if ax * rx + ay * ry + az * rz <= TINY * norm:
@@ -351,8 +359,8 @@ def _turns(P, faces, vf_off, vf_faces, face_ref, v, i, ix, iy, iz, j, jx, jy, jz
 
 
 @njit(cache=True, inline="always")
-def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx,
-             jy, jz):
+def _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx, i, ix,
+             iy, iz, j, jx, jy, jz):
     """
     The guard for a move of i (and of j, or -1) to the given positions: True if it may
     be applied. Inside the step budgets (``guard_budgets`` with a floor, so that every
@@ -362,10 +370,11 @@ def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy,
     """
     if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
         return True
-    if _turns(P, faces, vf_off, vf_faces, face_ref, i, i, ix, iy, iz, j, jx, jy, jz):
+    if _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, i, i, ix, iy, iz, j, jx,
+              jy, jz):
         return False
-    if j >= 0 and _turns(P, faces, vf_off, vf_faces, face_ref, j, i, ix, iy, iz, j, jx, jy,
-                         jz):
+    if j >= 0 and _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, j, i, ix, iy,
+                         iz, j, jx, jy, jz):
         return False
     _spend(G, i, ix, iy, iz, vv_off, vv_idx)
     if j >= 0:
@@ -374,18 +383,16 @@ def _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix, iy,
 
 
 @njit(cache=True, inline="always")
-def _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
-               d1z, d2x, d2y, d2z, t, moved, rejected):
+def _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx, guard,
+               i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved, rejected):
     """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
     ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
     jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
-    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, i, ix,
-                              iy, iz, j, jx, jy, jz):
+    if guard and not _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
+                              vv_idx, i, ix, iy, iz, j, jx, jy, jz):
         rejected[t] = 1
         return
     P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz
     P[j, 0], P[j, 1], P[j, 2] = jx, jy, jz
     moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
                    np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
-
-

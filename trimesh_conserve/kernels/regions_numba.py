@@ -51,16 +51,16 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True, inline="always")
-def _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
-               guard, moved, rejected, skipped):
+def _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
+               vv_off, vv_idx, guard, moved, rejected, skipped):
     """Move v by d (of length dn) unless it is not finite (skipped) or the guard
     refuses (rejected); record the operation t."""
     if not np.isfinite(dx + dy + dz):
         skipped[t] = 1
         return
     nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and not _allowed(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, v, nx,
-                              ny, nz, -1, nx, ny, nz):
+    if guard and not _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
+                              vv_off, vv_idx, v, nx, ny, nz, -1, nx, ny, nz):
         rejected[t] = 1
         return
     P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
@@ -68,7 +68,7 @@ def _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv
 
 
 @njit(cache=True, inline="always")
-def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev,
+def _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev, codes,
                    face_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
     slots): the single-surface node move, checked as every other."""
@@ -101,21 +101,20 @@ def _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, s_n
     if abs(dx * ax + dy * ay + dz * az) > (EXACT_RTOL * dn + ROUNDOFF * sn) * np.sqrt(aa):
         skipped[t] = 1
         return
-    _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
-               guard, moved, rejected, skipped)
+    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
+               vv_off, vv_idx, guard, moved, rejected, skipped)
 
 
 @njit(cache=True)
-def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
-             face_ref, vr_off, vr_lab, relax, weighted, rtol, guard, moved, rejected, skipped,
-             S):
+def _node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
+             face_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard, moved,
+             rejected, skipped, S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
     q0 = _ROWS - 4
     moved[t] = 0.0
     rejected[t] = 0
     skipped[t] = 0
-    count, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
-                            rtol)
+    count, r = _vertex_rows(P, v, vf_off, s_next, s_prev, codes, box, vr_off, S, rtol)
     # the rank must be the set-up's: what the move keeps is what it was planned for
     if r != rank[v] or r >= 3:
         skipped[t] = 1
@@ -155,14 +154,14 @@ def _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box, 
         if abs(S[k, 0] * dx + S[k, 1] * dy + S[k, 2] * dz) > allowed:
             skipped[t] = 1
             return
-    _take_node(P, G, t, v, dx, dy, dz, dn, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
-               guard, moved, rejected, skipped)
+    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
+               vv_off, vv_idx, guard, moved, rejected, skipped)
 
 
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                       box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      relax, weighted, rtol, guard, G, moved, rejected, skipped):
+                      codes, relax, weighted, rtol, guard, G, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for bt in range(len(offsets) - 1):
@@ -174,13 +173,13 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
                     moved[t] = 0.0
                     rejected[t] = 0
                     skipped[t] = 0
-                    _sheet_node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box,
-                                   s_next, s_prev, face_ref, relax, weighted, guard, moved,
+                    _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next,
+                                   s_prev, codes, face_ref, relax, weighted, guard, moved,
                                    rejected, skipped)
                     continue
-                _node_op(P, G, t, v, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
-                         rank, line_nb, face_ref, vr_off, vr_lab, relax, weighted, rtol, guard,
-                         moved, rejected, skipped, scratch[c])
+                _node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, rank,
+                         line_nb, face_ref, vr_off, s_next, s_prev, codes, relax, weighted,
+                         rtol, guard, moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)
@@ -207,8 +206,8 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
 
 
 @njit(cache=True)
-def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
-               rank, line_nb, vr_off, vr_lab, relax, weighted, rtol, S):
+def _edge_move(P, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off, vr_lab,
+               s_next, s_prev, codes, relax, weighted, rtol, S):
     """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
     that keeps every region and box plane. Returns (ok, d1, d2)."""
     s1x = s1y = s1z = s2x = s2y = s2z = 0.0
@@ -245,7 +244,7 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
     s2x = 0.0 if box[j, 0] else relax * s2x
     s2y = 0.0 if box[j, 1] else relax * s2y
     s2z = 0.0 if box[j, 2] else relax * s2z
-    ci, cj = _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S)
+    ci, cj = _edge_terms(P, i, j, vf_off, s_next, s_prev, codes, vr_off, S)
     dsx, dsy, dsz = s1x - s2x, s1y - s2y, s1z - s2z
     crx, cry, crz = _cross(s1x, s1y, s1z, s2x, s2y, s2z)
     dsn = np.sqrt(dsx * dsx + dsy * dsy + dsz * dsz)
@@ -265,8 +264,9 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
         lb = vr_lab[lj + b] if b < cj else L + 1
         ax = ay = az = g = 0.0
         asum = ysum = 0.0
-        n1 = n2 = nw = 0.0
+        ka = kb = -1  # the rows of x1 and x2 in this merged row
         if la <= lb:
+            ka = a
             wx, wy, wz = S[a, 3], S[a, 4], S[a, 5]
             ux, uy, uz = _cross(wx, wy, wz, dsx, dsy, dsz)
             ax += S[a, 0] + ux
@@ -276,17 +276,14 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
                   + crx * wx + cry * wy + crz * wz)
             asum += S[a, 6]
             ysum += S[a, 7]
-            n1 = np.sqrt(S[a, 0] ** 2 + S[a, 1] ** 2 + S[a, 2] ** 2)
-            nw = np.sqrt(wx * wx + wy * wy + wz * wz)
             a += 1
         if lb <= la:
-            k = KMAX + b
-            ax += S[k, 0]
-            ay += S[k, 1]
-            az += S[k, 2]
-            g -= s2x * S[k, 0] + s2y * S[k, 1] + s2z * S[k, 2]
-            asum += S[k, 6]
-            n2 = np.sqrt(S[k, 0] ** 2 + S[k, 1] ** 2 + S[k, 2] ** 2)
+            kb = KMAX + b
+            ax += S[kb, 0]
+            ay += S[kb, 1]
+            az += S[kb, 2]
+            g -= s2x * S[kb, 0] + s2y * S[kb, 1] + s2z * S[kb, 2]
+            asum += S[kb, 6]
             b += 1
         # scale-free rows (unit, like the box rows); a row that is round-off of its
         # terms is no constraint, if its g is round-off too
@@ -298,6 +295,13 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
             S[R0 + n, 3] = g / na
         else:
             S[R0 + n, 0] = S[R0 + n, 1] = S[R0 + n, 2] = S[R0 + n, 3] = 0.0
+            # the sizes of its terms (taken only here: rare)
+            n1 = n2 = nw = 0.0
+            if ka >= 0:
+                n1 = np.sqrt(S[ka, 0] ** 2 + S[ka, 1] ** 2 + S[ka, 2] ** 2)
+                nw = np.sqrt(S[ka, 3] ** 2 + S[ka, 4] ** 2 + S[ka, 5] ** 2)
+            if kb >= 0:
+                n2 = np.sqrt(S[kb, 0] ** 2 + S[kb, 1] ** 2 + S[kb, 2] ** 2)
             if abs(g) > RESIDUAL_RTOL * (s1n * n1 + s2n * n2 + crn * nw):
                 lost = True
         n += 1
@@ -350,7 +354,8 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
         res = S[m, 0] * cx + S[m, 1] * cy + S[m, 2] * cz - S[m, 3]
         resid = max(resid, abs(res))
         gmax = max(gmax, abs(S[m, 3]))
-        cmax = max(cmax, np.sqrt(S[m, 0] ** 2 + S[m, 1] ** 2 + S[m, 2] ** 2))
+        cmax = max(cmax, S[m, 0] ** 2 + S[m, 1] ** 2 + S[m, 2] ** 2)
+    cmax = np.sqrt(cmax)
     # the size of the constraints' terms (g_R may cancel to round-off)
     size = s1n + s2n + np.sqrt(cx * cx + cy * cy + cz * cz)
     scale = gmax + cmax * size
@@ -381,8 +386,8 @@ def _edge_move(P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_id
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
-                      skipped):
+                      wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
+                      rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
     per edge), every region exact."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
@@ -409,21 +414,22 @@ def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf
                             d1y = d2y = 0.0
                         if box[i, 2]:
                             d1z = d2z = 0.0
-                        _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx,
-                                   guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
-                                   rejected)
+                        _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
+                                   vv_off, vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z,
+                                   t, moved, rejected)
                     continue
                 if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
                     skipped[t] = 1
                     continue
                 ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
-                    P, i, j, kind, e, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                    box, rank, line_nb, vr_off, vr_lab, relax, weighted, rtol, scratch[c])
+                    P, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off,
+                    vr_lab, s_next, s_prev, codes, relax, weighted, rtol, scratch[c])
                 if not ok:
                     skipped[t] = 1
                     continue
-                _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i,
-                           j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved, rejected)
+                _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
+                           vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
+                           rejected)
 
 
 @njit(cache=True, inline="always")
@@ -441,8 +447,8 @@ def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
 
 @njit(cache=True, parallel=True)
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, sheet, s_next, s_prev, face_ref, relax, guard, G, moved,
-                      rejected, skipped):
+                      vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref, relax, guard, G,
+                      moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
@@ -463,6 +469,6 @@ def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off,
             if not ok:
                 skipped[t] = 1
                 continue
-            _move_pair(P, G, faces, vf_off, vf_faces, face_ref, vv_off, vv_idx, guard, i, j,
-                       s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, t, moved,
-                       rejected)
+            _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx,
+                       guard, i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, t,
+                       moved, rejected)

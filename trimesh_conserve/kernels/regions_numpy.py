@@ -87,7 +87,7 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
 
 def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
                       box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      relax, weighted, rtol, guard, G, moved, rejected, skipped):
+                      codes, relax, weighted, rtol, guard, G, moved, rejected, skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     k = int(np.diff(vr_off).max(initial=0))
     for b, V in _batches(order, offsets):
@@ -317,8 +317,8 @@ def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv
 
 def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, relax, weighted, rtol, guard, G, moved, rejected,
-                      skipped):
+                      wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
+                      rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
     per edge), every region exact."""
     for b, E in _batches(order, offsets):
@@ -341,8 +341,8 @@ def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
 
 
 def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, sheet, s_next, s_prev, face_ref, relax, guard, G, moved,
-                      rejected, skipped):
+                      vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref, relax, guard, G,
+                      moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]

@@ -22,7 +22,7 @@ from numba import njit, prange
 from .guard_numba import _area, _cross, _face_edges
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots",
+__all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
            "sheet_dihedral"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
@@ -32,6 +32,8 @@ _ROWS = 4 * KMAX + 13
 #: pieces of a batch run in parallel (each with its scratch rows): more than the
 #: threads of any machine, so that they share the work evenly
 _CHUNKS = 256
+#: the slot code of ``outside`` (``turned_slots``)
+_NONE = 255
 
 
 @njit(cache=True, inline="always")
@@ -42,43 +44,41 @@ def _piece(lo, hi, c):
 
 
 @njit(cache=True, inline="always")
-def _slot_of(vr_lab, lo, hi, lab):
-    for k in range(lo, hi):
-        if vr_lab[k] == lab:
-            return k - lo
-    return -1
-
-
-@njit(cache=True)
-def _normals(P, v, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, base):
+def _normals(P, v, vf_off, s_next, s_prev, codes, vr_off, S, base):
     """
     ``N_R`` of v's regions into rows ``base + k`` of S (k: the region's place among
     v's regions; columns 0-2) with the summed ``|A_f|`` of their faces (column 6);
-    columns 3-5 and 7 set to zero.
-    Returns the number of regions and the summed lengths of all of v's face area
-    vectors.
+    columns 3-5 and 7 set to zero. From the turned slots: every slot adds its turned
+    area vector to the row of its turned back and takes it from that of its front
+    (``codes``, ``_NONE`` for ``outside``). Returns the number of regions and the
+    summed lengths of all of v's face area vectors.
     """
-    lo, hi = vr_off[v], vr_off[v + 1]
-    for k in range(hi - lo):
+    count = vr_off[v + 1] - vr_off[v]
+    for k in range(count):
         for c in range(8):
             S[base + k, c] = 0.0
+    px, py, pz = P[v, 0], P[v, 1], P[v, 2]
     asum = 0.0
     for s in range(vf_off[v], vf_off[v + 1]):
-        f = vf_faces[s]
-        ax, ay, az = _area(P, faces, f)
+        a, b = s_next[s], s_prev[s]
+        ax, ay, az = _cross(P[a, 0] - px, P[a, 1] - py, P[a, 2] - pz,
+                            P[b, 0] - px, P[b, 1] - py, P[b, 2] - pz)
         alen = np.sqrt(ax * ax + ay * ay + az * az)
         asum += alen
-        for side in range(2):
-            lab = ridx[f, side]
-            if lab == L:
-                continue
-            k = base + _slot_of(vr_lab, lo, hi, lab)
-            sign = 1.0 if side == 1 else -1.0
-            S[k, 0] += sign * ax
-            S[k, 1] += sign * ay
-            S[k, 2] += sign * az
+        kf, kb = codes[s, 0], codes[s, 1]
+        if kb != _NONE:
+            k = base + kb
+            S[k, 0] += ax
+            S[k, 1] += ay
+            S[k, 2] += az
             S[k, 6] += alen
-    return hi - lo, asum
+        if kf != _NONE:
+            k = base + kf
+            S[k, 0] -= ax
+            S[k, 1] -= ay
+            S[k, 2] -= az
+            S[k, 6] += alen
+    return count, asum
 
 
 @njit(cache=True, inline="always")
@@ -107,7 +107,7 @@ def _orthonormalise(Q, q0, r, cx, cy, cz, g, rtol):
 
 
 @njit(cache=True)
-def _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S, rtol):
+def _vertex_rows(P, v, vf_off, s_next, s_prev, codes, box, vr_off, S, rtol):
     """
     Vertex v's unit constraint rows in S (regions in label order, a row that is
     round-off of its terms set to zero; columns 0-2), their orthonormal basis in
@@ -118,7 +118,7 @@ def _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
     q0 = _ROWS - 4
     if vr_off[v + 1] - vr_off[v] > KMAX:
         return 0, -1
-    count, asum = _normals(P, v, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
+    count, asum = _normals(P, v, vf_off, s_next, s_prev, codes, vr_off, S, 0)
     r = 0
     k0 = _ROWS - 7
     for k in range(count):
@@ -145,14 +145,15 @@ def _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, S,
 
 
 @njit(cache=True, parallel=True)
-def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol, rank):
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, s_next, s_prev, codes, box, vr_off,
+                 vr_lab, rtol, rank):
     """The numerical rank of every vertex's constraints (``rank``, written; 3 for a
-    vertex with more regions than the kernels hold)."""
+    vertex with more regions than the kernels hold), from the turned slots."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
     for c in prange(_CHUNKS):
         start, stop = _piece(0, len(P), c)
         for v in range(start, stop):
-            _, r = _vertex_rows(P, v, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab,
+            _, r = _vertex_rows(P, v, vf_off, s_next, s_prev, codes, box, vr_off,
                                 scratch[c], rtol)
             rank[v] = 3 if r < 0 else min(r, 3)
 
@@ -201,28 +202,51 @@ def face_cones(P, faces, out):
 
 
 @njit(cache=True, parallel=True)
-def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate,
-                halfedge_edge, edges, s_next, s_prev, sheet, wings):
+def turned_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, s_next, s_prev,
+                 codes):
     """
-    The turned slots of every vertex (``s_next``, ``s_prev``: the face of each slot
-    turned so that the vertex's smallest region is its back), which candidates are
-    sheet vertices (``sheet``: every neighbour once as a next and once as a prev
-    corner) and the wings of their edges (``wings``; see
-    ``RegionGeometry._sheet_tables``). All outputs written, ``wings`` only where a
-    sheet vertex has an edge.
+    The turned slots of every vertex (``s_next``, ``s_prev``: the other corners of
+    each slot's face, turned so that the vertex's smallest region is its back) and
+    the places of the turned front and back among the vertex's regions (``codes``
+    (3F, 3) uint8: front, back, ``_NONE`` for ``outside``, then 1 where the face is
+    turned). All outputs written.
     """
     n = len(vf_off) - 1
     for v in prange(n):
-        lo = vr_lab[vr_off[v]] if vr_off[v + 1] > vr_off[v] else -1
+        r0, r1 = vr_off[v], vr_off[v + 1]
+        lo = vr_lab[r0] if r1 > r0 else -1
         for s in range(vf_off[v], vf_off[v + 1]):
             f = vf_faces[s]
             p = corner[s] % 3
             a = faces[f, (p + 1) % 3]
             b = faces[f, (p + 2) % 3]
-            if ridx[f, 1] != lo:
+            front, back = ridx[f, 0], ridx[f, 1]
+            if back != lo:
                 a, b = b, a
+                front, back = back, front
             s_next[s] = a
             s_prev[s] = b
+            codes[s, 2] = 1 if a != faces[f, (p + 1) % 3] else 0
+            codes[s, 0] = codes[s, 1] = _NONE
+            for k in range(r0, r1):
+                if k - r0 < _NONE:
+                    if vr_lab[k] == front:
+                        codes[s, 0] = k - r0
+                    if vr_lab[k] == back:
+                        codes[s, 1] = k - r0
+
+
+@njit(cache=True, parallel=True)
+def sheet_slots(faces, vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next,
+                s_prev, sheet, wings):
+    """
+    Which candidates are sheet vertices (``sheet``: every neighbour once as a next
+    and once as a prev corner of its turned slots) and the wings of their edges
+    (``wings``; see ``RegionGeometry._sheet_tables``). ``sheet`` written, ``wings``
+    only where a sheet vertex has an edge.
+    """
+    n = len(vf_off) - 1
+    for v in prange(n):
         ok = candidate[v]
         if ok:
             for s in range(vf_off[v], vf_off[v + 1]):
@@ -272,35 +296,32 @@ def sheet_dihedral(P, faces, f0, f1, sign):
 
 
 @njit(cache=True)
-def _edge_terms(P, i, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S):
+def _edge_terms(P, i, j, vf_off, s_next, s_prev, codes, vr_off, S):
     """
     ``N_R(x1)`` (rows ``0 ..`` of S) and ``N_R(x2)`` (rows ``KMAX ..``) of edge (i, j),
     and ``w_R`` with the summed ``|y_f|`` of its terms (columns 3-5 and 7 of x1's
-    rows): the regions of the faces holding both ends are regions of both.
+    rows): the regions of the faces holding both ends are regions of both. The
+    turned slot of x1 with x2 as next runs x1 -> x2 -> y (sign +1 for its back),
+    the one with x2 as prev the other way.
     """
-    ci, _ = _normals(P, i, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, 0)
-    cj, _ = _normals(P, j, faces, ridx, L, vf_off, vf_faces, vr_off, vr_lab, S, KMAX)
-    lo, hi = vr_off[i], vr_off[i + 1]
+    ci, _ = _normals(P, i, vf_off, s_next, s_prev, codes, vr_off, S, 0)
+    cj, _ = _normals(P, j, vf_off, s_next, s_prev, codes, vr_off, S, KMAX)
     for s in range(vf_off[i], vf_off[i + 1]):
-        f = vf_faces[s]
-        sf = 0.0
-        y = -1
-        for c in range(3):
-            if faces[f, c] == i:
-                sf = 1.0 if faces[f, (c + 1) % 3] == j else -1.0
-            elif faces[f, c] != j:
-                y = faces[f, c]
-        if not (faces[f, 0] == j or faces[f, 1] == j or faces[f, 2] == j):
+        if s_next[s] == j:
+            y, sf = s_prev[s], 1.0
+        elif s_prev[s] == j:
+            y, sf = s_next[s], -1.0
+        else:
             continue
-        ylen = np.sqrt(P[y, 0] ** 2 + P[y, 1] ** 2 + P[y, 2] ** 2)
+        yx, yy, yz = P[y, 0], P[y, 1], P[y, 2]
+        ylen = np.sqrt(yx * yx + yy * yy + yz * yz)
         for side in range(2):
-            lab = ridx[f, side]
-            if lab == L:
+            k = codes[s, side]
+            if k == _NONE:
                 continue
-            k = _slot_of(vr_lab, lo, hi, lab)
             sign = sf if side == 1 else -sf
-            S[k, 3] += sign * P[y, 0]
-            S[k, 4] += sign * P[y, 1]
-            S[k, 5] += sign * P[y, 2]
+            S[k, 3] += sign * yx
+            S[k, 4] += sign * yy
+            S[k, 5] += sign * yz
             S[k, 7] += ylen
     return ci, cj

@@ -11,7 +11,7 @@ import numpy as np
 from ..arrays import gather
 from .tolerances import KMAX, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "sheet_slots",
+__all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
            "sheet_dihedral"]
 
 #: faces (sheet_references) and face pairs (sheet_dihedral) taken at once: bounds the
@@ -94,9 +94,11 @@ def _constraints(P, V, faces, ridx, L, vf_off, vf_faces, box, k):
     return M
 
 
-def region_ranks(P, faces, ridx, L, vf_off, vf_faces, box, vr_off, vr_lab, rtol, rank):
+def region_ranks(P, faces, ridx, L, vf_off, vf_faces, s_next, s_prev, codes, box, vr_off,
+                 vr_lab, rtol, rank):
     """The numerical rank of every vertex's constraints (``rank``, written; 3 for a
-    vertex with more regions than the kernels hold)."""
+    vertex with more regions than the kernels hold), from the faces (the numba twin
+    takes the same sums from the turned slots)."""
     k = int(np.diff(vr_off).max(initial=0))
     V = np.arange(len(P))
     many = np.diff(vr_off) > KMAX
@@ -133,14 +135,12 @@ def face_cones(P, faces, out):
     out[:] = np.einsum("ij,ij->i", a, np.cross(P[faces[:, 1]] - a, P[faces[:, 2]] - a))
 
 
-def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate,
-                halfedge_edge, edges, s_next, s_prev, sheet, wings):
-    """The turned slots, the sheet vertices and the wings of their edges, as the
-    numba twin: the fan checked by sorting every candidate's (vertex, next) and
-    (vertex, prev) pairs."""
+def turned_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, s_next, s_prev,
+                 codes):
+    """The turned slots and the places of their turned front and back among every
+    vertex's regions, as the numba twin."""
     n = len(vf_off) - 1
-    counts = np.diff(vf_off)
-    owner = np.repeat(np.arange(n, dtype=np.int64), counts)
+    owner = np.repeat(np.arange(n, dtype=np.int64), np.diff(vf_off))
     pos = corner % 3
     flat = faces.reshape(-1)
     base = 3 * vf_faces.astype(np.int64)
@@ -152,6 +152,30 @@ def sheet_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, candidate
     flip = ridx[vf_faces, 1] != lo[owner]
     s_next[:] = np.where(flip, prv, nxt)
     s_prev[:] = np.where(flip, nxt, prv)
+    # (vertex, label) keys of the region lists are sorted: a label's place is its
+    # key's position less the vertex's first
+    L1 = int(max(ridx.max(initial=0), vr_lab.max(initial=0))) + 2
+    keys = np.repeat(np.arange(n, dtype=np.int64), nreg) * L1 + vr_lab
+    for side, col in ((0, 1), (1, 0)):  # turned front, turned back
+        lab = np.where(flip, ridx[vf_faces, col], ridx[vf_faces, side]).astype(np.int64)
+        at = np.searchsorted(keys, owner * L1 + lab)
+        hit = at < len(keys)
+        hit[hit] = keys[at[hit]] == (owner * L1 + lab)[hit]
+        place = at - vr_off[:-1][owner]
+        codes[:, side] = np.where(hit & (place < 255), place, 255)
+    codes[:, 2] = flip
+
+
+def sheet_slots(faces, vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next,
+                s_prev, sheet, wings):
+    """The sheet vertices and the wings of their edges, as the numba twin: the fan
+    checked by sorting every candidate's (vertex, next) and (vertex, prev) pairs."""
+    n = len(vf_off) - 1
+    owner = np.repeat(np.arange(n, dtype=np.int64), np.diff(vf_off))
+    pos = corner % 3
+    base = 3 * vf_faces.astype(np.int64)
+    nxt = faces.reshape(-1)[base + (pos + 1) % 3]
+    flip = s_next != nxt
     on = candidate[owner]
     kn = np.sort(owner[on] * n + s_next[on])
     kp = np.sort(owner[on] * n + s_prev[on])

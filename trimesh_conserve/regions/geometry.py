@@ -211,6 +211,13 @@ class RegionGeometry:
         del both
         line_edge = (n_labels >= 3) | shared_box
         self.line_edges = line_edge
+        # the turned slots of every vertex and the places of their labels
+        self.slot_next = np.zeros(len(self.vf_faces), dtype=it)
+        self.slot_prev = np.zeros(len(self.vf_faces), dtype=it)
+        self.slot_codes = np.zeros((len(self.vf_faces), 3), dtype=np.uint8)
+        layer("rows").turned_slots(faces, self.ridx, self.vf_offsets, self.vf_faces, corner,
+                                   self.vr_offsets, self.vr_labels, self.slot_next,
+                                   self.slot_prev, self.slot_codes)
         self.rank = self._ranks(self.positions)
         # line neighbours: the ends of a line vertex's line edges
         lv = np.concatenate((edges[line_edge, 0], edges[line_edge, 1]))
@@ -308,10 +315,13 @@ class RegionGeometry:
         the face's plane, the moves stay in it (their component along the plane's
         axis set to zero) and keep every volume exactly.
 
-        Sets ``sheet`` (n,) bool, ``sheet_edges`` (e,) bool, ``slot_next`` and
-        ``slot_prev`` (3F,) int32 (aligned with ``vf_faces``), ``wings`` (e, 2) int32
+        Sets ``sheet`` (n,) bool, ``sheet_edges`` (e,) bool and ``wings`` (e, 2) int32
         (the third vertex of the face holding ``edges[e, 0] -> edges[e, 1]`` turned
-        so, then of the one holding the reverse; -1 off the sheet edges).
+        so, then of the one holding the reverse; -1 off the sheet edges), from the
+        turned slots ``slot_next``, ``slot_prev`` (3F,) (aligned with ``vf_faces``;
+        taken before the ranks, with ``slot_codes``, the places of every slot's
+        turned front and back among its vertex's regions and whether it is turned,
+        by which the compiled sweeps sum every ``N_R`` and guard every face).
         """
         n = self.n_points
         nreg = np.diff(self.vr_offsets)
@@ -320,14 +330,11 @@ class RegionGeometry:
         candidate = ((((nreg == 2) & (nbox == 0)) | ((nreg == 1) & (nbox == 1)))
                      & self.movable & (self.rank == 1)
                      & (np.diff(self.vf_offsets) == self.degree))
-        self.slot_next = np.zeros(len(self.vf_faces), dtype=np.int32)
-        self.slot_prev = np.zeros(len(self.vf_faces), dtype=np.int32)
         self.sheet = np.zeros(n, dtype=bool)
         self.wings = np.full((len(self.edges), 2), -1, dtype=np.int32)
-        layer("rows").sheet_slots(self.faces, self.ridx, self.vf_offsets, self.vf_faces, corner,
-                                  self.vr_offsets, self.vr_labels, candidate, halfedge_edge,
-                                  self.edges, self.slot_next, self.slot_prev, self.sheet,
-                                  self.wings)
+        layer("rows").sheet_slots(self.faces, self.vf_offsets, self.vf_faces, corner, candidate,
+                                  halfedge_edge, self.edges, self.slot_next, self.slot_prev,
+                                  self.sheet, self.wings)
         a, b = self.edges[:, 0], self.edges[:, 1]
         self.sheet_edges = (self.interface_edges & self.sheet[a] & self.sheet[b]
                             & (self.wings[:, 0] >= 0) & (self.wings[:, 1] >= 0))
@@ -338,7 +345,8 @@ class RegionGeometry:
         rank = np.zeros(len(P), dtype=np.int8)
         layer("rows").region_ranks(
             P, self.faces, self.ridx, len(self.labels), self.vf_offsets, self.vf_faces,
-            self.box_axes, self.vr_offsets, self.vr_labels, RANK_RTOL, rank)
+            self.slot_next, self.slot_prev, self.slot_codes, self.box_axes, self.vr_offsets,
+            self.vr_labels, RANK_RTOL, rank)
         return rank
 
     # -- what the smoothers measure

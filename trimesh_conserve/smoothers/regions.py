@@ -35,6 +35,7 @@ from ..regions.geometry import RegionGeometry
 from ..registry import serves
 from ..schedule import edge_schedule, node_schedule
 from .base import Smoother
+from .volume import RETAKE
 
 __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
            "RegionLaplacianSmoother", "RegionTaubinSmoother"]
@@ -71,19 +72,30 @@ class _RegionSmoother(Smoother):
         self.skipped = 0
         self._last_skipped = 0
         self._G = np.zeros((g.n_points, 4))
+        self._mark = None  # fingerprint of the positions the budgets hold for
 
     def _budgets(self):
         """
         The guard's step budgets for this sweep (``guard_numba.guard_budgets``): the
-        compiled sweeps take a move whose vertices stay inside them unchecked. Taken
-        at every sweep from the positions as they are; the floor ``4.5 TINY`` keeps a
-        budget only where the exact check (``new . r > TINY |o|``) must pass.
+        compiled sweeps take a move whose vertices stay inside them unchecked. The
+        floor ``4.5 TINY`` keeps a budget only where the exact check
+        (``new . r > TINY |o|``) must pass. As for single surfaces, they are taken
+        again only when the positions changed since the last sweep (set from
+        outside) or more than ``RETAKE`` of them are spent: every kernel keeps each
+        vertex inside its budget or spends it.
         """
         if self.guard:
             g = self.geometry
-            self.kernels.guard_budgets(g.positions, g.faces, g.face_ref, g.vf_offsets,
-                                       g.vf_faces, self._G, _FLOOR)
+            mark, spent = self.kernels.guard_state(g.positions, self._G)
+            if mark != self._mark or spent > RETAKE * len(g.positions):
+                self.kernels.guard_budgets(g.positions, g.faces, g.face_ref, g.vf_offsets,
+                                           g.vf_faces, self._G, _FLOOR)
         return self._G
+
+    def _swept(self):
+        """Record the positions the budgets hold for (after every guarded sweep)."""
+        if self.guard:
+            self._mark = self.kernels.guard_state(self.geometry.positions, self._G)[0]
 
     @property
     def _rough0(self):
@@ -100,13 +112,14 @@ class _RegionSmoother(Smoother):
             g.positions, sch.order, sch.offsets, g.faces, g.ridx, len(g.labels),
             g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
             g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
-            g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G, moved, rej,
-            skip)
+            g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
+            moved, rej, skip)
         return _summary(moved, rej, skip)
 
     def _sweep(self):
         self._budgets()
         moved_max, rejected, skipped = self._node_sweep()
+        self._swept()
         self.skipped += skipped
         self._last_skipped = skipped
         return moved_max, rejected
@@ -296,9 +309,11 @@ class RegionEdgeSmoother(RegionNodeSmoother):
             g.positions, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
             g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
-            g.slot_next, g.slot_prev, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
+            g.slot_next, g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL,
+            self.guard, self._G,
             moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
+        self._swept()
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
         return max(m1, m2), r1 + r2
@@ -330,8 +345,10 @@ class RegionTsurSmoother(RegionNodeSmoother):
         self.kernels.region_tsur_sweep(
             g.positions, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces, g.ridx,
             g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.sheet, g.slot_next,
-            g.slot_prev, g.face_ref, self.relax, self.guard, self._G, moved, rej, skip)
+            g.slot_prev, g.slot_codes, g.face_ref, self.relax, self.guard, self._G, moved, rej,
+            skip)
         m2, r2, s2 = _summary(moved, rej, skip)
+        self._swept()
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
         return max(m1, m2), r1 + r2
