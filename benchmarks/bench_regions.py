@@ -7,8 +7,11 @@ For a Voronoi volume (and a Potts volume) it reports:
 * ours (``volume-edge`` with regions): extraction, set-up, ms per sweep, the
   sweeps (and seconds from labels) to a mean sheet dihedral within 1.5x of what
   VTK's default smoothing reaches, peak memory, worst per-grain drift;
-* the single-surface ``volume-edge`` on an icosphere of about the same face count:
-  set-up and ms per sweep, per face;
+* the single-surface ``volume-edge``, ``volume-node`` and ``tsur`` on meshes of about
+  the same face count: set-up and ms per sweep, per face, on a noisy icosphere and
+  on a voxel staircase of the same kind as the grains' (a lattice of balls of
+  radius 11 voxels, each one closed surface: the guard checks more of its moves);
+* ``volume-node`` and ``tsur`` with regions: ms per sweep (median over the sweeps);
 * the DREAM.3D-like Laplacian with regions (conserves nothing);
 * VTK ``vtkSurfaceNets3D`` with its default smoothing (what pyvista's
   ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
@@ -87,17 +90,42 @@ def run_ours(labels, sweeps, method, target):
             "median_change": float(np.median(change))}
 
 
-def run_single(faces, sweeps):
-    """The single-surface smoothers on a noisy icosphere of about ``faces`` faces:
-    set-up of volume-edge, ms per sweep of volume-edge, volume-node and tsur."""
+def ball_lattice(faces):
+    """A voxel staircase of about ``faces`` faces, closed, one surface: a lattice of
+    k^3 balls of radius 11 voxels (about the grains' size), 24 voxels apart."""
     import trimesh
 
     import trimesh_conserve as tc
 
-    sub = int(np.round(np.log(faces / 20) / np.log(4)))
-    m = trimesh.creation.icosphere(sub)
-    rng = np.random.default_rng(0)
-    m.vertices += rng.normal(size=m.vertices.shape) * 0.1 * m.edges_unique_length.mean()
+    k = max(1, int(np.round((faces / 4560.0) ** (1.0 / 3.0))))
+    n = 24 * k
+    c = (np.arange(n) % 24) - 11.5
+    inside = (c[:, None, None] ** 2 + c[None, :, None] ** 2 + c[None, None, :] ** 2) < 121.0
+    mesh, regions = tc.interfaces_from_labels(inside.astype(np.int64))
+    keep = (regions == 1).any(axis=1) & (regions == 0).any(axis=1)
+    f = mesh.faces[keep].copy()
+    flip = regions[keep, 0] == 1  # the normal out of the balls
+    f[flip] = f[flip][:, ::-1]
+    out = trimesh.Trimesh(mesh.vertices, f, process=False)
+    out.remove_unreferenced_vertices()
+    return out
+
+
+def run_single(faces, sweeps, kind):
+    """The single-surface smoothers on a mesh of about ``faces`` faces (a noisy
+    icosphere, or the voxel staircase of ``ball_lattice``): set-up of volume-edge,
+    ms per sweep (median over ``sweeps``) of volume-edge, volume-node and tsur."""
+    import trimesh
+
+    import trimesh_conserve as tc
+
+    if kind == "balls":
+        m = ball_lattice(faces)
+    else:
+        sub = int(np.round(np.log(faces / 20) / np.log(4)))
+        m = trimesh.creation.icosphere(sub)
+        rng = np.random.default_rng(0)
+        m.vertices += rng.normal(size=m.vertices.shape) * 0.1 * m.edges_unique_length.mean()
     out = {"faces": len(m.faces)}
     for method in ("volume-edge", "volume-node", "tsur"):
         cls = tc.REGISTRY[(method, "surface")]
@@ -202,10 +230,10 @@ def child(args):
     labels = volume(args.size, args.grains, args.potts)
     if args.one == "vtk":
         out = run_vtk(labels)
-    elif args.one == "single":
-        out = run_single(args.faces, 5)
+    elif args.one.startswith("single:"):
+        out = run_single(args.faces, args.sweeps, args.one[7:])
     elif args.one.startswith("time:"):
-        out = run_timing(labels, 3, args.one[5:])
+        out = run_timing(labels, args.sweeps, args.one[5:])
     else:
         out = run_ours(labels, args.sweeps, args.one, args.target)
     print(json.dumps(out))
@@ -247,8 +275,10 @@ def main():
     target = 1.5 * v["dihedral"] if v else 0.0
     ours = fresh(args, "volume-edge", target=target)
     lap = fresh(args, "laplacian", target=target)
-    single = fresh(args, "single", faces=ours["faces"])
+    singles = {kind: fresh(args, f"single:{kind}", faces=ours["faces"])
+               for kind in ("icosphere", "balls")}
     other = {m: fresh(args, f"time:{m}") for m in ("volume-node", "tsur")}
+    other["volume-edge"] = ours
     print(f"{kind} {args.size}^3, {args.grains} grains, {ours['faces']} interface faces, "
           f"{args.sweeps} sweeps; fresh process each\n")
     rows = []
@@ -271,24 +301,32 @@ def main():
                      "grain change": f"median {100 * v['median_change']:+.2f} %, worst "
                                      f"{100 * v['worst_change']:+.2f} %, smallest grain "
                                      f"{100 * v['smallest_grain_change']:+.2f} %"})
-    rows.append({"method": f"volume-edge, one surface ({single['faces']} faces)",
-                 "set-up s": f"{single['setup']:.2f}", "ms / sweep": f"{single['ms_sweep']:.0f}"})
+    names = {"icosphere": "a noisy icosphere", "balls": "voxel balls (a staircase)"}
+    for kind, single in singles.items():
+        rows.append({"method": f"volume-edge, one surface: {names[kind]}, "
+                               f"{single['faces']} faces",
+                     "set-up s": f"{single['setup']:.2f}",
+                     "ms / sweep": f"{single['ms_sweep']:.0f}"})
     from _common import print_table
 
     print_table(rows, ["method", "extract s", "set-up s", "ms / sweep", "total s",
                        "sweeps to quality", "s to quality", "peak MiB added",
                        "dihedral after", "grain change"])
-    pf = lambda r, key: 1e3 * r[key] / r["faces"]  # noqa: E731
-    print(f"\nper face: sweep {pf(ours, 'ms_sweep'):.2f} us (one surface "
-          f"{pf(single, 'ms_sweep'):.2f} us, ratio "
-          f"{pf(ours, 'ms_sweep') / pf(single, 'ms_sweep'):.1f}x); set-up "
-          f"{1e3 * pf(ours, 'setup'):.2f} us (one surface {1e3 * pf(single, 'setup'):.2f} us, "
-          f"ratio {ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.1f}x)")
-    for m, r in other.items():
-        if r:
-            print(f"{m}: {r['ms_sweep']:.0f} ms / sweep with regions, {pf(r, 'ms_sweep'):.2f} us "
-                  f"per face (one surface {1e3 * single[f'ms_{m}'] / single['faces']:.2f} us, "
-                  f"ratio {pf(r, 'ms_sweep') / (1e3 * single[f'ms_{m}'] / single['faces']):.1f}x)")
+    pf = lambda r, ms: 1e3 * ms / r["faces"]  # noqa: E731  (us per face)
+    print("\nper face, regions against one surface (median sweep of each run):")
+    for m in ("volume-edge", "volume-node", "tsur"):
+        r = other[m]
+        if not r:
+            continue
+        parts = [f"{m}: {pf(r, r['ms_sweep']):.3f} us with regions"]
+        for kind, single in singles.items():
+            one = pf(single, single[f"ms_{m}"])
+            parts.append(f"{names[kind]} {one:.3f} us ({pf(r, r['ms_sweep']) / one:.2f}x)")
+        print("  " + "; ".join(parts))
+    for kind, single in singles.items():
+        print(f"  set-up: {1e3 * pf(ours, ours['setup']):.2f} us per face with regions, "
+              f"{names[kind]} {1e3 * pf(single, single['setup']):.2f} us "
+              f"({ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.2f}x)")
     if v:
         print(f"labels -> result: {ours['total'] / v['seconds']:.0f}x VTK's time; memory "
               f"{ours['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "
