@@ -12,6 +12,9 @@ For a Voronoi volume (and a Potts volume) it reports:
   on a voxel staircase of the same kind as the grains' (a lattice of balls of
   radius 11 voxels, each one closed surface: the guard checks more of its moves);
 * ``volume-node`` and ``tsur`` with regions: ms per sweep (median over the sweeps);
+* the same ratios measured in one process, a sweep repeated from the same state
+  after ``--sweeps`` sweeps on all three meshes, interleaved (``run_ratio``: on a
+  shared machine the medians of separate processes vary 1.5-2x);
 * the DREAM.3D-like Laplacian with regions (conserves nothing);
 * VTK ``vtkSurfaceNets3D`` with its default smoothing (what pyvista's
   ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
@@ -154,6 +157,44 @@ def run_timing(labels, sweeps, method):
             "ms_sweep": 1e3 * float(np.median([h["seconds"] for h in s.history]))}
 
 
+def run_ratio(labels, warm, reps):
+    """Sweep cost per face with regions against one surface, in one process: each
+    method warmed ``warm`` sweeps on the grains, on the voxel balls of
+    ``ball_lattice`` and on a noisy icosphere (about the same face count), then
+    ``reps`` times one sweep from that same state, interleaved; the least time of
+    each (a shared machine's load falls on all alike)."""
+    import trimesh
+
+    import trimesh_conserve as tc
+    from trimesh_conserve.api import make_smoother
+
+    mesh, regions = tc.interfaces_from_labels(labels)
+    balls = ball_lattice(len(mesh.faces))
+    sub = int(np.round(np.log(len(mesh.faces) / 20) / np.log(4)))
+    ico = trimesh.creation.icosphere(sub)
+    rng = np.random.default_rng(0)
+    ico.vertices += rng.normal(size=ico.vertices.shape) * 0.1 * ico.edges_unique_length.mean()
+    out = {}
+    for m in ("volume-edge", "volume-node", "tsur"):
+        cls = tc.REGISTRY[(m, "surface")]
+        runs = {"regions": (make_smoother(mesh, m, regions=regions), len(mesh.faces)),
+                "balls": (cls(balls), len(balls.faces)), "icosphere": (cls(ico), len(ico.faces))}
+        start = {}
+        for k, (s, _) in runs.items():
+            s.run(warm)
+            start[k] = s.geometry.positions.copy()
+        best = dict.fromkeys(runs, np.inf)
+        for _ in range(reps):
+            for k, (s, _) in runs.items():
+                s.geometry.positions[:] = start[k]
+                s.sweep()
+                best[k] = min(best[k], s.history[-1]["seconds"])
+                del s.history[-1]
+        out[m] = {k: 1e9 * best[k] / runs[k][1] for k in runs}
+        del runs
+    return out
+
+
 def run_vtk(labels):
     import vtk
     from vtk.util import numpy_support
@@ -232,6 +273,8 @@ def child(args):
         out = run_vtk(labels)
     elif args.one.startswith("single:"):
         out = run_single(args.faces, args.sweeps, args.one[7:])
+    elif args.one == "ratio":
+        out = run_ratio(labels, args.sweeps, 7)
     elif args.one.startswith("time:"):
         out = run_timing(labels, args.sweeps, args.one[5:])
     else:
@@ -323,6 +366,15 @@ def main():
             one = pf(single, single[f"ms_{m}"])
             parts.append(f"{names[kind]} {one:.3f} us ({pf(r, r['ms_sweep']) / one:.2f}x)")
         print("  " + "; ".join(parts))
+    ratio = fresh(args, "ratio")
+    if ratio:
+        print(f"per face, one sweep after {args.sweeps} from the same state, interleaved, "
+              "least of 7 (one process):")
+        for m, r in ratio.items():
+            print(f"  {m}: {r['regions']:.0f} ns with regions; {names['balls']} "
+                  f"{r['balls']:.0f} ns ({r['regions'] / r['balls']:.2f}x); "
+                  f"{names['icosphere']} {r['icosphere']:.0f} ns "
+                  f"({r['regions'] / r['icosphere']:.2f}x)")
     for kind, single in singles.items():
         print(f"  set-up: {1e3 * pf(ours, ours['setup']):.2f} us per face with regions, "
               f"{names[kind]} {1e3 * pf(single, single['setup']):.2f} us "
