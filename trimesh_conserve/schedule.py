@@ -41,7 +41,7 @@ class Schedule:
 
     Attributes
     ----------
-    order : (k,) int64
+    order : (k,) int32 (int64 beyond 2**31 operations)
       Operation indices sorted by batch.
     offsets : (b + 1,) int64
       Batch ``j`` is ``order[offsets[j]:offsets[j + 1]]``.
@@ -60,7 +60,9 @@ class Schedule:
         dense = rank[c] if len(c) else np.zeros(0, np.int64)
         small = np.int16 if int(present.sum()) < 2 ** 15 else np.int64
         # a stable sort of small integers is a radix sort in numpy
-        order = active[np.argsort(dense.astype(small), kind="stable")].astype(np.int64)
+        # 32-bit operation indices where they fit (they are read once per operation)
+        wide = np.int32 if len(colors) < 2 ** 31 - 1 else np.int64
+        order = active[np.argsort(dense.astype(small), kind="stable")].astype(wide)
         counts = (np.bincount(dense, minlength=int(present.sum())) if len(c)
                   else np.zeros(0, np.int64))
         offsets = np.zeros(len(counts) + 1, dtype=np.int64)

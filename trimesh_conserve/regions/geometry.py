@@ -118,8 +118,7 @@ class RegionGeometry:
         self.faces, self.regions = faces, r
         self.origin = P0.mean(axis=0)
         self._source = P0
-        self._initial = P0 - self.origin
-        self.positions = self._initial.copy()
+        self.positions = P0 - self.origin
         self.labels = np.unique(r[r != self.outside])
         if len(r) and not piece and not (r == self.outside).any():
             warnings.warn(
@@ -407,6 +406,12 @@ class RegionGeometry:
             return 0.0
         P = self.positions if positions is None else np.ascontiguousarray(positions)
         return float(layer("rows").sheet_dihedral(P, self.faces, f0, f1, sign))
+
+    @property
+    def _initial(self):
+        """The input positions relative to ``origin`` (taken when asked for, the same
+        values as the working copy's start: not held beside it)."""
+        return self._source - self.origin
 
     def absolute(self):
         return self._source + (self.positions - self._initial)
