@@ -369,3 +369,49 @@ def test_pairs_of_two_classes_move_junctions_and_smooth_more(monkeypatch):
         assert max(abs(v[k] / counts[k] - 1) for k in counts) < 1e-12 * 10
         rough[pairs] = g.roughness()
     assert rough[True] < 0.9 * rough[False], rough
+
+
+@needs_numba
+def test_guard_twins_agree_on_a_face_collapsed_to_round_off():
+    """A face whose vertex lies on the line through its other corners (to round-off)
+    reads as turned or not by the corner its area is taken from: both twins take it
+    from the moving vertex's corner, so they decide alike (the numba guard from that
+    vertex's turned slot)."""
+    from trimesh_conserve.kernels import guard_numba, regions_numpy
+
+    lab = np.ones((3, 3, 3), int)
+    lab[1:] = 2
+    g = RegionGeometry(*tc.interfaces_from_labels(lab))
+    owner = np.repeat(np.arange(g.n_points), np.diff(g.vf_offsets))
+    rng = np.random.default_rng(0)
+    cases = 0
+    for _ in range(20000):
+        s = rng.integers(len(g.vf_faces))
+        v, f = owner[s], g.vf_faces[s]
+        a, b, c = g.faces[f]
+        if v == a or not g.movable[v]:
+            continue
+        P = g.positions.copy()
+        o0, o1 = [x for x in (a, b, c) if x != v]
+        P[v] = P[o0] + rng.uniform(-1, 2) * (P[o1] - P[o0]) + rng.normal(size=3) * 1e-17
+        ref = g.face_ref[f].astype(np.float64)
+        at_a = np.cross(P[b] - P[a], P[c] - P[a]) @ ref
+        at_v = np.cross(P[g.slot_next[s]] - P[v], P[g.slot_prev[s]] - P[v]) @ (
+            -ref if g.slot_codes[s, 2] else ref)
+        if (at_a > 0) == (at_v > 0):
+            continue  # the corner does not matter here
+        side = np.cross(ref, P[o1] - P[o0])
+        for sign in (1.0, -1.0):  # a move across the line: it turns the face
+            new = P[v] + 0.1 * sign * side / np.linalg.norm(side)
+            X = np.array([new if x == v else P[x] for x in (a, b, c)])
+            if np.cross(X[1] - X[0], X[2] - X[0]) @ ref < 0:
+                break
+        compiled = guard_numba._turns(P, g.vf_offsets, g.vf_faces, g.slot_next, g.slot_prev,
+                                      g.slot_codes, g.face_ref, v, v, *new, -1, 0.0, 0.0, 0.0)
+        plain = regions_numpy._turned(P, np.array([v]), [(np.array([v]), new[None])],
+                                      g.faces, g.vf_offsets, g.vf_faces, g.face_ref)[0]
+        assert compiled == plain
+        cases += 1
+        if cases == 5:
+            break
+    assert cases >= 3

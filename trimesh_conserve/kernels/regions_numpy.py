@@ -70,16 +70,25 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
     """
     flat, seg, counts = gather(vf_off, V)
     f = vf_faces[flat]
-    tri = faces[f]
     owner = np.repeat(np.arange(len(V)), counts)
+    # every face from the corner of the vertex around which it is checked, as the
+    # numba twin takes it from that vertex's slot (the same round-off, also on a
+    # face collapsed to it)
+    tri = faces[f]
+    p = np.argmax(tri == V[owner][:, None], axis=1)
+    tri = np.take_along_axis(tri, (p[:, None] + np.arange(3)) % 3, axis=1)
     X = P[tri]
     old = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
     for W, new in moves:
         X = np.where((tri == W[owner][:, None])[..., None], new[owner][:, None, :], X)
     A = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-    ref = face_ref[f]
-    was_ok = np.einsum("ij,ij->i", old, ref) > 0
-    bad = was_ok & (np.einsum("ij,ij->i", A, ref) <= TINY * np.linalg.norm(old, axis=1))
+    ref = face_ref[f].astype(np.float64)
+
+    def dot(u, w):  # in the numba twin's order
+        return u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1] + u[:, 2] * w[:, 2]
+
+    was_ok = dot(old, ref) > 0
+    bad = was_ok & (dot(A, ref) <= TINY * np.sqrt(dot(old, old)))
     out = np.zeros(len(V), dtype=bool)
     np.logical_or.at(out, owner[bad], True)
     return out
