@@ -263,3 +263,27 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, samples_dir):
     proc = run("batch", str(samples_dir), "--out-dir", str(tmp_path / "o"), "--scheduler",
                "tcp://127.0.0.1:9", check=False)
     assert proc.returncode == 2 and "cannot connect" in proc.stderr
+
+
+def test_an_interrupted_folder_probe_leaves_no_partial_file(tmp_path, monkeypatch):
+    """Ctrl-C while the output folder is probed (a batch run with one job checks it in
+    the main process) leaves no temporary file; and the end of a run removes the
+    process's own partial files, which no other check would (its pid is alive)."""
+    from trimesh_conserve import atomic
+
+    close = os.close
+
+    def interrupted(fd):  # the probe's descriptor closed, then Ctrl-C
+        close(fd)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(atomic.os, "close", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        atomic.check_writable(str(tmp_path))
+    monkeypatch.undo()
+    assert os.listdir(tmp_path) == []
+    own = tmp_path / f".s00.ply.abc123.{os.getpid()}{atomic.PARTIAL_SUFFIX}"
+    own.write_bytes(b"partial")
+    assert atomic.remove_stale_partials(str(tmp_path)) == []  # a live writer's: kept
+    assert atomic.remove_stale_partials(str(tmp_path), own=True) == [str(own)]
+    assert os.listdir(tmp_path) == []

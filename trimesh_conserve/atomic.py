@@ -66,8 +66,10 @@ def check_writable(folder, what="the output folder"):
                                      dir=folder)
     except OSError as exc:
         raise ValueError(f"{what} {folder} is not writable: {exc.strerror or exc}") from exc
-    os.close(fd)
-    os.unlink(probe)
+    try:
+        os.close(fd)
+    finally:  # also when interrupted (Ctrl-C) right here
+        os.unlink(probe)
 
 
 def _file_mode(path):
@@ -102,10 +104,12 @@ def write_bytes_atomic(data, path):
     return path
 
 
-def remove_stale_partials(folder):
+def remove_stale_partials(folder, own=False):
     """
     Delete this package's temporary files in ``folder`` whose writing process is
-    gone (killed mid-write). Returns the paths removed.
+    gone (killed mid-write), and with ``own`` this process's too (when it writes
+    nothing more: one left by a Ctrl-C between a temporary file's creation and its
+    removal). Returns the paths removed.
     """
     removed = []
     try:
@@ -119,8 +123,9 @@ def remove_stale_partials(folder):
         if not pid.isdigit():
             continue
         try:
-            os.kill(int(pid), 0)
-            continue  # still running
+            if not (own and int(pid) == os.getpid()):
+                os.kill(int(pid), 0)
+                continue  # still running
         except ProcessLookupError:
             pass
         except PermissionError:

@@ -115,7 +115,8 @@ def run_batch(inputs, out_dir, method=None, sweeps=None, tol=None, options=None,
         if bar is not None:
             bar.close()
         for folder in sorted({os.path.dirname(o) for o in outs}):
-            remove_stale_partials(folder)
+            # this process writes nothing more: its own partial files are stale too
+            remove_stale_partials(folder, own=True)
     for t in tasks:
         if t["index"] not in records:
             rec = {"input": t["input"], "output": t["output"], "status": "interrupted",
