@@ -316,8 +316,8 @@ def test_set_up_and_measure_twins_agree(case):
         k.turned_slots(g.faces, g.ridx, g.vf_offsets, g.vf_faces, corner, g.vr_offsets,
                        g.vr_labels, *turned)
         out = (np.zeros(g.n_points, bool), np.full((len(g.edges), 2), -1, np.int32))
-        k.sheet_slots(g.faces, g.vf_offsets, g.vf_faces, corner, candidate, halfedge_edge,
-                      g.edges, turned[0], turned[1], *out)
+        k.sheet_slots(g.vf_offsets, g.vf_faces, corner, candidate, halfedge_edge,
+                      g.edges, *turned, *out)
         tables.append(turned + out)
     for a, b in zip(*tables):
         np.testing.assert_array_equal(a, b)

@@ -106,7 +106,7 @@ def _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_
 
 
 @njit(cache=True)
-def _node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
+def _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
              face_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard, moved,
              rejected, skipped, S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
@@ -177,9 +177,9 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
                                    s_prev, codes, face_ref, relax, weighted, guard, moved,
                                    rejected, skipped)
                     continue
-                _node_op(P, G, t, v, faces, vf_off, vf_faces, vv_off, vv_idx, box, rank,
-                         line_nb, face_ref, vr_off, s_next, s_prev, codes, relax, weighted,
-                         rtol, guard, moved, rejected, skipped, scratch[c])
+                _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
+                         face_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard,
+                         moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)

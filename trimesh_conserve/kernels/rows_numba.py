@@ -237,8 +237,8 @@ def turned_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, s_next, 
 
 
 @njit(cache=True, parallel=True)
-def sheet_slots(faces, vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next,
-                s_prev, sheet, wings):
+def sheet_slots(vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next, s_prev,
+                codes, sheet, wings):
     """
     Which candidates are sheet vertices (``sheet``: every neighbour once as a next
     and once as a prev corner of its turned slots) and the wings of their edges
@@ -268,7 +268,7 @@ def sheet_slots(faces, vf_off, vf_faces, corner, candidate, halfedge_edge, edges
         for s in range(vf_off[v], vf_off[v + 1]):
             f = vf_faces[s]
             p = corner[s] % 3
-            k = p if s_next[s] == faces[f, (p + 1) % 3] else (p + 2) % 3
+            k = (p + 2) % 3 if codes[s, 2] else p  # the half-edge v -> s_next
             e = halfedge_edge[3 * f + k]
             wings[e, 0 if edges[e, 0] == v else 1] = s_prev[s]
 

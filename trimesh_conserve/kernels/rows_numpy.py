@@ -166,16 +166,15 @@ def turned_slots(faces, ridx, vf_off, vf_faces, corner, vr_off, vr_lab, s_next, 
     codes[:, 2] = flip
 
 
-def sheet_slots(faces, vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next,
-                s_prev, sheet, wings):
+def sheet_slots(vf_off, vf_faces, corner, candidate, halfedge_edge, edges, s_next, s_prev,
+                codes, sheet, wings):
     """The sheet vertices and the wings of their edges, as the numba twin: the fan
     checked by sorting every candidate's (vertex, next) and (vertex, prev) pairs."""
     n = len(vf_off) - 1
     owner = np.repeat(np.arange(n, dtype=np.int64), np.diff(vf_off))
     pos = corner % 3
     base = 3 * vf_faces.astype(np.int64)
-    nxt = faces.reshape(-1)[base + (pos + 1) % 3]
-    flip = s_next != nxt
+    flip = codes[:, 2].astype(bool)
     on = candidate[owner]
     kn = np.sort(owner[on] * n + s_next[on])
     kp = np.sort(owner[on] * n + s_prev[on])

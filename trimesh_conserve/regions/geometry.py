@@ -331,9 +331,9 @@ class RegionGeometry:
                      & (np.diff(self.vf_offsets) == self.degree))
         self.sheet = np.zeros(n, dtype=bool)
         self.wings = np.full((len(self.edges), 2), -1, dtype=np.int32)
-        layer("rows").sheet_slots(self.faces, self.vf_offsets, self.vf_faces, corner, candidate,
+        layer("rows").sheet_slots(self.vf_offsets, self.vf_faces, corner, candidate,
                                   halfedge_edge, self.edges, self.slot_next, self.slot_prev,
-                                  self.sheet, self.wings)
+                                  self.slot_codes, self.sheet, self.wings)
         a, b = self.edges[:, 0], self.edges[:, 1]
         self.sheet_edges = (self.interface_edges & self.sheet[a] & self.sheet[b]
                             & (self.wings[:, 0] >= 0) & (self.wings[:, 1] >= 0))
