@@ -9,7 +9,7 @@ from trimesh_conserve import samples
 from trimesh_conserve.choice import staircase_fraction
 from trimesh_conserve.smoothers.bilateral import SIGMA_COARSE, SIGMA_FINE
 
-from _helpers import noisy_copy, surface_distance, taubin_best
+from _helpers import load_shared, noisy_copy, surface_distance, taubin_best
 
 
 def _rotated(mesh, seed=1):
@@ -223,3 +223,59 @@ def test_the_cross_validation_never_fails_a_mesh_the_smoothers_take():
     assert tc.choose_method(close)[:2] == ("lowpass", "auto")
     box = trimesh.creation.box().subdivide().subdivide()  # clean: its first sweep undone
     assert denoiser_gcv(box, "bilateral", max_sweeps=20)[0] == np.inf
+
+
+def _isotropic(mesh, seed, amount=0.25):
+    """Noise of ``amount`` mean edge lengths in every direction (seeded)."""
+    rng = np.random.default_rng(seed)
+    el = mesh.edges_unique_length.mean()
+    return trimesh.Trimesh(mesh.vertices + rng.normal(0.0, amount * el / np.sqrt(3),
+                                                      mesh.vertices.shape),
+                           mesh.faces, process=False)
+
+
+def test_many_small_creases_get_whichever_denoiser_cross_validates_better():
+    """The featuretype CAD part under isotropic noise reads as creases (its filter
+    removes 0.09 of the noise level), but bilateral's stop wears its many small
+    creases down: the gentle filter cross-validates better, and is closer (0.072
+    against 0.084 here). Where ../shared is absent the stand-in part is the other
+    way round. Either way the default is the closer of the two."""
+    clean = load_shared("featuretype.STL")
+    clean.merge_vertices()
+    noisy = _isotropic(clean, seed=0)
+    method, sweeps, reason = tc.choose_method(noisy)
+    assert sweeps == "auto" and "creases" in reason and "cross-validates" in reason
+    low = surface_distance(tc.smooth(noisy, "lowpass", sweeps="auto"), clean)
+    bil = surface_distance(tc.smooth(noisy, "bilateral", sweeps="auto"), clean)
+    picked = surface_distance(tc.smooth(noisy), clean)
+    assert picked == pytest.approx(min(low, bil), rel=1e-9)
+    assert method == ("lowpass" if low < bil else "bilateral")
+
+
+def test_coarse_meshes_take_the_smoothest_filter_near_the_least_score():
+    """A 16x8 torus under isotropic noise: the filter of least score leaves noise in
+    (1.10x Taubin's best N); the smoothest within the score's spread does not."""
+    from trimesh_conserve import lowpass, noise
+    from trimesh_conserve.choice import _welded
+
+    clean = trimesh.creation.torus(1.0, 0.3, major_sections=16, minor_sections=8)
+    noisy = _isotropic(clean, seed=1)
+    method, _, reason, found = tc.choice.choose_with_filter(noisy)
+    assert method == "lowpass" and "coarse" in reason and "smoothest" in reason
+    # the rule, on the scores: the smoothest candidate within the spread
+    welded, movable = _welded(noisy)
+    P, m = np.asarray(welded.vertices), int(movable.sum())
+    S = lowpass.smoothing_operator(welded.edges_unique, movable, len(P))
+    least_d, least_b, scores = lowpass.choose_filter(
+        P, noise.vertex_normals(P, welded.faces), S, movable)
+    gmin = min(v[0] for v in scores.values())
+    near = [k for k, v in scores.items()
+            if v[0] <= gmin * (1 + lowpass.SPREAD * np.sqrt(2 / m))]
+    picked = (found["degree"], found["pass_band"])
+    assert picked in near and picked != (least_d, least_b)
+    assert scores[picked][1] == min(scores[k][1] for k in near)
+    ours = surface_distance(tc.smooth(noisy), clean)
+    least = surface_distance(tc.smooth(noisy, "lowpass", degree=least_d, pass_band=least_b,
+                                       sweeps="auto"), clean)
+    taubin = taubin_best(noisy, clean)
+    assert ours <= taubin < least

@@ -19,15 +19,23 @@ Which method a mesh gets when the caller names none (``tc.smooth(mesh)``,
   (voxel steps under noise) and a clean one (below ``CLEAN``) get ``bilateral`` too;
   it stops at once on a clean mesh, so that is left nearly as it is. On a coarse,
   low-poly mesh (``COARSE``) the noise level counts the shape's own turns, so the
-  share tells nothing: it gets ``lowpass``.
+  share tells nothing: it gets ``lowpass``, with the smoothest filter whose score is
+  near the least one (``lowpass.SPREAD``), since on few vertices the least score
+  often leaves noise in.
 
 Where the share says ``lowpass`` on a fine mesh, a surface of flat patches and
 creases can read like a smooth one (the noisy fandisk reads 0.75-0.90 with normal
 noise). There both denoisers run and the one whose result cross-validates better
 is taken: the generalized cross-validation score of the filter (:func:`filter_gcv`)
 against that of bilateral's result, whose divergence is estimated by Monte Carlo
-(:func:`denoiser_gcv`; Ramani, Blu and Unser 2008 [1]_). That costs two runs of
-bilateral on those meshes only, on a patch of ``PATCH`` vertices of a larger one.
+(:func:`denoiser_gcv`; Ramani, Blu and Unser 2008 [1]_). The same two scores are
+compared where the share says creases on a fine mesh: a part with many small
+creases (the featuretype CAD part) reads 0.09, bilateral's noise-level stop then
+wears its creases down for 30 sweeps or more, and the gentle filter that
+cross-validation picks there is closer to the truth. Each side keeps its method
+unless the other scores better by more than ``MARGIN``. That costs two runs of
+bilateral on fine meshes that are no staircase, clean or rough, on a patch of
+``PATCH`` vertices of a larger one.
 
 An explicit ``method=`` always wins. The frame of the steps is found from the face
 normals, so a rotated staircase is one too.
@@ -190,6 +198,8 @@ def denoiser_gcv(mesh, method, options=None, seed=0, max_sweeps=None):
     the same run on the input moved by ``e b`` along the normals (``b`` random
     signs, ``e = PROBE`` mean edge lengths), ``div = sum b n (y' - y) / e``. The
     first run stops by its ``sweeps="auto"`` rule; the second takes as many sweeps.
+    A run that moves nothing, or whose divergence reaches ``m`` (no degrees of
+    freedom left), has no score: ``inf``.
 
     Parameters
     ----------
@@ -232,8 +242,9 @@ def denoiser_gcv(mesh, method, options=None, seed=0, max_sweeps=None):
     n = int(movable.sum())
     r = np.einsum("ij,ij->i", P0 - y, normals)[movable]
     div = float(np.sum((b * np.einsum("ij,ij->i", y2 - y, normals))[movable]) / e)
-    dof = max(n - div, 1e-12 * n)
-    return float(n * (r @ r) / dof ** 2), div / max(n, 1), sweeps
+    if n - div <= 1e-9 * n:  # no degrees of freedom left: the score is not defined
+        return float("inf"), div / max(n, 1), sweeps
+    return float(n * (r @ r) / (n - div) ** 2), div / max(n, 1), sweeps
 
 
 def filter_gcv(mesh, degree, pass_band):
@@ -281,28 +292,33 @@ def lowpass_share(mesh):
       over :func:`trimesh_conserve.noise_level` (inf for a clean mesh, whose noise
       level is 0).
     filter : dict
-      ``degree`` and ``pass_band`` picked by cross-validation, and the number of
-      ``movable`` vertices (empty when nothing can move).
+      ``degree`` and ``pass_band`` picked by cross-validation (least score), the
+      number of ``movable`` vertices, and ``smoothest``: the (degree, pass band)
+      that :func:`trimesh_conserve.lowpass.pick_filter` picks with
+      ``lowpass.SPREAD``, which coarse meshes get (empty when nothing can move).
     sigma : float
       The noise level.
     """
-    return _lowpass_share(*_welded(mesh))  # UV seams: as the smoothers weld
+    return _lowpass_share(*_welded(mesh), lowpass.SPREAD)  # UV seams: as the smoothers weld
 
 
-def _lowpass_share(mesh, movable):
-    """:func:`lowpass_share` of a welded mesh."""
+def _lowpass_share(mesh, movable, spread=0.0):
+    """:func:`lowpass_share` of a welded mesh; its ``filter`` also holds ``smoothest``,
+    the filter :func:`trimesh_conserve.lowpass.pick_filter` picks with ``spread``
+    (the share is that of the least score's filter)."""
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
     if not movable.any():
         return 0.0, {}, 0.0
     S = lowpass.smoothing_operator(edges, movable, len(P))
     normals = noise.vertex_normals(P, faces)
-    degree, band, _ = lowpass.choose_filter(P, normals, S, movable)
+    degree, band, scores = lowpass.choose_filter(P, normals, S, movable)
     moved = P - lowpass.sinc_filter(P, S, lowpass.sinc_coefficients(degree, band), movable)
     r = np.einsum("ij,ij->i", moved[movable], normals[movable])
     sigma = noise.noise_level(P, faces, edges, movable)
     share = float(np.sqrt(np.mean(r * r)) / sigma) if sigma > 0.0 else float("inf")
-    return share, {"degree": degree, "pass_band": band, "movable": int(movable.sum())}, sigma
+    return share, {"degree": degree, "pass_band": band, "movable": int(movable.sum()),
+                   "smoothest": lowpass.pick_filter(scores, int(movable.sum()), spread)}, sigma
 
 
 def choose_method(mesh):
@@ -355,7 +371,7 @@ def choose_with_filter(mesh):
     stair = (f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
              "edges steps either way)")
     welded, movable = _welded(mesh)
-    removed, filt, sigma = _lowpass_share(welded, movable)
+    removed, filt, sigma = _lowpass_share(welded, movable, lowpass.SPREAD)
     el = float(np.mean(mesh.edges_unique_length)) if len(mesh.edges_unique) else 0.0
     if sigma < CLEAN * el:
         return "bilateral", "auto", (
@@ -370,35 +386,62 @@ def choose_with_filter(mesh):
     if filt and filt["movable"] >= MIN_VERTICES and (
             (coarse and 0.5 * HELD_BACK <= removed <= COARSE_SHARE)
             or HELD_BACK <= removed <= TOO_MUCH):
+        if coarse:  # on few vertices the least score often leaves noise in
+            filt["degree"], filt["pass_band"] = filt["smoothest"]
         filt = {k: filt[k] for k in ("degree", "pass_band")}
         versus = ""
         if not coarse:  # flat patches and creases can read as smooth: both are tried
-            patch = _patch(welded)
-            try:
-                low = filter_gcv(patch, filt["degree"], filt["pass_band"])
-                bil = denoiser_gcv(patch, "bilateral", max_sweeps=GCV_SWEEPS)[0]
-            except ValueError as err:  # the smoother's own checks say it on the mesh
-                low = bil = float("nan")
-                versus = f"; not cross-validated against bilateral ({str(err)[:60]})"
-            else:
-                versus = (f", and its result cross-validates better than bilateral's "
-                          f"(GCV {low:.3g} against {bil:.3g})")
+            low, bil, versus = _versus(welded, filt)
+            versus = versus or (f", and its result cross-validates better than "
+                                f"bilateral's (GCV {low:.3g} against {bil:.3g})")
             if bil < (1.0 - MARGIN) * low:
                 return "bilateral", "auto", (
                     f"{stair}, smooth by the low-pass filter's share ({removed:.2f} of the "
                     f"noise level), but its result cross-validates worse than bilateral's "
                     f"(GCV {low:.3g} against {bil:.3g}): flat patches and creases, the "
                     "feature-keeping denoiser, bilateral, until the noise level"), {}
+        which = ("coarse (the cross-validated low-pass filter removes "
+                 f"{min(removed, 99.0):.2f} of the noise level; the smoothest filter "
+                 f"near its score: degree {filt['degree']}, pass band {filt['pass_band']:g}"
+                 if coarse else
+                 f"smooth (the cross-validated low-pass filter, degree {filt['degree']}, "
+                 f"pass band {filt['pass_band']:g}, removes {min(removed, 99.0):.2f} of "
+                 "the noise level")
         return "lowpass", "auto", (
-            f"{stair}, {'coarse' if coarse else 'smooth'} (the cross-validated "
-            f"low-pass filter, degree "
-            f"{filt['degree']}, pass band {filt['pass_band']:g}, removes "
-            f"{min(removed, 99.0):.2f} of the noise level{versus}): lowpass until it "
-            "settles"), filt
+            f"{stair}, {which}{versus}): lowpass until it settles"), filt
     what = ("with creases (the cross-validated low-pass filter removes only "
             f"{removed:.2f} of the noise level)" if removed < HELD_BACK else
             "with creases (the cross-validated low-pass filter removes "
             f"{min(removed, 99.0):.2f} of the noise level: shape as well as noise)")
+    if filt and filt["movable"] >= MIN_VERTICES and not coarse:
+        # many small creases read like noise, and the denoiser then wears them down:
+        # the filter takes over where it cross-validates clearly better
+        low, bil, versus = _versus(welded, filt)
+        versus = versus or (f", and bilateral's result cross-validates as well or better "
+                            f"(GCV {bil:.3g} against the filter's {low:.3g})"
+                            if np.isfinite(bil) else ", and bilateral's result has no "
+                            "cross-validation score")
+        if np.isfinite(bil) and low < (1.0 - MARGIN) * bil:  # inf: no score
+            return "lowpass", "auto", (
+                f"{stair}, {what}, but the filter's result cross-validates better than "
+                f"bilateral's (GCV {low:.3g} against {bil:.3g}): lowpass until it "
+                "settles"), {k: filt[k] for k in ("degree", "pass_band")}
+    else:
+        versus = ""
     return "bilateral", "auto", (
-        f"{stair}, {what}: the feature-keeping denoiser, bilateral, until the noise "
-        "level"), {}
+        f"{stair}, {what}{versus}: the feature-keeping denoiser, bilateral, until the "
+        "noise level"), {}
+
+
+def _versus(welded, filt):
+    """The cross-validation scores of the filter and of bilateral on a patch of a
+    welded mesh, and words for the reason where there are none (NaN scores: the
+    smoother refuses the patch, and its own check then speaks on the user's mesh)."""
+    patch = _patch(welded)
+    try:
+        low = filter_gcv(patch, filt["degree"], filt["pass_band"])
+        bil = denoiser_gcv(patch, "bilateral", max_sweeps=GCV_SWEEPS)[0]
+    except ValueError as err:
+        return float("nan"), float("nan"), (
+            f"; not cross-validated against bilateral ({str(err)[:60]})")
+    return low, bil, ""

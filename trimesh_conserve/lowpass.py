@@ -16,10 +16,17 @@ that VTK's ``vtkWindowedSincPolyDataFilter`` applies with its default window, to
 round-off (checked in the tests when vtk is installed).
 
 **The choice.** The filter is linear, ``y = H x``, so generalized cross-validation
-applies: among the candidate degrees and pass bands, take the one that minimises
-``GCV = m |r|^2 / (m - tr H)^2``, with ``r`` the part of ``x - H x`` along the input
-normals at the ``m`` movable vertices (the tangential part of the move is not
-noise removed). ``tr H = sum_i c_i tr T_i(S)`` comes from one Chebyshev recursion
+applies: ``GCV = m |r|^2 / (m - tr H)^2``, with ``r`` the part of ``x - H x`` along
+the input normals at the ``m`` movable vertices (the tangential part of the move is
+not noise removed). Among the candidate degrees and pass bands the one of least
+score is taken. On coarse, low-poly meshes the scores of many candidates lie within
+a few per cent of each other, and the least one often leaves noise in; there the
+choice of method (:mod:`trimesh_conserve.choice`) asks for the smoothest candidate
+(least ``tr H``) whose score is within ``spread`` standard errors of the least,
+``sqrt(2 / m)`` of it (a mean of ``m`` squared Gaussian residuals): Breiman's
+one-standard-error rule [4]_, at a fraction of one. (On fine meshes, candidates of
+nearly the same trace differ much in quality, so the rule is not used there.)
+``tr H = sum_i c_i tr T_i(S)`` comes from one Chebyshev recursion
 on a few random sign vectors (Hutchinson's estimator [3]_), for every candidate at once;
 so does ``r``, since ``n . T_i(S) x`` is one vector per degree. The whole choice
 costs about two filters of the largest degree.
@@ -33,17 +40,27 @@ References
 .. [3] M. F. Hutchinson, "A stochastic estimator of the trace of the influence
    matrix for Laplacian smoothing splines", Commun. Stat. Simul. Comput. 18 (1989)
    1059-1076.
+.. [4] L. Breiman, J. Friedman, R. Olshen, C. Stone, "Classification and regression
+   trees", Wadsworth (1984), section 3.4.3.
 """
 
 import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["sinc_coefficients", "smoothing_operator", "sinc_filter", "choose_filter",
-           "DEGREES", "PASS_BANDS", "NEWTON_TOL"]
+           "pick_filter", "DEGREES", "PASS_BANDS", "NEWTON_TOL", "SPREAD"]
 
 #: candidate degrees (sparse products per filter) and pass bands of the choice
 DEGREES = (5, 8, 13, 20, 30, 50, 100, 200)
 PASS_BANDS = (0.01, 0.03, 0.05, 0.1)
+#: the ``spread`` of the choice on coarse meshes. Measured over 30 coarse noisy
+#: cases (114-vertex rabbit, 8x8 capsule, icosphere(2), tori 16x8 and 32x16; two
+#: noise models, three seeds), the filter followed against the best of Taubin and
+#: VTK at their best N: at 0 (the least score) worst 1.43, 5 cases above 1.10; at
+#: 0.4 worst 1.24, one above 1.10 (it was 1.33); at 0.6 a rabbit goes from 1.03 to
+#: 1.23. On a fine 48x24 torus the rule would cost 1.28x (a candidate of the same
+#: trace, 0.023 against 0.024, that filters worse)
+SPREAD = 0.4
 #: the pass bands accepted: below, the filter needs more degrees than ``MAX_DEGREE``
 #: to keep the shape; above, it hardly smooths
 MIN_PASS_BAND, MAX_PASS_BAND = 1e-4, 1.0
@@ -153,9 +170,11 @@ def sinc_filter(positions, S, coefficients, movable):
 
 
 def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PASS_BANDS,
-                  seed=0):
+                  seed=0, spread=0.0):
     """
-    The degree and pass band of least generalized cross-validation score.
+    The degree and pass band of least generalized cross-validation score, or with
+    ``spread``, the smoothest candidate (least ``tr H``) whose score is within
+    ``spread`` standard errors (``sqrt(2 / m)`` of the score) of the least.
 
     Parameters
     ----------
@@ -168,6 +187,8 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
       The candidates (every pair is scored).
     seed : int
       Of the random sign vectors.
+    spread : float
+      0 for the least score; ``SPREAD`` on coarse meshes (see the module notes).
 
     Returns
     -------
@@ -225,5 +246,17 @@ def choose_filter(positions, normals, S, movable, degrees=DEGREES, pass_bands=PA
         dof = max(m - tr[row], 1e-12 * max(m, 1))
         rss = float(resid[row] @ resid[row])
         scores[key] = (m * rss / dof ** 2, float(tr[row] / max(m, 1)), rss / max(m, 1))
-    best = min(scores, key=lambda key: scores[key][0])
+    best = pick_filter(scores, m, spread)
     return best[0], best[1], scores
+
+
+def pick_filter(scores, m, spread=0.0):
+    """
+    The candidate ``(degree, pass_band)`` of ``scores`` (as :func:`choose_filter`
+    returns them, for ``m`` movable vertices) of least score, or with ``spread``
+    the smoothest (least ``tr H``) within ``spread`` standard errors of the least.
+    """
+    least = min(v[0] for v in scores.values())
+    near = [key for key in scores
+            if scores[key][0] <= least * (1.0 + spread * np.sqrt(2.0 / max(m, 1)))]
+    return min(near, key=lambda key: (scores[key][1], scores[key][0]))
