@@ -1,6 +1,7 @@
 """Helpers that tests import (test meshes, the shared mesh folder, markers)."""
 
 import os
+import signal
 
 import numpy as np
 import pytest
@@ -8,6 +9,14 @@ import trimesh
 
 import standins
 from trimesh_conserve.kernels import have_numba
+
+def sigint_as_a_terminal():
+    """``preexec_fn`` of a child that a test sends SIGINT: the signal at its default,
+    as in a user's terminal. A child of a shell's background job inherits SIGINT
+    ignored (POSIX), and Python then installs no KeyboardInterrupt handler, so the
+    child would run to its end (rc 0) whatever the code under test does."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
 
 #: the one marker of tests that need the compiled kernels
 needs_numba = pytest.mark.skipif(not have_numba(), reason="numba is not installed")

@@ -15,6 +15,7 @@ import pytest
 import trimesh_conserve as tc
 from trimesh_conserve.regions.chunkfiles import read_chunk
 from trimesh_conserve.regions.chunks import chunk_boxes, chunk_interfaces, halo
+from _helpers import sigint_as_a_terminal
 from test_grains import voronoi
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -217,7 +218,7 @@ def test_resume_after_ctrl_c_redoes_a_truncated_chunk(tmp_path):
     subprocess.run(_job(tmp_path, ref), check=True, cwd=ROOT)
     out = tmp_path / "out"
     p = subprocess.Popen(_job(tmp_path, out, slow=True), cwd=ROOT, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=sigint_as_a_terminal)
     records = out / ".work" / "records-2"
     deadline = time.time() + 120
     while time.time() < deadline and not (records.exists() and len(os.listdir(records)) >= 3):

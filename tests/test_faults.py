@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from _helpers import noisy_sphere, open_hemisphere
+from _helpers import noisy_sphere, open_hemisphere, sigint_as_a_terminal
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 LINUX = sys.platform.startswith("linux") and os.path.isdir("/proc/self")
@@ -197,7 +197,8 @@ def test_ctrl_c_stops_promptly_with_a_partial_report(tmp_path, jobs):
                                 # the method given: the default's choice cross-validates
                                 # with bilateral, whose first compile would be timed here
                                 "--method", "lowpass"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                         preexec_fn=sigint_as_a_terminal)
     assert wait_for(lambda: out.exists() and any(n.endswith(".ply") for n in os.listdir(out)))
     time.sleep(0.5)  # its record is sent
     workers = children(p.pid)
