@@ -274,8 +274,23 @@ def test_coarse_meshes_take_the_smoothest_filter_near_the_least_score():
     picked = (found["degree"], found["pass_band"])
     assert picked in near and picked != (least_d, least_b)
     assert scores[picked][1] == min(scores[k][1] for k in near)
+    assert scores[picked][1] <= (1 - lowpass.TRACE_GAP) * scores[(least_d, least_b)][1]
     ours = surface_distance(tc.smooth(noisy), clean)
     least = surface_distance(tc.smooth(noisy, "lowpass", degree=least_d, pass_band=least_b,
                                        sweeps="auto"), clean)
     taubin = taubin_best(noisy, clean)
     assert ours <= taubin < least
+
+
+def test_a_fine_torus_read_as_coarse_keeps_the_filter_of_least_score():
+    """At low noise a 48x24 torus reads as coarse; the candidate nearest in score
+    with about the same trace (0.0232 against 0.0236) filters 1.2x worse, so the
+    filter of least score is kept."""
+    clean = trimesh.creation.torus(1.0, 0.3, major_sections=48, minor_sections=24)
+    noisy = _isotropic(clean, seed=2, amount=0.15)
+    method, _, reason, found = tc.choice.choose_with_filter(noisy)
+    share, filt, _ = tc.choice.lowpass_share(noisy)
+    assert method == "lowpass" and "coarse" in reason
+    assert (found["degree"], found["pass_band"]) == (filt["degree"], filt["pass_band"])
+    ours = surface_distance(tc.smooth(noisy), clean)
+    assert ours <= taubin_best(noisy, clean)

@@ -24,8 +24,9 @@ a few per cent of each other, and the least one often leaves noise in; there the
 choice of method (:mod:`trimesh_conserve.choice`) asks for the smoothest candidate
 (least ``tr H``) whose score is within ``spread`` standard errors of the least,
 ``sqrt(2 / m)`` of it (a mean of ``m`` squared Gaussian residuals): Breiman's
-one-standard-error rule [4]_, at a fraction of one. (On fine meshes, candidates of
-nearly the same trace differ much in quality, so the rule is not used there.)
+one-standard-error rule [4]_, at a fraction of one, and only when its trace is lower
+by ``TRACE_GAP`` (candidates of nearly the same trace differ much in quality on a
+fine mesh; the rule is not used there).
 ``tr H = sum_i c_i tr T_i(S)`` comes from one Chebyshev recursion
 on a few random sign vectors (Hutchinson's estimator [3]_), for every candidate at once;
 so does ``r``, since ``n . T_i(S) x`` is one vector per degree. The whole choice
@@ -48,7 +49,7 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["sinc_coefficients", "smoothing_operator", "sinc_filter", "choose_filter",
-           "pick_filter", "DEGREES", "PASS_BANDS", "NEWTON_TOL", "SPREAD"]
+           "pick_filter", "DEGREES", "PASS_BANDS", "NEWTON_TOL", "SPREAD", "TRACE_GAP"]
 
 #: candidate degrees (sparse products per filter) and pass bands of the choice
 DEGREES = (5, 8, 13, 20, 30, 50, 100, 200)
@@ -58,9 +59,13 @@ PASS_BANDS = (0.01, 0.03, 0.05, 0.1)
 #: noise models, three seeds), the filter followed against the best of Taubin and
 #: VTK at their best N: at 0 (the least score) worst 1.43, 5 cases above 1.10; at
 #: 0.4 worst 1.24, one above 1.10 (it was 1.33); at 0.6 a rabbit goes from 1.03 to
-#: 1.23. On a fine 48x24 torus the rule would cost 1.28x (a candidate of the same
-#: trace, 0.023 against 0.024, that filters worse)
+#: 1.23. Where the shape has creases it costs: a 68-vertex extruded comb under noise
+#: goes from 0.93-1.13 to 1.27-1.36 times Taubin's best N
 SPREAD = 0.4
+#: ... and only where that candidate's trace is lower than the least score's by this
+#: share: a 48x24 torus at low noise reads as coarse, and its candidates of traces
+#: 0.0232 and 0.0236 filter 1.2x apart
+TRACE_GAP = 0.1
 #: the pass bands accepted: below, the filter needs more degrees than ``MAX_DEGREE``
 #: to keep the shape; above, it hardly smooths
 MIN_PASS_BAND, MAX_PASS_BAND = 1e-4, 1.0
@@ -254,9 +259,12 @@ def pick_filter(scores, m, spread=0.0):
     """
     The candidate ``(degree, pass_band)`` of ``scores`` (as :func:`choose_filter`
     returns them, for ``m`` movable vertices) of least score, or with ``spread``
-    the smoothest (least ``tr H``) within ``spread`` standard errors of the least.
+    the smoothest (least ``tr H``) within ``spread`` standard errors of the least,
+    if its trace is lower by ``TRACE_GAP`` at least (else the least).
     """
-    least = min(v[0] for v in scores.values())
-    near = [key for key in scores
-            if scores[key][0] <= least * (1.0 + spread * np.sqrt(2.0 / max(m, 1)))]
-    return min(near, key=lambda key: (scores[key][1], scores[key][0]))
+    least = min(scores, key=lambda key: scores[key][0])
+    near = [key for key in scores if scores[key][0] <= scores[least][0] * (
+        1.0 + spread * np.sqrt(2.0 / max(m, 1)))]
+    smoothest = min(near, key=lambda key: (scores[key][1], scores[key][0]))
+    # a trace about the same is no smoother filter, only another one
+    return smoothest if scores[smoothest][1] <= (1.0 - TRACE_GAP) * scores[least][1] else least
