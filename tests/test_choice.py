@@ -203,7 +203,7 @@ def test_flat_patches_that_read_as_smooth_get_the_feature_keeping_denoiser():
     assert picked < 0.8 * other
     sphere = noisy_copy(trimesh.creation.icosphere(3), seed=0)
     method, _, reason = tc.choose_method(sphere)
-    assert method == "lowpass" and "cross-validates better" in reason
+    assert method == "lowpass" and "does not cross-validate" in reason
 
 
 def test_the_cross_validation_never_fails_a_mesh_the_smoothers_take():

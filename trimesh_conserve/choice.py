@@ -392,8 +392,9 @@ def choose_with_filter(mesh):
         versus = ""
         if not coarse:  # flat patches and creases can read as smooth: both are tried
             low, bil, versus = _versus(welded, filt)
-            versus = versus or (f", and its result cross-validates better than "
-                                f"bilateral's (GCV {low:.3g} against {bil:.3g})")
+            versus = versus or (f", and bilateral's result does not cross-validate "
+                                f"{MARGIN:.0%} better (GCV: filter {low:.3g}, bilateral "
+                                f"{bil:.3g})")
             if bil < (1.0 - MARGIN) * low:
                 return "bilateral", "auto", (
                     f"{stair}, smooth by the low-pass filter's share ({removed:.2f} of the "
@@ -417,8 +418,8 @@ def choose_with_filter(mesh):
         # many small creases read like noise, and the denoiser then wears them down:
         # the filter takes over where it cross-validates clearly better
         low, bil, versus = _versus(welded, filt)
-        versus = versus or (f", and bilateral's result cross-validates as well or better "
-                            f"(GCV {bil:.3g} against the filter's {low:.3g})"
+        versus = versus or (f", and the filter's result does not cross-validate "
+                            f"{MARGIN:.0%} better (GCV: filter {low:.3g}, bilateral {bil:.3g})"
                             if np.isfinite(bil) else ", and bilateral's result has no "
                             "cross-validation score")
         if np.isfinite(bil) and low < (1.0 - MARGIN) * bil:  # inf: no score
