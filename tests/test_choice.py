@@ -244,7 +244,7 @@ def test_many_small_creases_get_whichever_denoiser_cross_validates_better():
     clean.merge_vertices()
     noisy = _isotropic(clean, seed=0)
     method, sweeps, reason = tc.choose_method(noisy)
-    assert sweeps == "auto" and "creases" in reason and "cross-validates" in reason
+    assert sweeps == "auto" and "creases" in reason and "cross-validate" in reason
     low = surface_distance(tc.smooth(noisy, "lowpass", sweeps="auto"), clean)
     bil = surface_distance(tc.smooth(noisy, "bilateral", sweeps="auto"), clean)
     picked = surface_distance(tc.smooth(noisy), clean)
