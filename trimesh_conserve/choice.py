@@ -299,13 +299,12 @@ def lowpass_share(mesh):
     sigma : float
       The noise level.
     """
-    return _lowpass_share(*_welded(mesh), lowpass.SPREAD)  # UV seams: as the smoothers weld
+    return _lowpass_share(*_welded(mesh))  # UV seams: as the smoothers weld
 
 
-def _lowpass_share(mesh, movable, spread=0.0):
-    """:func:`lowpass_share` of a welded mesh; its ``filter`` also holds ``smoothest``,
-    the filter :func:`trimesh_conserve.lowpass.pick_filter` picks with ``spread``
-    (the share is that of the least score's filter)."""
+def _lowpass_share(mesh, movable):
+    """:func:`lowpass_share` of a welded mesh (the share is that of the least score's
+    filter; ``smoothest`` is what coarse meshes get)."""
     P = np.asarray(mesh.vertices, dtype=np.float64)
     faces, edges = np.asarray(mesh.faces), np.asarray(mesh.edges_unique)
     if not movable.any():
@@ -318,7 +317,8 @@ def _lowpass_share(mesh, movable, spread=0.0):
     sigma = noise.noise_level(P, faces, edges, movable)
     share = float(np.sqrt(np.mean(r * r)) / sigma) if sigma > 0.0 else float("inf")
     return share, {"degree": degree, "pass_band": band, "movable": int(movable.sum()),
-                   "smoothest": lowpass.pick_filter(scores, int(movable.sum()), spread)}, sigma
+                   "smoothest": lowpass.pick_filter(scores, int(movable.sum()),
+                                                    lowpass.SPREAD)}, sigma
 
 
 def choose_method(mesh):
@@ -371,7 +371,7 @@ def choose_with_filter(mesh):
     stair = (f"no voxel staircase ({share:.0%} of the area axis-aligned, {steps:.1%} of the "
              "edges steps either way)")
     welded, movable = _welded(mesh)
-    removed, filt, sigma = _lowpass_share(welded, movable, lowpass.SPREAD)
+    removed, filt, sigma = _lowpass_share(welded, movable)
     el = float(np.mean(mesh.edges_unique_length)) if len(mesh.edges_unique) else 0.0
     if sigma < CLEAN * el:
         return "bilateral", "auto", (
