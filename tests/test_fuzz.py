@@ -215,7 +215,8 @@ REGION_CASES = 24
 @pytest.mark.parametrize("case", range(REGION_CASES))
 def test_region_fuzz(case):
     """Random label volumes (up to 50 labels), spacings from 1e-6 to 1e6 (anisotropic
-    too), every region method, both backends: exact volumes, the same result on both
+    too), every region method (volume-edge with 0, 1 or 3 target passes), both
+    backends: exact volumes, the same result on both
     backends, no inverted faces, and region surfaces that stay closed."""
     rng = np.random.default_rng(7000 + case)
     lab = _random_labels(rng)
@@ -230,10 +231,15 @@ def test_region_fuzz(case):
     n0 = np.cross(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]],
                   mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]])
     ref = sheet_reference(mesh.vertices, mesh.faces, regions)
+    # volume-edge's targets: its own, or from Laplacian passes (an rng of their own, so
+    # that the other draws stay as they were)
+    passes = int(np.random.default_rng(9000 + case).choice([0, 1, 3]))
     for method in ("volume-edge", "volume-node", "tsur", "laplacian", "taubin"):
         sweeps = int(rng.integers(1, 4))
         relax = {"relax": float(rng.uniform(0.2, 1.0))} if method in (
             "volume-edge", "volume-node", "tsur") else {}
+        if method == "volume-edge":
+            relax["target_passes"] = passes
         outs = {}
         for backend in BACKENDS:
             s = make_smoother(mesh, method, regions=regions, backend=backend, **relax)

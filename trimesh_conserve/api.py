@@ -72,7 +72,7 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
            weld=None, non_manifold=None, lamb=None, mu=None, pass_band=None,
            laplacian_weight=None, barycenter_weight=None, anchor_weight=None,
            regions=None, outside=None, lamb_line=None, sigma=None, monotone=None,
-           fix_junctions=None, degree=None):
+           fix_junctions=None, degree=None, target_passes=None):
     """
     Smooth a mesh or a 2-D path and return a new object.
 
@@ -118,6 +118,10 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
       ``tsur`` and ``area-node`` keep every region's area exactly, border points
       slide along the border and image corners stay; ``laplacian`` and ``taubin``
       are the baselines (their junctions stay).
+    target_passes
+      ``volume-edge`` with ``regions`` (a region mesh): the pairs of a sweep move toward
+      the positions after this many passes of the region Laplacian (default 0: each
+      class's own targets; see :class:`RegionEdgeSmoother`).
     fix_junctions
       Region maps (a Path2D with ``regions``): hold the triple junctions fixed. By
       default they move, each paired with a chain neighbour so that all three
@@ -147,7 +151,7 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
         pass_band=pass_band, laplacian_weight=laplacian_weight,
         barycenter_weight=barycenter_weight, anchor_weight=anchor_weight, regions=regions,
         outside=outside, lamb_line=lamb_line, sigma=sigma, monotone=monotone,
-        fix_junctions=fix_junctions, degree=degree)
+        fix_junctions=fix_junctions, degree=degree, target_passes=target_passes)
     if isinstance(obj, trimesh.Scene):
         if fixed is not None:
             raise ValueError("`fixed` indexes one mesh's vertices: smooth the scene's "

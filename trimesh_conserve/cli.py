@@ -63,6 +63,9 @@ def _add_smoothing_options(p):
     p.add_argument("--pass-band", type=float, default=None, metavar="K",
                    help="lowpass and taubin: pass band (lowpass default: chosen by "
                         "cross-validation)")
+    p.add_argument("--target-passes", type=int, default=None, metavar="N", help="volume-edge "
+                   "with regions: pair targets from N region Laplacian passes (default 0); 3 "
+                   "smooth in a third of the sweeps, with more transient face crossings")
     p.add_argument("--allow-rougher", action="store_true",
                    help="keep sweeps that raise the mean dihedral angle (by default such a "
                         "sweep is undone and smoothing stops: a clean mesh never gets "
@@ -108,7 +111,7 @@ def _options(args):
     opts = {"relax": args.relax, "feature_angle": args.feature_angle,
             "backend": args.backend, "non_manifold": args.non_manifold,
             "weights": args.weights, "sigma": args.sigma, "degree": args.degree,
-            "pass_band": args.pass_band}
+            "pass_band": args.pass_band, "target_passes": args.target_passes}
     if args.no_guard:
         opts["guard"] = False
     if getattr(args, "allow_rougher", False):

@@ -178,7 +178,7 @@ def set_threads(n):
 
 
 #: options of ``smooth`` that the region smoothers take (the others are refused)
-_REGION_OPTIONS = ("relax", "guard", "backend", "lamb", "weights")
+_REGION_OPTIONS = ("relax", "guard", "backend", "lamb", "weights", "target_passes")
 
 
 def _remove(paths):

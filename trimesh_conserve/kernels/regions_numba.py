@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from .guard_numba import _allowed, _area, _area_and_ring, _cross, _move_pair
 from .rows_numba import _CHUNKS, _ROWS, _edge_terms, _orthonormalise, _piece, _vertex_rows
-from .surface_numba import _NO_SHIFT, _joint_moves, _tsur_lift, _weighted_ring
+from .surface_numba import _NO_SHIFT, _joint_moves, _target_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
@@ -184,15 +184,16 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
 
 @njit(cache=True, parallel=True)
 def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
-                           lamb_line, moved):
+                           lamb_line, weighted, moved):
     """Laplacian steps (conserving nothing): interface vertices toward the centroid of
-    their neighbours by ``lamb``, line vertices toward the midpoint of their line
-    neighbours by ``lamb_line``, box vertices within their box planes."""
+    their neighbours by ``lamb`` (weighted by inverse edge lengths when ``weighted``),
+    line vertices toward the midpoint of their line neighbours by ``lamb_line``, box
+    vertices within their box planes."""
     for bt in range(len(offsets) - 1):
         for t in prange(offsets[bt], offsets[bt + 1]):
             v = order[t]
             moved[t] = 0.0
-            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, False)
+            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
             w = lamb_line if rank[v] == 2 else lamb
             dx = 0.0 if box[v, 0] else w * (tx - P[v, 0])
             dy = 0.0 if box[v, 1] else w * (ty - P[v, 1])
@@ -206,13 +207,17 @@ def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb
 
 
 @njit(cache=True)
-def _edge_move(P, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off, vr_lab,
-               s_next, s_prev, codes, relax, weighted, rtol, S):
-    """The moves d1, d2 of edge e = (i, j): targets, then the least-norm common shift
-    that keeps every region and box plane. Returns (ok, d1, d2)."""
+def _edge_move(P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off,
+               vr_lab, s_next, s_prev, codes, relax, weighted, rtol, S):
+    """The moves d1, d2 of edge e = (i, j): targets (given in ``T`` when it has rows),
+    then the least-norm common shift that keeps every region and box plane. Returns
+    (ok, d1, d2)."""
     s1x = s1y = s1z = s2x = s2y = s2z = 0.0
     mixed = kind[e] == 2
-    if mixed:  # two classes: each end toward its node target (ring or line midpoint)
+    if len(T):  # the targets given
+        s1x, s1y, s1z = T[i, 0] - P[i, 0], T[i, 1] - P[i, 1], T[i, 2] - P[i, 2]
+        s2x, s2y, s2z = T[j, 0] - P[j, 0], T[j, 1] - P[j, 1], T[j, 2] - P[j, 2]
+    elif mixed:  # two classes: each end toward its node target (ring or line midpoint)
         tx, ty, tz = _targets(P, i, vv_off, vv_idx, rank, line_nb, False)
         s1x, s1y, s1z = tx - P[i, 0], ty - P[i, 1], tz - P[i, 2]
         tx, ty, tz = _targets(P, j, vv_off, vv_idx, rank, line_nb, False)
@@ -375,22 +380,24 @@ def _edge_move(P, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, 
         d2z = 0.0
     ok = not (lost or r > (3 if mixed else 2)
               or resid > RESIDUAL_RTOL * max(scale, 1e-300))
-    # a pair of two classes is taken only when its shift (unique with a junction) is
-    # not much longer than its moves (SHIFT_TRUST)
-    ok = ok and not (mixed and np.sqrt(cx * cx + cy * cy + cz * cz)
+    # a pair of two classes, or any pair toward given targets, is taken only when its
+    # shift (unique with a junction) is not much longer than its moves (SHIFT_TRUST)
+    ok = ok and not ((mixed or len(T) > 0) and np.sqrt(cx * cx + cy * cy + cz * cz)
                      > SHIFT_TRUST * max(s1n, s2n))
     ok = ok and np.isfinite(d1x + d1y + d1z + d2x + d2y + d2z)
     return ok, d1x, d1y, d1z, d2x, d2y, d2z
 
 
 @njit(cache=True, parallel=True)
-def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
+def region_edge_sweep(P, T, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
                       rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
-    per edge), every region exact."""
+    per edge), every region exact; toward the targets ``T`` (n, 3) when it has rows,
+    else toward each class's own."""
     scratch = np.zeros((_CHUNKS, _ROWS, 8))
+    given = len(T) > 0
     for bt in range(len(offsets) - 1):
         for c in prange(_CHUNKS):
             start, stop = _piece(offsets[bt], offsets[bt + 1], c)
@@ -401,9 +408,14 @@ def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf
                 skipped[t] = 0
                 i, j = edges[e, 0], edges[e, 1]
                 if sheet_edges[e]:  # one constraint: the single-surface pair move
-                    status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
-                        P, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev, relax,
-                        weighted)
+                    if given:
+                        status, d1x, d1y, d1z, d2x, d2y, d2z = _target_moves(
+                            P, T, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev,
+                            relax)
+                    else:
+                        status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
+                            P, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev, relax,
+                            weighted)
                     if status == _NO_SHIFT:
                         skipped[t] = 1
                     elif status == 0:
@@ -422,7 +434,7 @@ def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf
                     skipped[t] = 1
                     continue
                 ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
-                    P, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off,
+                    P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off,
                     vr_lab, s_next, s_prev, codes, relax, weighted, rtol, scratch[c])
                 if not ok:
                     skipped[t] = 1

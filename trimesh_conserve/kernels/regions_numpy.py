@@ -141,14 +141,15 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
 
 
 def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
-                           lamb_line, moved):
+                           lamb_line, weighted, moved):
     """Laplacian steps (conserving nothing): interface vertices toward the centroid of
-    their neighbours by ``lamb``, line vertices toward the midpoint of their line
-    neighbours by ``lamb_line``, box vertices within their box planes."""
+    their neighbours by ``lamb`` (weighted by inverse edge lengths when ``weighted``),
+    line vertices toward the midpoint of their line neighbours by ``lamb_line``, box
+    vertices within their box planes."""
     for b, V in _batches(order, offsets):
         lo = offsets[b]
         w = np.where(rank[V] == 2, lamb_line, lamb)[:, None]
-        d = w * (_targets(P, V, vv_off, vv_idx, rank, line_nb) - P[V])
+        d = w * (_targets(P, V, vv_off, vv_idx, rank, line_nb, weighted) - P[V])
         d = np.where(box[V], 0.0, d)  # stay in the box planes
         new = P[V] + d
         ok = np.isfinite(new).all(axis=1)
@@ -212,11 +213,16 @@ def _pair_targets(P, VI, VJ, kind, box, vv_off, vv_idx, rank, line_nb, relax, we
     return s1, s2
 
 
-def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
+def _pair_moves(P, T, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx, box,
                 rank, line_nb, vr_off, relax, weighted, rtol):
     B = len(E)
-    s1, s2 = _pair_targets(P, VI, VJ, kind[E], box, vv_off, vv_idx, rank, line_nb, relax,
-                           weighted)
+    given = len(T) > 0
+    if given:  # toward the targets given
+        s1 = np.where(box[VI], 0.0, relax * (T[VI] - P[VI]))
+        s2 = np.where(box[VJ], 0.0, relax * (T[VJ] - P[VJ]))
+    else:
+        s1, s2 = _pair_targets(P, VI, VJ, kind[E], box, vv_off, vv_idx, rank, line_nb, relax,
+                               weighted)
     Lb = L + 1  # the last bucket collects `outside`
     rows = np.arange(B)
     contrib_key, contrib_n1, contrib_n2, contrib_w, asums, ysums = [], [], [], [], [], []
@@ -313,10 +319,10 @@ def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv
     scale = np.abs(G).max(axis=1) + np.linalg.norm(C, axis=2).max(axis=1) * size
     ok = (rank <= np.where(mixed, 3, 2)) & ~lost
     ok &= resid <= RESIDUAL_RTOL * np.maximum(scale, 1e-300)
-    # a pair of two classes is taken only when its shift (unique with a junction) is
-    # not much longer than its moves (SHIFT_TRUST)
+    # a pair of two classes, or any pair toward given targets, is taken only when its
+    # shift (unique with a junction) is not much longer than its moves (SHIFT_TRUST)
     reach = np.maximum(np.linalg.norm(s1, axis=1), np.linalg.norm(s2, axis=1))
-    ok &= ~(mixed & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
+    ok &= ~((mixed | given) & (np.linalg.norm(c, axis=1) > SHIFT_TRUST * reach))
     ok &= (np.diff(vr_off)[VI] <= KMAX) & (np.diff(vr_off)[VJ] <= KMAX)
     # in a box plane to round-off: exactly so
     d1 = np.where(box[VI], 0.0, s1 + c)
@@ -324,16 +330,17 @@ def _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off, vv
     return d1, d2, ok
 
 
-def region_edge_sweep(P, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
+def region_edge_sweep(P, T, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
                       vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
                       wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
                       rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
-    per edge), every region exact."""
+    per edge), every region exact; toward the targets ``T`` (n, 3) when it has rows,
+    else toward each class's own."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]
         VI, VJ = edges[E, 0], edges[E, 1]
-        d1, d2, ok = _pair_moves(P, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces,
+        d1, d2, ok = _pair_moves(P, T, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces,
                                  vv_off, vv_idx, box, rank, line_nb, vr_off, relax, weighted,
                                  rtol)
         _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,

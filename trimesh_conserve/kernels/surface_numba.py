@@ -368,6 +368,33 @@ def sweep_tsur_edge(P, order, offsets, edges, wings, vf_off, vf_next, vf_prev, v
                         vf_off, vf_next, vf_prev, vf_ref, moved, rejected, t)
 
 
+@njit(cache=True, inline="always")
+def _target_moves(P, T, i, j, pa, pb, vf_off, vf_next, vf_prev, relax):
+    """
+    The exact pair moves of the edge (i, j) of interior vertices with wings pa, pb
+    toward the targets ``T``: ``d_k = relax (T_k - X_k)`` plus the common shift of
+    ``_common_shift``. Returns ``(status, d1, d2)`` as ``_joint_moves``: ``_NO_SHIFT``
+    also when the shift is longer than ``SHIFT_TRUST`` times the longer move (the
+    pair's area vectors cancel; the shift would run away).
+    """
+    a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, vf_next, vf_prev)
+    a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, vf_next, vf_prev)
+    d1x = relax * (T[i, 0] - P[i, 0])
+    d1y = relax * (T[i, 1] - P[i, 1])
+    d1z = relax * (T[i, 2] - P[i, 2])
+    d2x = relax * (T[j, 0] - P[j, 0])
+    d2y = relax * (T[j, 1] - P[j, 1])
+    d2z = relax * (T[j, 2] - P[j, 2])
+    ok, h, ux, uy, uz = _common_shift(P, pa, pb, a1x, a1y, a1z, a2x, a2y, a2z, d1x, d1y, d1z,
+                                      d2x, d2y, d2z)
+    reach = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
+                np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
+    if not ok or abs(h) > SHIFT_TRUST * reach:
+        return _NO_SHIFT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return (0, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux, d2y + h * uy,
+            d2z + h * uz)
+
+
 @njit(cache=True, parallel=True)
 def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_prev, vf_ref,
                       G, relax, guard, moved, rejected):
@@ -387,23 +414,14 @@ def sweep_target_edge(P, T, order, offsets, edges, wings, vf_off, vf_next, vf_pr
             e = order[t]
             moved[t] = 0.0
             rejected[t] = 0
-            i, j, a1x, a1y, a1z, a2x, a2y, a2z = _end_areas(P, e, edges, vf_off, vf_next,
-                                                             vf_prev)
-            d1x = relax * (T[i, 0] - P[i, 0])
-            d1y = relax * (T[i, 1] - P[i, 1])
-            d1z = relax * (T[i, 2] - P[i, 2])
-            d2x = relax * (T[j, 0] - P[j, 0])
-            d2y = relax * (T[j, 1] - P[j, 1])
-            d2z = relax * (T[j, 2] - P[j, 2])
-            ok, h, ux, uy, uz = _common_shift(P, wings[e, 0], wings[e, 1], a1x, a1y, a1z,
-                                              a2x, a2y, a2z, d1x, d1y, d1z, d2x, d2y, d2z)
-            reach = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
-                        np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
-            if not ok or abs(h) > SHIFT_TRUST * reach:  # a runaway shift: skipped
+            i = edges[e, 0]
+            j = edges[e, 1]
+            status, d1x, d1y, d1z, d2x, d2y, d2z = _target_moves(
+                P, T, i, j, wings[e, 0], wings[e, 1], vf_off, vf_next, vf_prev, relax)
+            if status:  # no shift, or a runaway one: skipped
                 continue
-            _apply_pair(P, G, i, j, d1x + h * ux, d1y + h * uy, d1z + h * uz, d2x + h * ux,
-                        d2y + h * uy, d2z + h * uz, guard, vf_off, vf_next, vf_prev, vf_ref,
-                        moved, rejected, t)
+            _apply_pair(P, G, i, j, d1x, d1y, d1z, d2x, d2y, d2z, guard, vf_off, vf_next,
+                        vf_prev, vf_ref, moved, rejected, t)
 
 
 @njit(cache=True, parallel=True)

@@ -26,6 +26,8 @@ incident face (of any label pair) past the input orientation of its sheet around
 single surfaces take it), or collapse it.
 """
 
+import numbers
+
 import numpy as np
 
 from ..kernels.tolerances import RANK_RTOL, TINY
@@ -45,6 +47,18 @@ __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
 #: ``o . r`` keeps more than 0.44 of its value and ``|o|`` grows by at most 1.56x,
 #: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 3.6 TINY |o|``
 _FLOOR = 4.5 * TINY
+
+
+#: the step of the Laplacian passes of the region ``volume-edge`` targets
+PASS_STEP = 0.9
+
+
+def _check_passes(passes):
+    if isinstance(passes, bool) or not isinstance(passes, numbers.Integral) or passes < 0:
+        raise ValueError(f"`target_passes` must be a whole number >= 0 (the Laplacian "
+                         f"passes of the targets of a sweep; 0 takes each class's own), "
+                         f"got {passes!r}")
+    return int(passes)
 
 
 def _outputs(n):
@@ -177,7 +191,7 @@ class RegionLaplacianSmoother(_RegionSmoother):
         moved = np.zeros(len(sch.order))
         self.kernels.region_laplacian_sweep(
             g.positions, sch.order, sch.offsets, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.rank, g.line_nb, lamb, lamb_line, moved)
+            g.rank, g.line_nb, lamb, lamb_line, False, moved)
         return float(moved.max()) if len(moved) else 0.0
 
     def _sweep(self):
@@ -286,27 +300,70 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     the moves. They let a triple line trade volume with the sheets beside it, which
     its pairs along itself cannot. Line vertices at the ends of lines (and every
     vertex without an edge operation) are relaxed by the node operation of
-    :class:`RegionNodeSmoother` in the same sweep. Parameters as
-    :class:`RegionNodeSmoother`.
+    :class:`RegionNodeSmoother` in the same sweep.
+
+    With ``target_passes > 0`` every pair moves toward shared targets instead: the
+    positions after ``target_passes`` Gauss-Seidel passes of the region Laplacian from
+    the current ones (a step of ``PASS_STEP`` toward the ring centroid, along its
+    line for a line vertex, junctions and box corners held; what
+    :class:`RegionLaplacianSmoother` does), with the same least-norm shift, taken
+    only when it is at most ``SHIFT_TRUST`` times the longer move. The targets
+    carry a stair several vertices along in one sweep, where the thesis's targets
+    reach only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in
+    10-13 sweeps the mean sheet dihedral that the own targets reach in 37. They let
+    more faces cross faces of other sheets for a while, though (the guard keeps
+    every face's orientation, not the sheets apart): on 48³ Voronoi and Potts volumes
+    4-16 crossing pairs after 10 and 20 sweeps, against 0-2; so the default is 0,
+    each class's own targets.
+
+    Parameters
+    ----------
+    target_passes : int >= 0
+      Laplacian passes for the targets of a sweep (0: each class's own targets).
+    Others as :class:`RegionNodeSmoother`.
     """
 
     method = "volume-edge"
+    options = RegionNodeSmoother.options + ("target_passes",)
+
+    def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
+                 weights="umbrella", guard=True, target_passes=0, backend="auto"):
+        self.target_passes = _check_passes(target_passes)
+        super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
+                         weights=weights, guard=guard, backend=backend)
 
     def _plan(self):
         g = self.geometry
+        # the targets' passes visit every movable vertex: the node batches of all
+        self.pass_plan = self.schedule if self.target_passes else None
         active = g.interface_edges | g.triple_edges | g.mixed_edges
         self.edge_plan = edge_schedule(g, active, backend="auto")
         covered = np.zeros(g.n_points, dtype=bool)
         covered[g.edges[active].ravel()] = True
         self.schedule = node_schedule(g, g.movable & ~covered, backend="auto")
 
+    def targets(self):
+        """The targets of the next sweep's pairs: ``target_passes`` Laplacian passes from
+        the current positions (an empty (0, 3) array with none: each class's own)."""
+        g, sch = self.geometry, self.pass_plan
+        if not self.target_passes:
+            return np.zeros((0, 3))
+        T = g.positions.copy()
+        moved = np.zeros(len(sch.order))
+        for _ in range(self.target_passes):
+            self.kernels.region_laplacian_sweep(
+                T, sch.order, sch.offsets, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
+                g.line_nb, PASS_STEP, PASS_STEP, self._weighted, moved)
+        return T
+
     def _sweep(self):
         self._budgets()
         m1, r1, s1 = self._node_sweep()  # node operations of the uncovered vertices
         g, sch = self.geometry, self.edge_plan
+        T = self.targets()
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_edge_sweep(
-            g.positions, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
+            g.positions, T, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
             g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
             g.slot_next, g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL,

@@ -1,0 +1,125 @@
+"""
+Region ``volume-edge`` toward shared targets (``target_passes``): the pairs of a
+sweep move toward the positions after a few Gauss-Seidel passes of the region
+Laplacian, with the same exact shift. Every grain keeps its volume (measured on its
+own trimesh mesh), both backends give the same result and the same refused and
+skipped counts, the surfaces get smoother sooner than with each class's own
+targets, and 0 passes is the plain method.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import trimesh_conserve as tc
+from trimesh_conserve.api import make_smoother
+
+from _helpers import needs_numba
+
+
+def voronoi(n, grains, seed):
+    rng = np.random.default_rng(seed)
+    seeds = rng.random((grains, 3)) * n
+    centres = np.stack(np.meshgrid(*(np.arange(n) + 0.5,) * 3, indexing="ij"), -1)
+    return cKDTree(seeds).query(centres.reshape(-1, 3))[1].reshape(n, n, n)
+
+
+def grain_drift(out, regions, lab):
+    """The worst relative volume change of any grain, from trimesh's own volume of
+    each grain's mesh against its voxel count."""
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    meshes = tc.region_meshes(out, regions)
+    assert set(meshes) == set(counts)
+    for m in meshes.values():
+        assert m.is_watertight
+    return max(abs(m.volume / counts[k] - 1) for k, m in meshes.items())
+
+
+@needs_numba
+@pytest.mark.parametrize("weights", ["umbrella", "edge"])
+@pytest.mark.parametrize("passes", [1, 3])
+def test_the_backends_agree_toward_shared_targets(passes, weights):
+    lab = np.random.default_rng(1).integers(0, 3, (6, 6, 6))
+    mesh, regions = tc.interfaces_from_labels(lab)
+    runs = [make_smoother(mesh, "volume-edge", regions=regions, weights=weights,
+                          target_passes=passes, backend=b).run(5) for b in ("numba", "numpy")]
+    a, b = runs
+    np.testing.assert_allclose(a.geometry.positions, b.geometry.positions, atol=1e-10)
+    assert ([(h["rejected"], h["skipped"]) for h in a.history]
+            == [(h["rejected"], h["skipped"]) for h in b.history])
+    assert np.abs(a.geometry.positions - a.geometry._initial).max() > 0.05
+
+
+@needs_numba
+def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
+    lab = voronoi(24, 30, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    sweeps = 10
+    own = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)
+    shared = make_smoother(mesh, "volume-edge", regions=regions, target_passes=3).run(sweeps)
+    assert grain_drift(shared.to_trimesh(), regions, lab) < 1e-12 * sweeps
+    # the mean sheet dihedral after 10 sweeps: 3.41 against 3.60 degrees
+    assert shared.geometry.roughness() < 0.97 * own.geometry.roughness()
+    # the box stays a box
+    P0, P1 = np.asarray(mesh.vertices), shared.positions
+    for axis in range(3):
+        for side in (P0[:, axis].min(), P0[:, axis].max()):
+            on = P0[:, axis] == side
+            np.testing.assert_array_equal(P1[on, axis], side)
+
+
+def test_no_passes_is_the_plain_method():
+    lab = voronoi(10, 6, 2)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    a = tc.smooth(mesh, regions=regions, sweeps=3)
+    b = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=0)
+    c = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=2)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert not np.allclose(a.vertices, c.vertices)
+    assert grain_drift(c, regions, lab) < 1e-12 * 3
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
+def test_target_passes_is_checked(bad):
+    mesh, regions = tc.interfaces_from_labels(voronoi(6, 3, 0))
+    with pytest.raises(ValueError, match="`target_passes` must be a whole number >= 0"):
+        make_smoother(mesh, "volume-edge", regions=regions, target_passes=bad)
+
+
+def test_other_methods_refuse_target_passes():
+    mesh, regions = tc.interfaces_from_labels(voronoi(6, 3, 0))
+    with pytest.raises(ValueError, match="takes no option 'target_passes'"):
+        tc.smooth(mesh, "volume-node", regions=regions, sweeps=1, target_passes=3)
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "trimesh_conserve.cli", *args],
+                          capture_output=True, text=True)
+
+
+def test_the_command_line_takes_target_passes(tmp_path):
+    import json
+
+    src = tmp_path / "v.npy"
+    np.save(src, voronoi(10, 6, 1))
+    recs = {}
+    for passes in ("0", "3"):
+        out, rep = tmp_path / f"g{passes}.ply", tmp_path / f"r{passes}.json"
+        proc = _cli("labels", str(src), str(out), "--sweeps", "3", "--target-passes", passes,
+                    "--report", str(rep))
+        assert proc.returncode == 0, proc.stderr
+        recs[passes] = json.loads(rep.read_text())["files"][0]
+        assert recs[passes]["drift"] < 3e-12
+        assert recs[passes]["roughness_after"] < recs[passes]["roughness_before"]
+    assert recs["3"]["roughness_after"] != recs["0"]["roughness_after"]
+    ball = tmp_path / "ball.ply"
+    import trimesh
+
+    trimesh.creation.icosphere(2).export(ball)
+    proc = _cli("smooth", str(ball), str(tmp_path / "o.ply"), "--method", "volume-edge",
+                "--target-passes", "3")
+    assert proc.returncode != 0
+    assert "target_passes" in proc.stderr and not (tmp_path / "o.ply").exists()
