@@ -6,7 +6,8 @@ For a Voronoi volume (and a Potts volume) it reports:
 
 * ours (``volume-edge`` with regions): extraction, set-up, ms per sweep, the
   sweeps (and seconds from labels) to a mean sheet dihedral within 1.5x of what
-  VTK's default smoothing reaches, peak memory, worst per-grain drift;
+  VTK's default smoothing reaches, peak memory, worst per-grain drift; the same
+  with ``target_passes=3`` (pair targets from 3 passes of the region Laplacian);
 * the single-surface ``volume-edge``, ``volume-node`` and ``tsur`` on meshes of about
   the same face count: set-up and ms per sweep, per face, on a noisy icosphere and
   on a voxel staircase of the same kind as the grains' (a lattice of balls of
@@ -41,6 +42,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+#: the target passes of the second volume-edge configuration
+PASSES = 3
 sys.path.insert(0, os.path.join(HERE, ".."))
 
 
@@ -61,18 +64,18 @@ def volume(size, grains, potts):
     return cKDTree(seeds).query(c.reshape(-1, 3))[1].reshape((size,) * 3) + 1
 
 
-def run_ours(labels, sweeps, method, target):
+def run_ours(labels, sweeps, method, target, **options):
     import trimesh_conserve as tc
     from trimesh_conserve.api import make_smoother
 
     small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
-    tc.smooth(small, method, regions=small_regions, sweeps=1)  # load the compiled kernels
+    tc.smooth(small, method, regions=small_regions, sweeps=1, **options)  # compile
     base = peak_mib()
     t0 = time.perf_counter()
     mesh, regions = tc.interfaces_from_labels(labels)
     extract = time.perf_counter() - t0
     t0 = time.perf_counter()
-    s = make_smoother(mesh, method, regions=regions)
+    s = make_smoother(mesh, method, regions=regions, **options)
     setup = time.perf_counter() - t0
     s.run(1)
     peak = peak_mib() - base  # extraction, set-up and a sweep, not the measures
@@ -277,8 +280,10 @@ def child(args):
         out = run_ratio(labels, args.sweeps, 7)
     elif args.one.startswith("time:"):
         out = run_timing(labels, args.sweeps, args.one[5:])
-    else:
-        out = run_ours(labels, args.sweeps, args.one, args.target)
+    else:  # a method, or "volume-edge+N": N target passes
+        method, _, passes = args.one.partition("+")
+        options = {"target_passes": int(passes)} if passes else {}
+        out = run_ours(labels, args.sweeps, method, args.target, **options)
     print(json.dumps(out))
 
 
@@ -317,6 +322,7 @@ def main():
     v = fresh(args, "vtk") if have_vtk else None
     target = 1.5 * v["dihedral"] if v else 0.0
     ours = fresh(args, "volume-edge", target=target)
+    shared = fresh(args, f"volume-edge+{PASSES}", target=target)
     lap = fresh(args, "laplacian", target=target)
     singles = {kind: fresh(args, f"single:{kind}", faces=ours["faces"])
                for kind in ("icosphere", "balls")}
@@ -326,7 +332,8 @@ def main():
           f"{args.sweeps} sweeps; fresh process each\n")
     rows = []
     for name, r in (("ours: volume-edge with regions", ours),
-                    ("laplacian with regions (DREAM.3D-like)", lap)):
+                     (f"ours: the same, {PASSES} target passes", shared),
+                     ("laplacian with regions (DREAM.3D-like)", lap)):
         rows.append({"method": name, "extract s": f"{r['extract']:.2f}",
                      "set-up s": f"{r['setup']:.2f}", "ms / sweep": f"{r['ms_sweep']:.0f}",
                      "total s": f"{r['total']:.1f}",
@@ -379,13 +386,15 @@ def main():
         print(f"  set-up: {1e3 * pf(ours, ours['setup']):.2f} us per face with regions, "
               f"{names[kind]} {1e3 * pf(single, single['setup']):.2f} us "
               f"({ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.2f}x)")
-    if v:
-        print(f"labels -> result: {ours['total'] / v['seconds']:.0f}x VTK's time; memory "
-              f"{ours['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "
-              f"{target:.2f} deg: "
-              + (f"{ours['time_to_quality'] / v['seconds']:.0f}x VTK's time"
-                 if ours["time_to_quality"] else "not reached"))
-    print("dihedral per sweep, ours:", " ".join(f"{x:.2f}" for x in ours["dihedral"]))
+    for name, r in (("own targets", ours), (f"{PASSES} target passes", shared)):
+        if v and r:
+            print(f"{name}: labels -> result {r['total'] / v['seconds']:.0f}x VTK's time; "
+                  f"memory {r['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "
+                  f"{target:.2f} deg: "
+                  + (f"{r['time_to_quality'] / v['seconds']:.0f}x VTK's time"
+                     if r["time_to_quality"] else "not reached"))
+        if r:
+            print(f"dihedral per sweep, {name}:", " ".join(f"{x:.2f}" for x in r["dihedral"]))
 
 
 if __name__ == "__main__":
