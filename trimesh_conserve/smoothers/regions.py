@@ -310,11 +310,12 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     only when it is at most ``SHIFT_TRUST`` times the longer move. The targets
     carry a stair several vertices along in one sweep, where the thesis's targets
     reach only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in
-    10-13 sweeps the mean sheet dihedral that the own targets reach in 37. They let
-    more faces cross faces of other sheets for a while, though (the guard keeps
-    every face's orientation, not the sheets apart): on 48³ Voronoi and Potts volumes
-    4-16 crossing pairs after 10 and 20 sweeps, against 0-2; so the default is 0,
-    each class's own targets.
+    13 sweeps the mean sheet dihedral that the own targets reach in 35 (1.47 deg),
+    and 1.31 deg after 40 against 1.46. They let more faces cross faces of other
+    sheets for a while, though (the guard keeps every face's orientation, not the
+    sheets apart): on 48³ Voronoi and Potts volumes 4-16 crossing pairs after 10 and
+    20 sweeps against 0-2, and 10-12 against none on a random 3-label 8³ volume; so
+    the default is 0, each class's own targets.
 
     Parameters
     ----------
