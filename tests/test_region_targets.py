@@ -123,3 +123,59 @@ def test_the_command_line_takes_target_passes(tmp_path):
                 "--target-passes", "3")
     assert proc.returncode != 0
     assert "target_passes" in proc.stderr and not (tmp_path / "o.ply").exists()
+
+
+# ------------------------------------------------------------ crossing faces
+
+
+def _segment_through(p, q, A, B, C, eps=1e-9):
+    """One segment against one triangle, plainly (Moller-Trumbore, strict)."""
+    d = q - p
+    e1, e2 = B - A, C - A
+    h = np.cross(d, e2)
+    det = float(e1 @ h)
+    if abs(det) <= 1e-14 * np.sqrt((e1 @ e1) * (d @ d) * (e2 @ e2)):
+        return False
+    w = p - A
+    u = (w @ h) / det
+    qv = np.cross(w, e1)
+    v = (d @ qv) / det
+    r = (e2 @ qv) / det
+    return u > eps and v > eps and u + v < 1 - eps and eps < r < 1 - eps
+
+
+def test_crossing_faces_agrees_with_a_plain_loop_over_every_pair():
+    import trimesh
+
+    rng = np.random.default_rng(5)
+    P = rng.random((90, 3))
+    faces = np.arange(90).reshape(30, 3)
+    faces[5] = [0, 1, 2]  # a face sharing a vertex with face 0 is not compared
+    m = trimesh.Trimesh(P, faces, process=False)
+    want = []
+    for a in range(len(faces)):
+        for b in range(a + 1, len(faces)):
+            if set(faces[a]) & set(faces[b]):
+                continue
+            X, Y = P[faces[a]], P[faces[b]]
+            if any(_segment_through(X[k], X[(k + 1) % 3], *Y) for k in range(3)) or any(
+                    _segment_through(Y[k], Y[(k + 1) % 3], *X) for k in range(3)):
+                want.append((a, b))
+    got = tc.checks.crossing_faces(m, chunk=7)  # several pieces
+    assert len(want) > 10
+    assert [tuple(x) for x in got] == want
+
+
+def test_crossing_faces_on_grains():
+    import trimesh
+
+    P = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0],
+                  [0.2, 0.2, -0.5], [0.2, 0.2, 0.5], [0.9, 0.9, 0.5]], dtype=float)
+    two = trimesh.Trimesh(P, [[0, 1, 2], [3, 4, 5]], process=False)
+    np.testing.assert_array_equal(tc.checks.crossing_faces(two), [[0, 1]])
+    P[3:, 2] += 1.0
+    assert len(tc.checks.crossing_faces(trimesh.Trimesh(P, two.faces, process=False))) == 0
+    # labels as extracted: closed grains that touch, nothing crossing
+    lab = np.random.default_rng(0).integers(1, 4, (8, 8, 8))
+    mesh, regions = tc.interfaces_from_labels(lab)
+    assert len(tc.checks.crossing_faces(mesh)) == 0

@@ -13,7 +13,7 @@ from .tables import SurfaceTable
 
 __all__ = [
     "signed_volume", "roughness", "inverted_faces", "body_volumes",
-    "mean_edge_length", "turning_angles",
+    "mean_edge_length", "turning_angles", "crossing_faces",
 ]
 
 
@@ -76,3 +76,76 @@ def turning_angles(points, closed=True):
     cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
     dot = np.einsum("ij,ij->i", d0, d1)
     return np.abs(np.arctan2(cross, dot))
+
+
+def _edges_through(X, s, t, eps):
+    """True where an edge of face ``s[k]`` passes through the inside of face ``t[k]``
+    (a segment-triangle test, strict in every parameter; ``X`` the face corners)."""
+    out = np.zeros(len(s), dtype=bool)
+    A, B, C = X[t, 0], X[t, 1], X[t, 2]
+    e1, e2 = B - A, C - A
+    for k in range(3):
+        p, q = X[s, k], X[s, (k + 1) % 3]
+        d = q - p
+        h = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(det) > 1e-14 * (np.einsum("ij,ij->i", e1, e1) * np.einsum(
+            "ij,ij->i", d, d) * np.einsum("ij,ij->i", e2, e2)) ** 0.5
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        w = p - A
+        u = np.einsum("ij,ij->i", w, h) * inv
+        qv = np.cross(w, e1)
+        v = np.einsum("ij,ij->i", d, qv) * inv
+        r = np.einsum("ij,ij->i", e2, qv) * inv
+        out |= ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (r > eps) & (r < 1 - eps)
+    return out
+
+
+def crossing_faces(mesh, eps=1e-9, chunk=20000):
+    """
+    Pairs of faces that pass through each other: an edge of one crosses the inside
+    of the other. Faces that share a vertex are not compared (they meet there), and
+    neither are faces whose bounding spheres are apart.
+
+    A check for smoothed interface meshes before they go to a tetrahedral mesher or
+    to booleans: the guard keeps every face's orientation, not two sheets apart.
+    Vectorised in pieces of ``chunk`` faces (about a minute for a million faces).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    eps : float
+      Margin on the barycentric and segment parameters: touching is not crossing.
+
+    Returns
+    -------
+    pairs : (k, 2) int64
+      Face indices, ``pairs[:, 0] < pairs[:, 1]``, sorted.
+    """
+    from scipy.spatial import cKDTree
+
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    X = np.asarray(mesh.vertices, dtype=np.float64)[f]
+    if len(f) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    centre = X.mean(axis=1)
+    radius = np.linalg.norm(X - centre[:, None, :], axis=2).max(axis=1)
+    tree = cKDTree(centre)
+    reach = 2.0 * float(radius.max())
+    found = []
+    for lo in range(0, len(f), chunk):
+        mine = np.arange(lo, min(lo + chunk, len(f)))
+        hits = tree.query_ball_point(centre[mine], reach)
+        a = np.repeat(mine, [len(h) for h in hits])
+        b = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])
+        keep = a < b
+        a, b = a[keep], b[keep]
+        # bounding spheres that meet, and no shared corner
+        gap = np.linalg.norm(centre[a] - centre[b], axis=1)
+        keep = (gap <= radius[a] + radius[b]) & ~(f[a][:, :, None] == f[b][:, None, :]).any(
+            axis=(1, 2))
+        a, b = a[keep], b[keep]
+        cross = _edges_through(X, a, b, eps) | _edges_through(X, b, a, eps)
+        found.append(np.column_stack([a[cross], b[cross]]))
+    pairs = np.concatenate(found) if found else np.zeros((0, 2), dtype=np.int64)
+    return pairs[np.lexsort(pairs.T[::-1])]

@@ -313,9 +313,10 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     13 sweeps the mean sheet dihedral that the own targets reach in 35 (1.47 deg),
     and 1.31 deg after 40 against 1.46. They let more faces cross faces of other
     sheets for a while, though (the guard keeps every face's orientation, not the
-    sheets apart): on 48³ Voronoi and Potts volumes 4-16 crossing pairs after 10 and
-    20 sweeps against 0-2, and 10-12 against none on a random 3-label 8³ volume; so
-    the default is 0, each class's own targets.
+    sheets apart; :func:`~trimesh_conserve.checks.crossing_faces` finds them): on 48³
+    Voronoi and Potts volumes 2-8 crossing face pairs after 10 and 20 sweeps against
+    0-1, and 5-6 against none on a random 3-label 8³ volume; so the default is 0,
+    each class's own targets.
 
     Parameters
     ----------
