@@ -67,13 +67,21 @@ class Schedule:
                   else np.zeros(0, np.int64))
         offsets = np.zeros(len(counts) + 1, dtype=np.int64)
         np.cumsum(counts, out=offsets[1:])
-        out = np.full(len(colors), -1, dtype=np.int32)
-        out[active] = dense
-        self.colors = out
+        self._n = len(colors)
         self.order = order
         self.offsets = offsets
-        for a in (self.colors, self.order, self.offsets):
+        for a in (self.order, self.offsets):
             a.flags.writeable = False
+
+    @property
+    def colors(self):
+        """(k_all,) int32: the batch of every operation, -1 where none (made when
+        asked for, from ``order`` and ``offsets``: a sweep does not read it)."""
+        out = np.full(self._n, -1, dtype=np.int32)
+        out[self.order] = np.repeat(np.arange(self.n_batches, dtype=np.int32),
+                                    np.diff(self.offsets))
+        out.flags.writeable = False
+        return out
 
     @property
     def n_batches(self):

@@ -22,6 +22,7 @@ Such a pair is how a triple line trades volume with the sheets beside it: alone,
 line moves sideways only as far as its own pairs keep their three regions.
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -209,7 +210,6 @@ class RegionGeometry:
         shared_box = (both[:, 0].astype(np.int8) + both[:, 1] + both[:, 2]) >= 2
         del both
         line_edge = (n_labels >= 3) | shared_box
-        self.line_edges = line_edge
         # the turned slots of every vertex and the places of their labels
         self.slot_next = np.zeros(len(self.vf_faces), dtype=it)
         self.slot_prev = np.zeros(len(self.vf_faces), dtype=it)
@@ -277,14 +277,7 @@ class RegionGeometry:
         del free3, line_a, line_b, b_of_a, a_of_b, r1, r2
         # the kind of every pair operation: 1 along a line, 2 of two classes, 0 else
         self.edge_kind = (self.triple_edges + 2 * self.mixed_edges).astype(np.int8)
-        # TSUR undulation removal: interface edges inside the box between two regions
-        two_regions = np.diff(self.vr_offsets) == 2
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
-        self.tsur_edges = (self.interface_edges & ~any_box[a] & ~any_box[b]
-                           & two_regions[a] & two_regions[b])
-        first_face = self.vf_faces[self.vf_offsets[a]]
-        self.tsur_label = np.minimum(self.ridx[first_face, 0],
-                                     self.ridx[first_face, 1]).astype(np.int32)
         self._sheet_tables(halfedge_edge, corner)
         del corner
         # the guard's reference: the orientation of the sheet around every face
@@ -301,6 +294,22 @@ class RegionGeometry:
             el2 += (self.positions[edges[:, 0], c] - self.positions[edges[:, 1], c]) ** 2
         self.mean_edge_length = float(np.sqrt(el2).mean()) if len(el2) else 0.0
         del el2
+
+    @functools.cached_property
+    def tsur_edges(self):
+        """(e,) bool: the edges of TSUR's undulation removal, interface edges inside the
+        box between two regions (made when first asked for)."""
+        a, b = self.edges[:, 0], self.edges[:, 1]
+        two_regions = np.diff(self.vr_offsets) == 2
+        inside = ~self.box_axes.any(axis=1) & two_regions
+        return self.interface_edges & inside[a] & inside[b]
+
+    @functools.cached_property
+    def tsur_label(self):
+        """(e,) int32: the smaller label index of every edge's first face at its first
+        end (the region A of TSUR's ``N_A``; made when first asked for)."""
+        first_face = self.vf_faces[self.vf_offsets[self.edges[:, 0]]]
+        return np.minimum(self.ridx[first_face, 0], self.ridx[first_face, 1]).astype(np.int32)
 
     def _sheet_tables(self, halfedge_edge, corner):
         """
