@@ -56,14 +56,16 @@ class Schedule:
         # renumber the colours in use 0..b-1, keeping their order
         c = colors[active]
         present = np.bincount(c, minlength=1) > 0 if len(c) else np.zeros(0, bool)
-        rank = np.cumsum(present) - 1
-        dense = rank[c] if len(c) else np.zeros(0, np.int64)
         small = np.int16 if int(present.sum()) < 2 ** 15 else np.int64
+        rank = (np.cumsum(present) - 1).astype(small)
+        dense = rank[c] if len(c) else np.zeros(0, small)  # small: a big mesh's temporaries
+        del c
         # a stable sort of small integers is a radix sort in numpy
         # 32-bit operation indices where they fit (they are read once per operation)
         wide = np.int32 if len(colors) < 2 ** 31 - 1 else np.int64
-        order = active[np.argsort(dense.astype(small), kind="stable")].astype(wide)
-        counts = (np.bincount(dense, minlength=int(present.sum())) if len(c)
+        order = active[np.argsort(dense, kind="stable")].astype(wide)
+        del active
+        counts = (np.bincount(dense, minlength=int(present.sum())) if len(dense)
                   else np.zeros(0, np.int64))
         offsets = np.zeros(len(counts) + 1, dtype=np.int64)
         np.cumsum(counts, out=offsets[1:])
@@ -143,8 +145,10 @@ def edge_schedule(table, active, backend="auto"):
     e0 = np.ascontiguousarray(edges[:, 0])
     e1 = np.ascontiguousarray(edges[:, 1])
     k = layer("colour", backend)
-    return Schedule(k.color_edges(active, e0, e1, table.vv_offsets, table.vv_indices,
-                                  edge_color_words(table)))
+    colors = k.color_edges(active, e0, e1, table.vv_offsets, table.vv_indices,
+                           edge_color_words(table))
+    del e0, e1, active
+    return Schedule(colors)
 
 
 def edge_color_words(table):

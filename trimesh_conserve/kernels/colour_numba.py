@@ -18,7 +18,7 @@ def greedy_color_nodes(order, active, vv_off, vv_idx):
     when ``order`` is by decreasing priority.
     """
     n = len(vv_off) - 1
-    colors = np.full(n, -1, dtype=np.int64)
+    colors = np.full(n, -1, dtype=np.int32)  # colours of a big mesh: 4 bytes each
     maxdeg = 0
     for i in range(n):
         maxdeg = max(maxdeg, vv_off[i + 1] - vv_off[i])
@@ -46,7 +46,7 @@ def greedy_color_edges(order, active, E0, E1, vv_off, vv_idx, words):
     """
     m = len(E0)
     n = len(vv_off) - 1
-    colors = np.full(m, -1, dtype=np.int64)
+    colors = np.full(m, -1, dtype=np.int32)
     vmask = np.zeros((n, words), dtype=np.uint64)
     forb = np.zeros(words, dtype=np.uint64)
     full = np.uint64(0xFFFFFFFFFFFFFFFF)
@@ -81,11 +81,11 @@ def greedy_color_edges(order, active, E0, E1, vv_off, vv_idx, words):
 
 def color_nodes(active, vv_off, vv_idx):
     """Greedy node colours in index order (-1 for inactive vertices)."""
-    order = np.arange(len(vv_off) - 1, dtype=np.int64)
+    order = np.arange(len(vv_off) - 1, dtype=np.int32 if len(vv_off) < 2 ** 31 else np.int64)
     return greedy_color_nodes(order, active, vv_off, vv_idx)
 
 
 def color_edges(active, e0, e1, vv_off, vv_idx, words):
     """Greedy edge colours in index order (-1 for inactive edges)."""
-    order = np.arange(len(e0), dtype=np.int64)
+    order = np.arange(len(e0), dtype=np.int32 if len(e0) < 2 ** 31 else np.int64)
     return greedy_color_edges(order, active, e0, e1, vv_off, vv_idx, words)

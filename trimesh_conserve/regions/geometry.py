@@ -43,6 +43,10 @@ __all__ = ["RegionGeometry", "MIXED_PAIRS"]
 MIXED_PAIRS = True
 
 
+#: faces per piece of the set-up's area vectors
+_PIECE = 1 << 18
+
+
 def _area_vectors(P, faces):
     a = P[faces[:, 0]]
     u = P[faces[:, 1]]
@@ -134,7 +138,9 @@ class RegionGeometry:
         # the table code of single surfaces: vertex -> faces, unique edges and the
         # edge of every half-edge, vertex -> neighbours (ascending)
         self.vf_offsets, self.vf_faces, corner = vertex_faces(faces, n)
+        corner = corner.astype(it)  # 32-bit, as the other slot tables
         edges, halfedge_edge, edge_faces, _ = triangle_edges(faces, n)
+        del _  # the sorted half-edges: not needed here
         # a piece of a closed mesh (a chunk of a chunked run) may be open: its
         # vertices on edges that do not close are held
         rim = np.zeros(n, dtype=bool)
@@ -178,11 +184,10 @@ class RegionGeometry:
         self.vr_offsets = csr_offsets(key // L1, n)
         del key
         # outer box planes: the axes of the vertex's faces that border `outside`
-        A0 = _area_vectors(self.positions, faces)
         on_box = (r[:, 0] == self.outside) | (r[:, 1] == self.outside)
         box = np.zeros((n, 3), dtype=bool)
         bf = np.flatnonzero(on_box)
-        axis = np.argmax(np.abs(A0[bf]), axis=1)
+        axis = np.argmax(np.abs(_area_vectors(self.positions, faces[bf])), axis=1)
         for c in range(3):
             box[faces[bf, c], axis] = True
         self.box_axes = box
@@ -190,9 +195,10 @@ class RegionGeometry:
         # than twice at an edge is a region touching itself there. An edge of two
         # faces has their two labels (every region closes), so only the edges of
         # more faces are counted, by one int64 key pass over their half-edges
-        n_labels = np.full(len(edges), 2, dtype=np.int64)
+        n_labels = np.full(len(edges), 2, dtype=np.int16)  # at most the faces of an edge
         contact = np.zeros(len(edges), dtype=bool)
         busy = edge_faces[halfedge_edge] > 2
+        del edge_faces
         if busy.any():
             he_edge = halfedge_edge[busy].astype(np.int64)
             hf = np.flatnonzero(busy) // 3
@@ -210,6 +216,7 @@ class RegionGeometry:
         shared_box = (both[:, 0].astype(np.int8) + both[:, 1] + both[:, 2]) >= 2
         del both
         line_edge = (n_labels >= 3) | shared_box
+        del n_labels, shared_box
         # the turned slots of every vertex and the places of their labels
         self.slot_next = np.zeros(len(self.vf_faces), dtype=it)
         self.slot_prev = np.zeros(len(self.vf_faces), dtype=it)
@@ -238,6 +245,7 @@ class RegionGeometry:
         # touches itself (interfaces_from_labels), which could otherwise cross
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
+        del contact
         self.contact_vertices |= _coincident(P0)
         held = self.contact_vertices | rim
         if fixed is not None:
@@ -279,8 +287,12 @@ class RegionGeometry:
         self.edge_kind = (self.triple_edges + 2 * self.mixed_edges).astype(np.int8)
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
         self._sheet_tables(halfedge_edge, corner)
-        del corner
-        # the guard's reference: the orientation of the sheet around every face
+        del corner, halfedge_edge
+        # the guard's reference: the orientation of the sheet around every face (from
+        # the area vectors, taken here: not held through the set-up)
+        A0 = np.zeros((len(faces), 3))
+        for lo in range(0, len(faces), _PIECE):  # in pieces: no (F, 3) temporaries
+            A0[lo:lo + _PIECE] = _area_vectors(self.positions, faces[lo:lo + _PIECE])
         self.face_ref = np.zeros((len(faces), 3), dtype=np.float32)
         layer("rows").sheet_references(A0, faces, self.ridx, self.vf_offsets, self.vf_faces,
                                        self.face_ref)
