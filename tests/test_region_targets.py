@@ -149,21 +149,28 @@ def test_crossing_faces_agrees_with_a_plain_loop_over_every_pair():
 
     rng = np.random.default_rng(5)
     P = rng.random((90, 3))
+    P[87:] = P[87:] * 6.0 - 2.5  # one large face among small ones
     faces = np.arange(90).reshape(30, 3)
-    faces[5] = [0, 1, 2]  # a face sharing a vertex with face 0 is not compared
+    faces[5] = [0, 1, 2]  # sharing an edge with face 0: not compared
+    faces[6] = [0, 19, 20]  # sharing a vertex: compared
+    faces[7] = [3, 22, 23]
+    faces[8] = [3, 4, 24]
     m = trimesh.Trimesh(P, faces, process=False)
     want = []
     for a in range(len(faces)):
         for b in range(a + 1, len(faces)):
-            if set(faces[a]) & set(faces[b]):
+            if len(set(faces[a]) & set(faces[b])) >= 2:
                 continue
             X, Y = P[faces[a]], P[faces[b]]
             if any(_segment_through(X[k], X[(k + 1) % 3], *Y) for k in range(3)) or any(
                     _segment_through(Y[k], Y[(k + 1) % 3], *X) for k in range(3)):
                 want.append((a, b))
-    got = tc.checks.crossing_faces(m, chunk=7)  # several pieces
+    for chunk in (1, 7, 20000):  # several pieces, or one
+        got = tc.checks.crossing_faces(m, chunk=chunk)
+        assert [tuple(x) for x in got] == want
     assert len(want) > 10
-    assert [tuple(x) for x in got] == want
+    with pytest.raises(ValueError, match="`chunk` must be a whole number >= 1"):
+        tc.checks.crossing_faces(m, chunk=0)
 
 
 def test_crossing_faces_on_grains():
@@ -175,6 +182,10 @@ def test_crossing_faces_on_grains():
     np.testing.assert_array_equal(tc.checks.crossing_faces(two), [[0, 1]])
     P[3:, 2] += 1.0
     assert len(tc.checks.crossing_faces(trimesh.Trimesh(P, two.faces, process=False))) == 0
+    # a face through another from the vertex they share: the opposite edge pierces it
+    Q = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, -1], [0.3, 0.3, 1]], float)
+    fan = trimesh.Trimesh(Q, [[0, 1, 2], [0, 3, 4]], process=False)
+    np.testing.assert_array_equal(tc.checks.crossing_faces(fan), [[0, 1]])
     # labels as extracted: closed grains that touch, nothing crossing
     lab = np.random.default_rng(0).integers(1, 4, (8, 8, 8))
     mesh, regions = tc.interfaces_from_labels(lab)

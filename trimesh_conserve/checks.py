@@ -7,7 +7,10 @@ values, dihedral-angle roughness and inverted faces. Option checks live in
 :mod:`trimesh_conserve.options`.
 """
 
+import numbers
+
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .tables import SurfaceTable
 
@@ -104,48 +107,66 @@ def _edges_through(X, s, t, eps):
 def crossing_faces(mesh, eps=1e-9, chunk=20000):
     """
     Pairs of faces that pass through each other: an edge of one crosses the inside
-    of the other. Faces that share a vertex are not compared (they meet there), and
-    neither are faces whose bounding spheres are apart.
+    of the other. Faces that share an edge are not compared (they meet along it);
+    faces that share one vertex are (the edge opposite it may pierce the other), and
+    faces whose bounding spheres are apart are not. Faces that overlap in one plane
+    are not reported.
 
     A check for smoothed interface meshes before they go to a tetrahedral mesher or
     to booleans: the guard keeps every face's orientation, not two sheets apart.
-    Vectorised in pieces of ``chunk`` faces (about a minute for a million faces).
+    Faces are searched in groups of similar size (one large face does not make every
+    pair a candidate), vectorised in pieces of ``chunk`` faces: about 20 seconds for
+    half a million faces.
 
     Parameters
     ----------
     mesh : trimesh.Trimesh
     eps : float
       Margin on the barycentric and segment parameters: touching is not crossing.
+    chunk : int
+      Faces per piece (memory: a few hundred bytes per candidate pair).
 
     Returns
     -------
     pairs : (k, 2) int64
       Face indices, ``pairs[:, 0] < pairs[:, 1]``, sorted.
     """
-    from scipy.spatial import cKDTree
-
+    if isinstance(chunk, bool) or not isinstance(chunk, numbers.Integral) or chunk < 1:
+        raise ValueError(f"`chunk` must be a whole number >= 1 (faces per piece), "
+                         f"got {chunk!r}")
     f = np.asarray(mesh.faces, dtype=np.int64)
     X = np.asarray(mesh.vertices, dtype=np.float64)[f]
+    empty = np.zeros((0, 2), dtype=np.int64)
     if len(f) < 2:
-        return np.zeros((0, 2), dtype=np.int64)
+        return empty
     centre = X.mean(axis=1)
     radius = np.linalg.norm(X - centre[:, None, :], axis=2).max(axis=1)
-    tree = cKDTree(centre)
-    reach = 2.0 * float(radius.max())
+    # groups of faces within a factor 2 in size; each pair of groups is searched with
+    # the sum of their largest radii
+    positive = radius[radius > 0]
+    small = positive.min() if len(positive) else 1.0
+    group = np.floor(np.log2(np.maximum(radius, small) / small)).astype(np.int64)
+    members = [np.flatnonzero(group == g) for g in np.unique(group)]
+    trees = [cKDTree(centre[m]) for m in members]
+    top = [float(radius[m].max()) for m in members]
     found = []
-    for lo in range(0, len(f), chunk):
-        mine = np.arange(lo, min(lo + chunk, len(f)))
-        hits = tree.query_ball_point(centre[mine], reach)
-        a = np.repeat(mine, [len(h) for h in hits])
-        b = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])
-        keep = a < b
-        a, b = a[keep], b[keep]
-        # bounding spheres that meet, and no shared corner
-        gap = np.linalg.norm(centre[a] - centre[b], axis=1)
-        keep = (gap <= radius[a] + radius[b]) & ~(f[a][:, :, None] == f[b][:, None, :]).any(
-            axis=(1, 2))
-        a, b = a[keep], b[keep]
-        cross = _edges_through(X, a, b, eps) | _edges_through(X, b, a, eps)
-        found.append(np.column_stack([a[cross], b[cross]]))
-    pairs = np.concatenate(found) if found else np.zeros((0, 2), dtype=np.int64)
-    return pairs[np.lexsort(pairs.T[::-1])]
+    for gi, mi in enumerate(members):
+        for gj in range(gi, len(members)):
+            mj, reach = members[gj], top[gi] + top[gj]
+            for lo in range(0, len(mi), chunk):
+                mine = mi[lo:lo + chunk]
+                hits = trees[gj].query_ball_point(centre[mine], reach)
+                a = np.repeat(mine, [len(h) for h in hits])
+                b = mj[np.concatenate([np.asarray(h, dtype=np.int64) for h in hits])]
+                a, b = np.minimum(a, b), np.maximum(a, b)
+                keep = a < b
+                a, b = a[keep], b[keep]
+                # bounding spheres that meet, and no shared edge
+                gap = np.linalg.norm(centre[a] - centre[b], axis=1)
+                shared = (f[a][:, :, None] == f[b][:, None, :]).sum(axis=(1, 2))
+                keep = (gap <= radius[a] + radius[b]) & (shared < 2)
+                a, b = a[keep], b[keep]
+                cross = _edges_through(X, a, b, eps) | _edges_through(X, b, a, eps)
+                found.append(np.column_stack([a[cross], b[cross]]))
+    pairs = np.unique(np.concatenate(found), axis=0) if found else empty
+    return pairs.astype(np.int64).reshape(-1, 2)

@@ -314,8 +314,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     and 1.31 deg after 40 against 1.46. They let more faces cross faces of other
     sheets for a while, though (the guard keeps every face's orientation, not the
     sheets apart; :func:`~trimesh_conserve.checks.crossing_faces` finds them): on 48³
-    Voronoi and Potts volumes 2-8 crossing face pairs after 10 and 20 sweeps against
-    0-1, and 5-6 against none on a random 3-label 8³ volume; so the default is 0,
+    Voronoi and Potts volumes 4-19 crossing face pairs after 10 and 20 sweeps against
+    0-5, and 12-13 against none on a random 3-label 8³ volume; so the default is 0,
     each class's own targets.
 
     Parameters
