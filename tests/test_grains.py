@@ -179,6 +179,8 @@ def test_grains_stay_closed_and_exact_after_smoothing(case, method):
     near = np.arange(len(P0)) if whole else np.union1d(a, b)
     assert _crossings(P0, mesh.faces, near) == 0
     assert _crossings(P1, out.faces, near) == 0
+    if whole:  # and none through a face it shares a vertex with (the library's check)
+        assert len(tc.checks.crossing_faces(out)) == 0
     if case == "voronoi-0":
         assert np.abs(P1 - P0).max() > 0.1  # and the grains did smooth
 
@@ -284,4 +286,5 @@ def test_no_faces_cross_on_a_fragmented_volume():
     P = np.asarray(out.vertices)
     assert np.abs(P - mesh.vertices).max() > 0.1
     assert _crossings(P, out.faces, np.arange(len(P))) == 0
+    assert len(tc.checks.crossing_faces(out)) == 0  # pairs sharing a vertex too
     _check_grains(out, regions, extract.label_counts(lab), vertex_check=False)
