@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 import trimesh_conserve as tc
+from trimesh_conserve.checks import _edges_through
 from trimesh_conserve.regions import extract
 
 from _helpers import needs_numba
@@ -132,25 +133,10 @@ def _crossings(P, faces, near, eps=1e-9):
     keep = (a != b) & ~(f[a][:, :, None] == f[b][:, None, :]).any(axis=(1, 2))
     a, b = a[keep], b[keep]
 
-    def edge_through(s, t):  # an edge of face s through the inside of face t
-        out = np.zeros(len(s), dtype=bool)
-        A, B, C = X[t, 0], X[t, 1], X[t, 2]
-        e1, e2 = B - A, C - A
-        for k in range(3):
-            p, q = X[s, k], X[s, (k + 1) % 3]
-            d = q - p
-            h = np.cross(d, e2)
-            det = np.einsum("ij,ij->i", e1, h)
-            ok = np.abs(det) > 1e-14
-            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-            w = p - A
-            u = np.einsum("ij,ij->i", w, h) * inv
-            qv = np.cross(w, e1)
-            v = np.einsum("ij,ij->i", d, qv) * inv
-            r = np.einsum("ij,ij->i", e2, qv) * inv
-            out |= (ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (r > eps)
-                    & (r < 1 - eps))
-        return out
+    # the segment-triangle test of the library's crossing check (checked there against
+    # a plain loop over every pair: tests/test_region_targets.py)
+    def edge_through(s, t):
+        return _edges_through(X, s, t, eps)
 
     return int((edge_through(a, b) | edge_through(b, a)).sum())
 

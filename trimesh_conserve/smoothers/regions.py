@@ -61,6 +61,16 @@ def _check_passes(passes):
     return int(passes)
 
 
+def _laplacian_pass(kernels, g, P, sch, lamb, lamb_line, weighted):
+    """One Gauss-Seidel pass of the region Laplacian over the batches ``sch``, on the
+    positions ``P`` (in place); returns the longest move."""
+    moved = np.zeros(len(sch.order))
+    kernels.region_laplacian_sweep(P, sch.order, sch.offsets, g.vv_offsets, g.vv_indices,
+                                   g.box_axes, g.rank, g.line_nb, lamb, lamb_line, weighted,
+                                   moved)
+    return float(moved.max()) if len(moved) else 0.0
+
+
 def _outputs(n):
     """The per-operation arrays every region kernel writes."""
     return np.zeros(n), np.zeros(n, np.int8), np.zeros(n, np.int8)
@@ -187,12 +197,9 @@ class RegionLaplacianSmoother(_RegionSmoother):
         self._start()
 
     def _step(self, lamb, lamb_line):
-        g, sch = self.geometry, self.schedule
-        moved = np.zeros(len(sch.order))
-        self.kernels.region_laplacian_sweep(
-            g.positions, sch.order, sch.offsets, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.rank, g.line_nb, lamb, lamb_line, False, moved)
-        return float(moved.max()) if len(moved) else 0.0
+        g = self.geometry
+        return _laplacian_pass(self.kernels, g, g.positions, self.schedule, lamb, lamb_line,
+                               False)
 
     def _sweep(self):
         self._last_skipped = 0
@@ -351,11 +358,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         if not self.target_passes:
             return np.zeros((0, 3))
         T = g.positions.copy()
-        moved = np.zeros(len(sch.order))
         for _ in range(self.target_passes):
-            self.kernels.region_laplacian_sweep(
-                T, sch.order, sch.offsets, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
-                g.line_nb, PASS_STEP, PASS_STEP, self._weighted, moved)
+            _laplacian_pass(self.kernels, g, T, sch, PASS_STEP, PASS_STEP, self._weighted)
         return T
 
     def _sweep(self):
