@@ -157,16 +157,14 @@ def test_grains_stay_closed_and_exact_after_smoothing(case, method):
     same = (P0[order[1:]] == P0[order[:-1]]).all(axis=1)
     a, b = order[1:][same], order[:-1][same]
     np.testing.assert_array_equal(P1[a], P1[b])
-    # and no face near them passes through another (the checker finds none at the
-    # start either); on the Voronoi volume, no face anywhere with the edge methods
-    # (volume-node's line moves fold sheets across each other near some junctions
-    # there: 10 crossing pairs after 10 sweeps, an open defect)
-    whole = case == "voronoi-0" and method != "volume-node"
-    near = np.arange(len(P0)) if whole else np.union1d(a, b)
-    assert _crossings(P0, mesh.faces, near) == 0
-    assert _crossings(P1, out.faces, near) == 0
-    if whole:  # and none through a face it shares a vertex with (the library's check)
-        assert len(tc.checks.crossing_faces(out)) == 0
+    # and no face passes through another anywhere (the checker finds none at the
+    # start either): the guard undoes what each sweep crosses (volume-node's line
+    # moves folded sheets across each other near junctions on the Voronoi volume
+    # without it: 10 crossing pairs after 10 sweeps)
+    everywhere = np.arange(len(P0))
+    assert _crossings(P0, mesh.faces, everywhere) == 0
+    assert _crossings(P1, out.faces, everywhere) == 0
+    assert len(tc.checks.crossing_faces(out)) == 0  # none sharing a vertex either
     if case == "voronoi-0":
         assert np.abs(P1 - P0).max() > 0.1  # and the grains did smooth
 

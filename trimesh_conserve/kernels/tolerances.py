@@ -7,7 +7,7 @@ this file too).
 """
 
 __all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL", "ROUNDOFF",
-           "SHIFT_TRUST"]
+           "SHIFT_TRUST", "CROSS_EPS"]
 
 #: relative size below which a length, an area vector or a denominator is taken as
 #: zero (an operation is skipped, a face counts as collapsed)
@@ -34,3 +34,6 @@ KMAX = 24
 #: shift is at most the mean move along them, and at a right-angle crease sqrt(2)
 #: times the longer move
 SHIFT_TRUST = 2.0
+#: margin on the barycentric and segment parameters of the crossing test of faces
+#: that share a vertex (touching is not crossing); ``checks.crossing_faces``' default
+CROSS_EPS = 1e-9

@@ -1,0 +1,179 @@
+"""
+The region guard keeps faces apart: after every sweep, faces that share one vertex
+and pass through each other (``star_crossings``) are moved back toward where they
+were, with exact pair moves, or the sweep is undone. Checked against a plain loop
+over the stars, on both backends, and with trimesh's volume of every grain's mesh.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+import trimesh_conserve as tc
+from trimesh_conserve.api import make_smoother
+from trimesh_conserve.checks import _edges_through
+from trimesh_conserve.kernels import get_backend
+from trimesh_conserve.smoothers import regions as region_smoothers
+
+from _helpers import needs_numba
+
+
+def voronoi(n, grains, seed):
+    rng = np.random.default_rng(seed)
+    seeds = rng.random((grains, 3)) * n
+    centres = np.stack(np.meshgrid(*(np.arange(n) + 0.5,) * 3, indexing="ij"), -1)
+    return cKDTree(seeds).query(centres.reshape(-1, 3))[1].reshape(n, n, n)
+
+
+def loop_star_crossings(P, faces):
+    """Every pair of faces that share exactly one vertex, tested one by one with the
+    segment test of ``checks.crossing_faces``: the crossing pairs, sorted."""
+    X = P[faces]
+    star = {}
+    for f, corners in enumerate(faces):
+        for v in corners:
+            star.setdefault(int(v), []).append(f)
+    found = set()
+    for members in star.values():
+        for f, g in itertools.combinations(members, 2):
+            if len(set(faces[f]) & set(faces[g])) != 1:
+                continue
+            a, b = np.array([f]), np.array([g])
+            if (_edges_through(X, a, b, 1e-9) | _edges_through(X, b, a, 1e-9))[0]:
+                found.add((min(f, g), max(f, g)))
+    return sorted(found)
+
+
+def crumpled(seed, amount):
+    """An extracted 5^3 three-label mesh with its vertices moved at random: many
+    faces through each other, some sharing a vertex."""
+    lab = np.random.default_rng(seed).integers(1, 4, (5, 5, 5))
+    mesh, _ = tc.interfaces_from_labels(lab)
+    rng = np.random.default_rng(seed + 100)
+    P = np.asarray(mesh.vertices) + rng.normal(0, amount, mesh.vertices.shape)
+    return P, np.asarray(mesh.faces, dtype=np.int32)
+
+
+def csr_stars(faces, n):
+    order = np.argsort(faces.ravel(), kind="stable")
+    vf_faces = (order // 3).astype(np.int32)
+    vf_off = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(faces.ravel(), minlength=n), out=vf_off[1:])
+    return vf_off, vf_faces
+
+
+@pytest.mark.parametrize("seed,amount", [(0, 0.3), (1, 0.6), (2, 0.05)])
+def test_star_crossings_agree_with_a_loop_on_both_backends(seed, amount):
+    P, faces = crumpled(seed, amount)
+    vf_off, vf_faces = csr_stars(faces, len(P))
+    pairs = loop_star_crossings(P, faces)
+    if amount >= 0.3:
+        assert len(pairs) > 5  # the case has crossings to find
+    flagged = np.unique(np.array(pairs, dtype=np.int64).ravel())
+    backends = ["numpy"] + (["numba"] if tc.kernels.have_numba() else [])
+    for name in backends:
+        k = get_backend(name)
+        flags = np.zeros(len(faces), dtype=np.int8)
+        count = k.star_crossings(P, faces, vf_off, vf_faces,
+                                 np.arange(len(P), dtype=np.int64), flags)
+        assert count == len(pairs), name
+        np.testing.assert_array_equal(np.flatnonzero(flags), flagged)
+        # a part of the stars: only the pairs at those vertices
+        some = np.arange(0, len(P), 3, dtype=np.int64)
+        flags[:] = 0
+        part = k.star_crossings(P, faces, vf_off, vf_faces, some, flags)
+        at = set(some.tolist())
+        assert part == sum(1 for f, g in pairs if set(faces[f]) & set(faces[g]) & at)
+
+
+def grain_drift(out, regions, lab):
+    counts = dict(zip(*np.unique(lab, return_counts=True)))
+    meshes = tc.region_meshes(out, regions)
+    for m in meshes.values():
+        assert m.is_watertight
+    return max(abs(m.volume / counts[k] - 1) for k, m in meshes.items())
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["volume-node", "volume-edge", "tsur"])
+def test_no_face_crosses_another_and_every_grain_is_exact(method):
+    lab = voronoi(24, 30, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, method, regions=regions)
+    s.run(10)
+    out = s.to_trimesh()
+    assert len(tc.checks.crossing_faces(out)) == 0
+    assert grain_drift(out, regions, lab) < 1e-12 * 10
+    assert all("crossings" in h for h in s.history)
+    if method == "volume-node":  # its line moves cross faces there, and are undone
+        assert sum(h["crossings"] for h in s.history) > 0
+        assert not s.converged
+
+
+@needs_numba
+def test_without_the_guard_the_faces_cross():
+    """The case above crosses without the guard: the check can fail."""
+    lab = voronoi(24, 30, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, "volume-node", regions=regions, guard=False)
+    s.run(10)
+    assert "crossings" not in s.history[-1]
+    assert len(tc.checks.crossing_faces(s.to_trimesh())) > 0
+
+
+@needs_numba
+def test_a_sweep_whose_crossings_stay_is_undone_bit_for_bit(monkeypatch):
+    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 0)
+    monkeypatch.setattr(region_smoothers, "REDO", 0)
+    lab = voronoi(24, 30, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, "volume-node", regions=regions)
+    before = s.geometry.positions.copy()
+    for _ in range(10):
+        before = s.geometry.positions.copy()
+        s.run(1)
+        if s.converged:
+            break
+    assert s.converged and s.history[-1]["crossings"] > 0
+    np.testing.assert_array_equal(s.geometry.positions, before)
+    s.run(2)  # the run has ended: nothing moves
+    np.testing.assert_array_equal(s.geometry.positions, before)
+    assert len(tc.checks.crossing_faces(s.to_trimesh())) == 0
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["volume-node", "volume-edge"])
+def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch, method):
+    """No moves back (0 rounds): every crossing sweep runs again from its start
+    without the operations at the crossing faces' corners, and goes on."""
+    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 0)
+    lab = voronoi(14, 10, 2)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, method, regions=regions)
+    s.run(8)
+    assert sum(h["crossings"] for h in s.history) > 0 and not s.converged
+    out = s.to_trimesh()
+    assert len(tc.checks.crossing_faces(out)) == 0
+    assert grain_drift(out, regions, lab) < 1e-12 * 8
+    # and smooths about as far as with the moves back
+    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 4)
+    plain = make_smoother(mesh, method, regions=regions).run(8)
+    assert s.geometry.roughness() < 1.05 * plain.geometry.roughness()
+    assert np.abs(s.geometry.positions - s.geometry._initial).max() > 0.1
+
+
+@needs_numba
+def test_the_backends_untangle_alike():
+    lab = voronoi(14, 10, 2)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    runs = {}
+    for name in ("numba", "numpy"):
+        s = make_smoother(mesh, "volume-node", regions=regions, backend=name)
+        s.run(6)
+        runs[name] = s
+    a, b = runs["numba"], runs["numpy"]
+    assert [h["crossings"] for h in a.history] == [h["crossings"] for h in b.history]
+    assert sum(h["crossings"] for h in a.history) > 0
+    np.testing.assert_allclose(a.geometry.positions, b.geometry.positions, atol=1e-10)
