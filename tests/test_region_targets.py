@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 
 import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
+from trimesh_conserve.checks import _edges_through
 
 from _helpers import needs_numba
 
@@ -162,8 +163,15 @@ def test_crossing_faces_agrees_with_a_plain_loop_over_every_pair():
             if len(set(faces[a]) & set(faces[b])) >= 2:
                 continue
             X, Y = P[faces[a]], P[faces[b]]
-            if any(_segment_through(X[k], X[(k + 1) % 3], *Y) for k in range(3)) or any(
-                    _segment_through(Y[k], Y[(k + 1) % 3], *X) for k in range(3)):
+            # an edge with an end at a corner of the other face meets it there
+            free_a = [not {faces[a][k], faces[a][(k + 1) % 3]} & set(faces[b])
+                      for k in range(3)]
+            free_b = [not {faces[b][k], faces[b][(k + 1) % 3]} & set(faces[a])
+                      for k in range(3)]
+            if any(free_a[k] and _segment_through(X[k], X[(k + 1) % 3], *Y)
+                   for k in range(3)) or any(
+                    free_b[k] and _segment_through(Y[k], Y[(k + 1) % 3], *X)
+                    for k in range(3)):
                 want.append((a, b))
     for chunk in (1, 7, 20000):  # several pieces, or one
         got = tc.checks.crossing_faces(m, chunk=chunk)
@@ -186,6 +194,19 @@ def test_crossing_faces_on_grains():
     Q = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, -1], [0.3, 0.3, 1]], float)
     fan = trimesh.Trimesh(Q, [[0, 1, 2], [0, 3, 4]], process=False)
     np.testing.assert_array_equal(tc.checks.crossing_faces(fan), [[0, 1]])
+    # a sliver (corners in a line to 3e-8, as a triple line straightened leaves a
+    # face along it) beside a face at their shared corner: the edge that ends there is
+    # not tested (round-off put the corner inside the sliver: a crossing reported)
+    S = np.array([[0.0, 0.0, 0.0],
+                  [0.46548718350532425, 0.7948868488210419, 0.03476968532114633],
+                  [0.9309743414929557, 1.5897737281190398, 0.06953932986861666],
+                  [-0.4363954596472155, -0.25133833851123377, -0.3638725366636848],
+                  [-0.21106316571469108, 0.649154494310908, -0.6821428670685901]])
+    F = np.array([[0, 1, 2], [3, 4, 0]])
+    one, zero = np.array([1]), np.array([0])
+    assert _edges_through(S[F], one, zero, 1e-9)  # without the faces: round-off
+    assert not _edges_through(S[F], one, zero, 1e-9, F)
+    assert len(tc.checks.crossing_faces(trimesh.Trimesh(S, F, process=False))) == 0
     # labels as extracted: closed grains that touch, nothing crossing
     lab = np.random.default_rng(0).integers(1, 4, (8, 8, 8))
     mesh, regions = tc.interfaces_from_labels(lab)

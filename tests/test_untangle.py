@@ -15,7 +15,7 @@ import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
 from trimesh_conserve.checks import _edges_through
 from trimesh_conserve.kernels import get_backend
-from trimesh_conserve.smoothers import regions as region_smoothers
+from trimesh_conserve.smoothers import untangling
 
 from _helpers import needs_numba
 
@@ -41,7 +41,8 @@ def loop_star_crossings(P, faces):
             if len(set(faces[f]) & set(faces[g])) != 1:
                 continue
             a, b = np.array([f]), np.array([g])
-            if (_edges_through(X, a, b, 1e-9) | _edges_through(X, b, a, 1e-9))[0]:
+            if (_edges_through(X, a, b, 1e-9, faces)
+                    | _edges_through(X, b, a, 1e-9, faces))[0]:
                 found.add((min(f, g), max(f, g)))
     return sorted(found)
 
@@ -125,8 +126,8 @@ def test_without_the_guard_the_faces_cross():
 
 @needs_numba
 def test_a_sweep_whose_crossings_stay_is_undone_bit_for_bit(monkeypatch):
-    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 0)
-    monkeypatch.setattr(region_smoothers, "REDO", 0)
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
+    monkeypatch.setattr(untangling, "REDO", 0)
     lab = voronoi(24, 30, 0)
     mesh, regions = tc.interfaces_from_labels(lab)
     s = make_smoother(mesh, "volume-node", regions=regions)
@@ -148,7 +149,7 @@ def test_a_sweep_whose_crossings_stay_is_undone_bit_for_bit(monkeypatch):
 def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch, method):
     """No moves back (0 rounds): every crossing sweep runs again from its start
     without the operations at the crossing faces' corners, and goes on."""
-    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 0)
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
     lab = voronoi(14, 10, 2)
     mesh, regions = tc.interfaces_from_labels(lab)
     s = make_smoother(mesh, method, regions=regions)
@@ -158,7 +159,7 @@ def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch,
     assert len(tc.checks.crossing_faces(out)) == 0
     assert grain_drift(out, regions, lab) < 1e-12 * 8
     # and smooths about as far as with the moves back
-    monkeypatch.setattr(region_smoothers, "UNTANGLE_ROUNDS", 4)
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 4)
     plain = make_smoother(mesh, method, regions=regions).run(8)
     assert s.geometry.roughness() < 1.05 * plain.geometry.roughness()
     assert np.abs(s.geometry.positions - s.geometry._initial).max() > 0.1

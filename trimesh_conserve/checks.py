@@ -81,14 +81,22 @@ def turning_angles(points, closed=True):
     return np.abs(np.arctan2(cross, dot))
 
 
-def _edges_through(X, s, t, eps):
+def _edges_through(X, s, t, eps, faces=None):
     """True where an edge of face ``s[k]`` passes through the inside of face ``t[k]``
-    (a segment-triangle test, strict in every parameter; ``X`` the face corners)."""
+    (a segment-triangle test, strict in every parameter; ``X`` the face corners).
+    With ``faces``, an edge with an end at a corner of the other face is not tested:
+    it meets that face at the corner, and on a sliver (a face whose corners are
+    nearly in a line) round-off would put the corner inside."""
     out = np.zeros(len(s), dtype=bool)
     A, B, C = X[t, 0], X[t, 1], X[t, 2]
     e1, e2 = B - A, C - A
     for k in range(3):
         p, q = X[s, k], X[s, (k + 1) % 3]
+        if faces is not None:
+            ends = np.column_stack([faces[s, k], faces[s, (k + 1) % 3]])
+            free = ~(ends[:, :, None] == faces[t][:, None, :]).any(axis=(1, 2))
+        else:
+            free = True
         d = q - p
         h = np.cross(d, e2)
         det = np.einsum("ij,ij->i", e1, h)
@@ -100,7 +108,8 @@ def _edges_through(X, s, t, eps):
         qv = np.cross(w, e1)
         v = np.einsum("ij,ij->i", d, qv) * inv
         r = np.einsum("ij,ij->i", e2, qv) * inv
-        out |= ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (r > eps) & (r < 1 - eps)
+        out |= free & ok & (u > eps) & (v > eps) & (u + v < 1 - eps) & (r > eps) & (
+            r < 1 - eps)
     return out
 
 
@@ -108,12 +117,14 @@ def crossing_faces(mesh, eps=1e-9, chunk=20000):
     """
     Pairs of faces that pass through each other: an edge of one crosses the inside
     of the other. Faces that share an edge are not compared (they meet along it);
-    faces that share one vertex are (the edge opposite it may pierce the other), and
-    faces whose bounding spheres are apart are not. Faces that overlap in one plane
-    are not reported.
+    faces that share one vertex are (the edge opposite it may pierce the other; an
+    edge that ends at a corner of the other face meets it there and is not tested),
+    and faces whose bounding spheres are apart are not. Faces that overlap in one
+    plane are not reported.
 
     A check for smoothed interface meshes before they go to a tetrahedral mesher or
-    to booleans: the guard keeps every face's orientation, not two sheets apart.
+    to booleans. The region smoothers' guard undoes, after every sweep, the crossings
+    of faces that share a vertex; faces farther apart it does not check.
     Faces are searched in groups of similar size (one large face does not make every
     pair a candidate), vectorised in pieces of ``chunk`` faces: about 20 seconds for
     half a million faces.
@@ -166,7 +177,8 @@ def crossing_faces(mesh, eps=1e-9, chunk=20000):
                 shared = (f[a][:, :, None] == f[b][:, None, :]).sum(axis=(1, 2))
                 keep = (gap <= radius[a] + radius[b]) & (shared < 2)
                 a, b = a[keep], b[keep]
-                cross = _edges_through(X, a, b, eps) | _edges_through(X, b, a, eps)
+                cross = (_edges_through(X, a, b, eps, f)
+                         | _edges_through(X, b, a, eps, f))
                 found.append(np.column_stack([a[cross], b[cross]]))
     pairs = np.unique(np.concatenate(found), axis=0) if found else empty
     return pairs.astype(np.int64).reshape(-1, 2)

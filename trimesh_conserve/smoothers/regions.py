@@ -27,18 +27,18 @@ single surfaces take it), or collapse it.
 """
 
 import numbers
-import types
 
 import numpy as np
 
-from ..arrays import gather
 from ..kernels.tolerances import RANK_RTOL, TINY
 from ..options import check_bool, check_outside, check_positive, check_relax, check_taubin
 from ..options import check_weights
 from ..regions.geometry import RegionGeometry
 from ..registry import serves
 from ..schedule import edge_schedule, node_schedule
+from . import untangling
 from .base import Smoother
+from .untangling import moves_without, untangle
 from .volume import RETAKE
 
 __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
@@ -51,12 +51,6 @@ __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
 _FLOOR = 4.5 * TINY
 
 
-#: rounds of moves back toward the start of a sweep for the faces it made cross
-#: (``_RegionSmoother._untangle``); one round has undone every crossing measured
-UNTANGLE_ROUNDS = 4
-#: sweeps run again without the operations at faces that stay crossed, before the
-#: sweep is undone and the run ends
-REDO = 3
 #: the step of the Laplacian passes of the region ``volume-edge`` targets
 PASS_STEP = 0.9
 
@@ -161,26 +155,27 @@ class _RegionSmoother(Smoother):
     def _sweep(self):
         """
         The sweep's moves, then (with the guard) the crossings they made undone
-        (``_untangle``). Where that leaves crossings, the sweep runs again from its
-        start without the operations that move a corner of the crossing faces (up
-        to ``REDO`` times, adding the corners each time); where crossings still
-        remain, the sweep is undone, bit for bit, and the run ends.
+        (:func:`~trimesh_conserve.smoothers.untangling.untangle`). Where that leaves
+        crossings, the sweep runs again from its start without the operations that
+        move a corner of the crossing faces (up to ``untangling.REDO`` times, adding
+        the corners each time); where crossings still remain, the sweep is undone,
+        bit for bit, and the run ends.
         """
         if not self.guard:
             return self._moves()
         g = self.geometry
         saved = g.positions.copy()
         out = self._moves()
-        self._last_crossings, left = self._untangle(saved)
+        self._last_crossings, left = untangle(self, saved)
         frozen = np.zeros(g.n_points, dtype=bool)
-        for _ in range(REDO):
+        for _ in range(untangling.REDO):
             if left is None:
                 return out
             frozen[left] = True
             g.positions[...] = saved
             self._mark = None  # set from outside: the budgets are taken again
-            out = self._moves_without(frozen)
-            found, left = self._untangle(saved)
+            out = moves_without(self, frozen)
+            found, left = untangle(self, saved)
             self._last_crossings += found
         if left is None:
             return out
@@ -188,66 +183,6 @@ class _RegionSmoother(Smoother):
         self._mark = None
         self.converged = True
         return 0.0, out[1]
-
-    def _moves_without(self, frozen):
-        """``_moves`` with the operations that move a ``frozen`` vertex left out."""
-        g = self.geometry
-        plans = {"schedule": frozen}
-        if getattr(self, "edge_plan", None) is not None:
-            plans["edge_plan"] = frozen[g.edges].any(axis=1)
-        kept = {name: getattr(self, name) for name in plans}
-        try:
-            for name, out in plans.items():
-                setattr(self, name, _without(kept[name], out))
-            return self._moves()
-        finally:
-            for name, sch in kept.items():
-                setattr(self, name, sch)
-
-    def _untangle(self, saved):
-        """
-        Find the faces that share one vertex and pass through each other after the
-        sweep (``star_crossings``: a sheet folded at a vertex, two sheets through each
-        other at a triple line; the face guard keeps each face's orientation, not two
-        faces apart) and move them back, exactly: the pair moves of ``volume-edge``
-        on every pair edge at their corners, toward the corners' positions before the
-        sweep (the other ends toward where they are), with the exact volume shift,
-        one edge after the other. Up to ``UNTANGLE_ROUNDS`` rounds, each checking the
-        stars the moves touched. Returns (the crossing pairs the sweep made, the
-        corners of the faces still crossing or None).
-        """
-        g, k = self.geometry, self.kernels
-        flags = np.zeros(len(g.faces), dtype=np.int8)
-        found = k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
-                                 np.arange(g.n_points, dtype=np.int64), flags)
-        if not found:
-            return 0, None
-        pairs = g.interface_edges | g.triple_edges | g.mixed_edges
-        for _ in range(UNTANGLE_ROUNDS):
-            corners = np.unique(g.faces[flags.astype(bool)])
-            near = np.zeros(g.n_points, dtype=bool)
-            near[corners] = True
-            ops = np.flatnonzero(pairs & (near[g.edges[:, 0]] | near[g.edges[:, 1]]))
-            T = g.positions.copy()
-            T[corners] = saved[corners]
-            self._budgets()
-            moved, rej, skip = _outputs(len(ops))
-            k.region_edge_sweep(
-                g.positions, T, ops, np.arange(len(ops) + 1, dtype=np.int64), g.edges,
-                g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
-                g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
-                g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
-                g.slot_codes, 1.0, self._weighted, RANK_RTOL, True, self._G, moved, rej, skip)
-            self._swept()
-            # the stars the moves touched: the corners, the ends moved, their neighbours
-            near[g.edges[ops].ravel()] = True
-            flat, _, _ = gather(g.vv_offsets, np.flatnonzero(near))
-            near[g.vv_indices[flat]] = True
-            flags[:] = 0
-            if not k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
-                                    np.flatnonzero(near), flags):
-                return found, None
-        return found, np.unique(g.faces[flags.astype(bool)])
 
     def sweep(self):
         entry = super().sweep()
@@ -266,17 +201,6 @@ class _RegionSmoother(Smoother):
 
     def to_trimesh(self):
         return self.geometry.output()
-
-
-def _without(sch, out):
-    """The schedule ``sch`` without the operations where ``out`` (per operation) is
-    true: the same batches, in the same order."""
-    sizes = np.diff(sch.offsets)
-    keep = ~out[sch.order]
-    counts = np.bincount(np.repeat(np.arange(len(sizes)), sizes)[keep], minlength=len(sizes))
-    offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    return types.SimpleNamespace(order=np.ascontiguousarray(sch.order[keep]), offsets=offsets)
 
 
 def _summary(moved, rej, skip):
