@@ -131,16 +131,40 @@ def test_a_sweep_whose_crossings_stay_is_undone_bit_for_bit(monkeypatch):
     lab = voronoi(24, 30, 0)
     mesh, regions = tc.interfaces_from_labels(lab)
     s = make_smoother(mesh, "volume-node", regions=regions)
-    before = s.geometry.positions.copy()
     for _ in range(10):
         before = s.geometry.positions.copy()
         s.run(1)
-        if s.converged:
+        if s.history[-1]["undone"]:
             break
-    assert s.converged and s.history[-1]["crossings"] > 0
+    entry = s.history[-1]
+    assert entry["undone"] and entry["crossings"] > 0 and entry["max_move"] == 0.0
     np.testing.assert_array_equal(s.geometry.positions, before)
-    s.run(2)  # the run has ended: nothing moves
+    assert not s.converged
+    assert len(tc.checks.crossing_faces(s.to_trimesh())) == 0
+    # the run goes on (the same sweep is undone again: nothing is held without a redo)
+    s.run(1)
+    assert s.history[-1]["undone"]
     np.testing.assert_array_equal(s.geometry.positions, before)
+
+
+@needs_numba
+def test_corners_that_stay_crossed_are_held_for_a_few_sweeps(monkeypatch):
+    """No moves back: the sweep runs again without the crossing corners, which are
+    then held for ``HOLD`` sweeps: they do not move."""
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
+    lab = voronoi(14, 10, 2)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, "volume-node", regions=regions)
+    while s._held is None and len(s.history) < 10:
+        s.run(1)
+    assert s._held is not None and not s.history[-1]["undone"]
+    done = len(s.history)
+    held = np.flatnonzero(s._held == done - 1 + untangling.HOLD)
+    assert len(held)
+    at = s.geometry.positions[held].copy()
+    s.run(untangling.HOLD - 1)
+    still = s._held[held] == done - 1 + untangling.HOLD  # not held again since
+    np.testing.assert_array_equal(s.geometry.positions[held][still], at[still])
     assert len(tc.checks.crossing_faces(s.to_trimesh())) == 0
 
 

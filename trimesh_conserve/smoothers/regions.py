@@ -36,9 +36,8 @@ from ..options import check_weights
 from ..regions.geometry import RegionGeometry
 from ..registry import serves
 from ..schedule import edge_schedule, node_schedule
-from . import untangling
 from .base import Smoother
-from .untangling import moves_without, untangle
+from .untangling import sweep_apart
 from .volume import RETAKE
 
 __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
@@ -98,6 +97,8 @@ class _RegionSmoother(Smoother):
         self.skipped = 0
         self._last_skipped = 0
         self._last_crossings = 0
+        self._last_undone = False
+        self._held = None  # the sweep up to which a vertex is held (untangling)
         self._G = np.zeros((g.n_points, 4))
         self._mark = None  # fingerprint of the positions the budgets hold for
 
@@ -153,42 +154,16 @@ class _RegionSmoother(Smoother):
         return moved_max, rejected
 
     def _sweep(self):
-        """
-        The sweep's moves, then (with the guard) the crossings they made undone
-        (:func:`~trimesh_conserve.smoothers.untangling.untangle`). Where that leaves
-        crossings, the sweep runs again from its start without the operations that
-        move a corner of the crossing faces (up to ``untangling.REDO`` times, adding
-        the corners each time); where crossings still remain, the sweep is undone,
-        bit for bit, and the run ends.
-        """
-        if not self.guard:
-            return self._moves()
-        g = self.geometry
-        saved = g.positions.copy()
-        out = self._moves()
-        self._last_crossings, left = untangle(self, saved)
-        frozen = np.zeros(g.n_points, dtype=bool)
-        for _ in range(untangling.REDO):
-            if left is None:
-                return out
-            frozen[left] = True
-            g.positions[...] = saved
-            self._mark = None  # set from outside: the budgets are taken again
-            out = moves_without(self, frozen)
-            found, left = untangle(self, saved)
-            self._last_crossings += found
-        if left is None:
-            return out
-        g.positions[...] = saved
-        self._mark = None
-        self.converged = True
-        return 0.0, out[1]
+        """The sweep's moves; with the guard, the crossings they make are undone
+        (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`)."""
+        return sweep_apart(self) if self.guard else self._moves()
 
     def sweep(self):
         entry = super().sweep()
         entry["skipped"] = self._last_skipped
         if self.guard:
             entry["crossings"] = self._last_crossings
+            entry["undone"] = self._last_undone
         return entry
 
     def region_volumes(self):
@@ -355,13 +330,15 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     only when it is at most ``SHIFT_TRUST`` times the longer move. The targets
     carry a stair several vertices along in one sweep, where the thesis's targets
     reach only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in
-    13 sweeps the mean sheet dihedral that the own targets reach in 35 (1.47 deg),
-    and 1.31 deg after 40 against 1.46. They let more faces cross faces of other
-    sheets for a while, though (the guard keeps every face's orientation, not the
-    sheets apart; :func:`~trimesh_conserve.checks.crossing_faces` finds them): on 48³
-    Voronoi and Potts volumes 4-19 crossing face pairs after 10 and 20 sweeps against
-    0-5, and 12-13 against none on a random 3-label 8³ volume; so the default is 0,
-    each class's own targets.
+    13 sweeps the mean sheet dihedral that the own targets reach in 35-36 (1.47
+    deg), and 1.31 deg after 40 against 1.46. The guard undoes the crossings of
+    faces that share a vertex after every sweep
+    (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`), and with it no
+    face crossed another on Voronoi and Potts volumes of 48³ to 128³; but where a
+    grain touches itself across an edge the shared targets pass sheets through
+    each other with faces that share no vertex (14 pairs after 10 sweeps on a
+    two-grain test volume, :func:`~trimesh_conserve.checks.crossing_faces` finds
+    them), so the default is 0, each class's own targets.
 
     Parameters
     ----------

@@ -13,27 +13,80 @@ import numpy as np
 from ..arrays import gather
 from ..kernels.tolerances import RANK_RTOL
 
-__all__ = ["untangle", "moves_without", "without", "UNTANGLE_ROUNDS", "REDO"]
+__all__ = ["sweep_apart", "untangle", "moves_without", "without", "UNTANGLE_ROUNDS", "REDO",
+           "HOLD"]
 
 #: rounds of moves back toward the start of a sweep for the faces it made cross
-#: (:func:`untangle`); one round has undone almost every crossing measured
-UNTANGLE_ROUNDS = 4
-#: sweeps run again without the operations at faces that stay crossed, before the
-#: sweep is undone and the run ends
+#: (:func:`untangle`; each round costs about the check of a few hundred stars)
+UNTANGLE_ROUNDS = 16
+#: times a sweep runs again without the operations at faces that stay crossed,
+#: before it is undone
 REDO = 3
+#: sweeps for which the corners of faces that stayed crossed are held
+HOLD = 20
+#: rounds after which the corners' neighbours move back too
+WIDEN = 4
+
+
+def sweep_apart(smoother):
+    """
+    One guarded sweep of a region smoother: its moves (``_moves``), then the
+    crossings they made undone (:func:`untangle`). Where that leaves crossings, the
+    sweep runs again from its start without the operations that move a corner of
+    the faces still crossing, and those corners are held for the next ``HOLD``
+    sweeps too (up to ``REDO`` times, adding corners each time); where crossings
+    still remain, the sweep is undone, bit for bit (``history``: ``undone``).
+    Returns (max move, rejected) as ``_moves``.
+    """
+    g = smoother.geometry
+    done = len(smoother.history)
+    saved = g.positions.copy()
+    held = smoother._held
+    frozen = held > done if held is not None else None
+    if frozen is not None and frozen.any():
+        out = moves_without(smoother, frozen)
+    else:
+        out = smoother._moves()
+    found, left = untangle(smoother, saved)
+    for _ in range(REDO):
+        if left is None:
+            break
+        if held is None:
+            held = smoother._held = np.zeros(g.n_points, dtype=np.int32)
+            frozen = np.zeros(g.n_points, dtype=bool)
+        frozen[left] = True
+        held[left] = done + HOLD
+        g.positions[...] = saved
+        smoother._mark = None  # set from outside: the budgets are taken again
+        out = moves_without(smoother, frozen)
+        more, left = untangle(smoother, saved)
+        found += more
+    smoother._last_crossings, smoother._last_undone = found, left is not None
+    if left is not None:
+        g.positions[...] = saved
+        smoother._mark = None
+        return 0.0, out[1]
+    return out
 
 
 def moves_without(smoother, frozen):
     """The smoother's moves of one sweep (``_moves``) with the operations that move a
-    ``frozen`` vertex left out of its node and edge schedules."""
+    ``frozen`` vertex left out of its node and edge schedules (kept while the same
+    vertices are frozen: held vertices stay so for sweeps)."""
     g = smoother.geometry
-    plans = {"schedule": frozen}
-    if getattr(smoother, "edge_plan", None) is not None:
-        plans["edge_plan"] = frozen[g.edges].any(axis=1)
-    kept = {name: getattr(smoother, name) for name in plans}
+    key = np.flatnonzero(frozen).tobytes()
+    names = ["schedule"] + (["edge_plan"] if getattr(smoother, "edge_plan", None) is not None
+                            else [])
+    kept = {name: getattr(smoother, name) for name in names}
+    cached = getattr(smoother, "_without", None)
+    if cached is None or cached[0] != key:
+        outs = {"schedule": frozen, "edge_plan": None}
+        if "edge_plan" in kept:
+            outs["edge_plan"] = frozen[g.edges].any(axis=1)
+        cached = smoother._without = (key, {n: without(kept[n], outs[n]) for n in names})
     try:
-        for name, out in plans.items():
-            setattr(smoother, name, without(kept[name], out))
+        for name, sch in cached[1].items():
+            setattr(smoother, name, sch)
         return smoother._moves()
     finally:
         for name, sch in kept.items():
@@ -58,34 +111,64 @@ def untangle(smoother, saved):
                              np.arange(g.n_points, dtype=np.int64), flags)
     if not found:
         return 0, None
-    pairs = g.interface_edges | g.triple_edges | g.mixed_edges
-    for _ in range(UNTANGLE_ROUNDS):
-        corners = np.unique(g.faces[flags.astype(bool)])
-        near = np.zeros(g.n_points, dtype=bool)
-        near[corners] = True
-        ops = np.flatnonzero(pairs & (near[g.edges[:, 0]] | near[g.edges[:, 1]]))
-        T = g.positions.copy()
-        T[corners] = saved[corners]
-        smoother._budgets()
+    corners = np.unique(g.faces[flags.astype(bool)])
+    T = g.positions.copy()  # the kernel reads the targets of the pairs' ends only
+    smoother._budgets()  # the kernels keep them valid from round to round
+    try:
+        return found, _rounds(smoother, saved, T, corners, flags)
+    finally:
+        smoother._swept()
+
+
+def _rounds(smoother, saved, T, corners, flags):
+    """The rounds of :func:`untangle`: the corners still crossing, or None."""
+    g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
+    inner = None
+    for r in range(UNTANGLE_ROUNDS):
+        back = corners if r < WIDEN else np.flatnonzero(_rings(g, corners, 1))
+        if inner is None or not inner[back].all():
+            # the pair edges near the crossings, found once (not per round)
+            ring = _rings(g, back, 2)
+            inner = _rings(g, back, 1)
+            near_pairs = (g.interface_edges | g.triple_edges | g.mixed_edges) & ring[e[:, 0]]
+            cand = np.flatnonzero(near_pairs & ring[e[:, 1]])
+        at = np.zeros(g.n_points, dtype=bool)
+        at[back] = True
+        ops = cand[at[e[cand, 0]] | at[e[cand, 1]]]
+        ends = e[ops].ravel()
+        T[ends] = g.positions[ends]
+        T[back] = saved[back]
         moved = np.zeros(len(ops))
         rej, skip = np.zeros(len(ops), np.int8), np.zeros(len(ops), np.int8)
         k.region_edge_sweep(
-            g.positions, T, ops, np.arange(len(ops) + 1, dtype=np.int64), g.edges,
+            g.positions, T, ops, np.arange(len(ops) + 1, dtype=np.int64), e,
             g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
             g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
             g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
             g.slot_codes, 1.0, smoother._weighted, RANK_RTOL, True, smoother._G, moved, rej,
             skip)
-        smoother._swept()
         # the stars the moves touched: the corners, the ends moved, their neighbours
-        near[g.edges[ops].ravel()] = True
-        flat, _, _ = gather(g.vv_offsets, np.flatnonzero(near))
-        near[g.vv_indices[flat]] = True
-        flags[:] = 0
-        if not k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
-                                np.flatnonzero(near), flags):
-            return found, None
-    return found, np.unique(g.faces[flags.astype(bool)])
+        at[ends] = True
+        check = np.flatnonzero(_rings(g, np.flatnonzero(at), 1))
+        around = g.vf_faces[gather(g.vf_offsets, check)[0]]
+        flags[around] = 0  # every face still flagged is around a corner: checked here
+        if not k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags):
+            return None
+        corners = np.unique(g.faces[around[flags[around] == 1]])
+    return corners
+
+
+def _rings(g, seeds, k):
+    """The vertices within ``k`` edges of ``seeds`` (a mask)."""
+    mask = np.zeros(g.n_points, dtype=bool)
+    mask[seeds] = True
+    front = np.asarray(seeds, dtype=np.int64)
+    for _ in range(k):
+        flat, _, _ = gather(g.vv_offsets, front)
+        nb = g.vv_indices[flat]
+        front = np.unique(nb[~mask[nb]]).astype(np.int64)
+        mask[front] = True
+    return mask
 
 
 def without(sch, out):
