@@ -93,7 +93,11 @@ def run_ours(labels, sweeps, method, target, **options):
             "time_to_quality": (extract + setup + sum(secs[:reach])) if reach else None,
             "total": extract + setup + sum(secs), "peak_added": peak,
             "worst_drift": float(np.abs(change).max()),
-            "median_change": float(np.median(change))}
+            "median_change": float(np.median(change)),
+            # face pairs the sweeps crossed and the guard undid (None: not checked)
+            "crossings": (int(sum(h["crossings"] for h in s.history))
+                          if all("crossings" in h for h in s.history) else None),
+            "undone": int(sum(h.get("undone", False) for h in s.history))}
 
 
 def ball_lattice(faces):
@@ -342,6 +346,8 @@ def main():
                                       if r["time_to_quality"] else "-"),
                      "peak MiB added": f"{r['peak_added']:.0f}",
                      "dihedral after": f"{r['dihedral'][-1]:.2f}",
+                     "crossings undone": (f"{r['crossings']}, {r['undone']} sweeps"
+                                          if r.get("crossings") is not None else "-"),
                      "grain change": f"worst {r['worst_drift']:.1e}"})
     if v:
         rows.append({"method": "VTK SurfaceNets, default smoothing, 1 thread",
@@ -361,7 +367,7 @@ def main():
 
     print_table(rows, ["method", "extract s", "set-up s", "ms / sweep", "total s",
                        "sweeps to quality", "s to quality", "peak MiB added",
-                       "dihedral after", "grain change"])
+                       "dihedral after", "crossings undone", "grain change"])
     pf = lambda r, ms: 1e3 * ms / r["faces"]  # noqa: E731  (us per face)
     print("\nper face, regions against one surface (median sweep of each run):")
     for m in ("volume-edge", "volume-node", "tsur"):
