@@ -431,7 +431,10 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
     stars of all vertices hold every such crossing: a sheet folded onto itself at a
     vertex, or two sheets through each other at a triple line. The cheap test comes
     first: the ends of the opposite edge strictly on two sides of the other face's
-    plane (``n . (x - v)`` with ``n = (c - v) x (d - v)``, the same in the twin).
+    plane (``n . (x - v)`` with ``n = (c - v) x (d - v)``, the same in the twin), and
+    the ends of the other's opposite edge on two sides of its plane: an edge of one
+    face through the other needs both (a point inside ``v c d`` on the plane of
+    ``v a b`` has ``c`` and ``d`` on its two sides).
     """
     count = 0
     for k in prange(len(vertices)):
@@ -458,10 +461,12 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
                 sb = gx * bx + gy * by + gz * bz
                 sc = fx * cx + fy * cy + fz * cz
                 sd = fx * dx + fy * dy + fz * dz
-                if (((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0))
-                        and _pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])) or (
-                        ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0))
-                        and _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
+                # either edge through the other face needs both pairs of ends apart
+                if not (((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0))
+                        and ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0))):
+                    continue
+                if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
+                        or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
                     flags[f] = 1
                     flags[g] = 1
                     count += 1

@@ -154,8 +154,8 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
             v = np.repeat(part, len(i))
             ab, cd = _opposite(faces, f, v), _opposite(faces, g, v)
             shared = (ab[:, :, None] == cd[:, None, :]).any(axis=(1, 2))
-            hit = ~shared & ((_apart(P, v, ab, cd) & _pierces(P, ab, faces[g]))
-                             | (_apart(P, v, cd, ab) & _pierces(P, cd, faces[f])))
+            hit = ~shared & _apart(P, v, ab, cd) & _apart(P, v, cd, ab)
+            hit &= _pierces(P, ab, faces[g]) | _pierces(P, cd, faces[f])
             flags[f[hit]] = 1
             flags[g[hit]] = 1
             count += int(hit.sum())
