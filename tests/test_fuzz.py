@@ -217,7 +217,9 @@ def test_region_fuzz(case):
     """Random label volumes (up to 50 labels), spacings from 1e-6 to 1e6 (anisotropic
     too), every region method (volume-edge with 0, 1 or 3 target passes), both
     backends: exact volumes, the same result on both
-    backends, no inverted faces, and region surfaces that stay closed."""
+    backends (refused, skipped and undone crossings counted alike), no inverted faces,
+    no faces through faces they share a vertex with, and region surfaces that stay
+    closed."""
     rng = np.random.default_rng(7000 + case)
     lab = _random_labels(rng)
     # sizes from 1e-6 to 1e6; every other case anisotropic (axes up to 1e4 apart: beyond
@@ -247,7 +249,8 @@ def test_region_fuzz(case):
             out = s.to_trimesh()
             P = np.asarray(out.vertices)
             assert np.isfinite(P).all()
-            outs[backend] = (P, [(h["rejected"], h.get("skipped", 0)) for h in s.history])
+            outs[backend] = (P, [(h["rejected"], h.get("skipped", 0), h.get("crossings"))
+                                 for h in s.history])
             vol = _sigma_volumes(P - P.mean(axis=0), mesh.faces, regions, labels)
             shifted = _sigma_volumes(P - P.mean(axis=0) + 3.0 * spacing, mesh.faces,
                                      regions, labels)
@@ -263,6 +266,12 @@ def test_region_fuzz(case):
                 good = np.einsum("ij,ij->i", n0, ref) > 0
                 assert (np.einsum("ij,ij->i", n1[good], ref[good]) > 0).all(), (method,
                                                                                backend)
+                # no two faces that share a vertex pass through each other (the
+                # library's whole-mesh check, apart from the guard's kernels)
+                f = np.asarray(mesh.faces)
+                crossed = tc.checks.crossing_faces(out)
+                shared = [len(set(f[a]) & set(f[b])) for a, b in crossed]
+                assert 1 not in shared, (method, backend, crossed)
         if len(outs) == 2:
             (pa, ha), (pb, hb) = outs["numba"], outs["numpy"]
             np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-9 * spacing.max())
