@@ -202,3 +202,28 @@ def test_the_backends_untangle_alike():
     assert [h["crossings"] for h in a.history] == [h["crossings"] for h in b.history]
     assert sum(h["crossings"] for h in a.history) > 0
     np.testing.assert_allclose(a.geometry.positions, b.geometry.positions, atol=1e-10)
+
+
+def test_a_star_of_many_faces_is_checked_too():
+    """A fan of 80 faces around one vertex, its rim crumpled: beyond the block the
+    compiled check holds for one star (64 faces), read in place, as the loop says."""
+    rng = np.random.default_rng(4)
+    n = 80
+    angle = np.linspace(0, 4 * np.pi, n, endpoint=False)  # wound twice: faces overlap
+    # the first turn flat at radius 1, the second inside it at radius 0.6, up and down:
+    # its rim edges pass through the first turn's faces
+    radius = np.where(np.arange(n) < n // 2, 1.0, 0.6)
+    height = np.where(np.arange(n) < n // 2, 0.0, rng.choice([-0.5, 0.5], n))
+    rim = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), height])
+    P = np.vstack([[0.0, 0.0, 0.0], rim])
+    faces = np.array([[0, 1 + k, 1 + (k + 1) % n] for k in range(n)], dtype=np.int32)
+    vf_off, vf_faces = csr_stars(faces, len(P))
+    pairs = loop_star_crossings(P, faces)
+    assert len(pairs) > 10
+    for name in ["numpy"] + (["numba"] if tc.kernels.have_numba() else []):
+        flags = np.zeros(len(faces), dtype=np.int8)
+        count = get_backend(name).star_crossings(P, faces, vf_off, vf_faces,
+                                                 np.arange(len(P), dtype=np.int64), flags)
+        assert count == len(pairs), name
+        np.testing.assert_array_equal(np.flatnonzero(flags),
+                                      np.unique(np.array(pairs).ravel()))

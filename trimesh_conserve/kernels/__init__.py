@@ -7,6 +7,7 @@ layer      compiled                numpy twin              used by
 tables     ``tables_numba``        ``tables_numpy``        :mod:`trimesh_conserve.tables`
 colour     ``colour_numba``        ``colour_numpy``        :mod:`trimesh_conserve.schedule`
 guard      ``guard_numba``         ``guard_numpy``         the surface sweeps
+apart      ``apart_numba``         ``apart_numpy``         the region guard's crossing check
 surface    ``surface_numba``       ``surface_numpy``       volume-conserving smoothers
 curve      ``curve_numba``         ``curve_numpy``         area-conserving smoothers
 potts      ``potts_numba``         ``potts_numpy``         :mod:`trimesh_conserve.potts`
@@ -44,10 +45,10 @@ __all__ = ["get_backend", "have_numba", "layer", "Backend", "SERIAL_BELOW"]
 #: sweep: 0.5 ms on one thread, 190 ms on two with the cores taken)
 SERIAL_BELOW = 16384
 
-_LAYERS = ("tables", "colour", "guard", "surface", "curve", "potts", "bilateral", "rows",
+_LAYERS = ("tables", "colour", "guard", "apart", "surface", "curve", "potts", "bilateral", "rows",
            "regions", "plane")
 #: the layers whose functions a Backend carries
-_SWEEP_LAYERS = ("guard", "surface", "curve", "bilateral", "regions", "plane")
+_SWEEP_LAYERS = ("guard", "apart", "surface", "curve", "bilateral", "regions", "plane")
 
 _numba_error = None
 _checked = False

@@ -25,9 +25,9 @@ every move exactly and makes the same decisions.
 import numpy as np
 from numba import njit, prange
 
-from .tolerances import CROSS_EPS, TINY
+from .tolerances import TINY
 
-__all__ = ["slot_references", "guard_budgets", "guard_state", "star_crossings"]
+__all__ = ["slot_references", "guard_budgets", "guard_state"]
 
 # step budget factor (see guard_budgets)
 _BUDGET = 0.49
@@ -396,78 +396,3 @@ def _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, 
     P[j, 0], P[j, 1], P[j, 2] = jx, jy, jz
     moved[t] = max(np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z),
                    np.sqrt(d2x * d2x + d2y * d2y + d2z * d2z))
-
-
-@njit(cache=True, inline="always")
-def _pierces(P, p, q, a, b, c):
-    """Does the segment ``P[p] P[q]`` pass through the inside of the triangle
-    ``P[a] P[b] P[c]``? Strict in every parameter (``checks._edges_through``)."""
-    dx, dy, dz = P[q, 0] - P[p, 0], P[q, 1] - P[p, 1], P[q, 2] - P[p, 2]
-    e1x, e1y, e1z = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
-    e2x, e2y, e2z = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
-    hx, hy, hz = _cross(dx, dy, dz, e2x, e2y, e2z)
-    det = e1x * hx + e1y * hy + e1z * hz
-    size = ((e1x * e1x + e1y * e1y + e1z * e1z) * (dx * dx + dy * dy + dz * dz)
-            * (e2x * e2x + e2y * e2y + e2z * e2z)) ** 0.5
-    if not abs(det) > 1e-14 * size:
-        return False
-    inv = 1.0 / det
-    wx, wy, wz = P[p, 0] - P[a, 0], P[p, 1] - P[a, 1], P[p, 2] - P[a, 2]
-    u = (wx * hx + wy * hy + wz * hz) * inv
-    qx, qy, qz = _cross(wx, wy, wz, e1x, e1y, e1z)
-    v = (dx * qx + dy * qy + dz * qz) * inv
-    r = (e2x * qx + e2y * qy + e2z * qz) * inv
-    return (u > CROSS_EPS) and (v > CROSS_EPS) and (u + v < 1.0 - CROSS_EPS) and (
-        r > CROSS_EPS) and (r < 1.0 - CROSS_EPS)
-
-
-@njit(cache=True, parallel=True)
-def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
-    """
-    Pairs of faces around the vertices ``vertices`` that share only that vertex and
-    pass through each other (the edge opposite it in one crosses the inside of the
-    other); sets ``flags[f] = 1`` for both faces of each and returns their number.
-    Every pair of faces that share one vertex is in the star of that vertex, so the
-    stars of all vertices hold every such crossing: a sheet folded onto itself at a
-    vertex, or two sheets through each other at a triple line. The cheap test comes
-    first: the ends of the opposite edge strictly on two sides of the other face's
-    plane (``n . (x - v)`` with ``n = (c - v) x (d - v)``, the same in the twin), and
-    the ends of the other's opposite edge on two sides of its plane: an edge of one
-    face through the other needs both (a point inside ``v c d`` on the plane of
-    ``v a b`` has ``c`` and ``d`` on its two sides).
-    """
-    count = 0
-    for k in prange(len(vertices)):
-        v = vertices[k]
-        vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
-        lo, hi = vf_off[v], vf_off[v + 1]
-        for s in range(lo, hi):
-            f = vf_faces[s]
-            j = 0 if faces[f, 0] == v else (1 if faces[f, 1] == v else 2)
-            a, b = faces[f, (j + 1) % 3], faces[f, (j + 2) % 3]
-            ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
-            bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
-            fx, fy, fz = _cross(ax, ay, az, bx, by, bz)
-            for t in range(s + 1, hi):
-                g = vf_faces[t]
-                i = 0 if faces[g, 0] == v else (1 if faces[g, 1] == v else 2)
-                c, d = faces[g, (i + 1) % 3], faces[g, (i + 2) % 3]
-                if a == c or a == d or b == c or b == d:  # an edge shared
-                    continue
-                cx, cy, cz = P[c, 0] - vx, P[c, 1] - vy, P[c, 2] - vz
-                dx, dy, dz = P[d, 0] - vx, P[d, 1] - vy, P[d, 2] - vz
-                gx, gy, gz = _cross(cx, cy, cz, dx, dy, dz)
-                sa = gx * ax + gy * ay + gz * az
-                sb = gx * bx + gy * by + gz * bz
-                sc = fx * cx + fy * cy + fz * cz
-                sd = fx * dx + fy * dy + fz * dz
-                # either edge through the other face needs both pairs of ends apart
-                if not (((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0))
-                        and ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0))):
-                    continue
-                if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
-                        or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
-                    flags[f] = 1
-                    flags[g] = 1
-                    count += 1
-    return count

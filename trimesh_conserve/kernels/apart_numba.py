@@ -1,0 +1,152 @@
+"""
+Compiled check of faces kept apart (the second half of the region guard): pairs of
+faces that share one vertex and pass through each other, star by star. The numpy
+twin is ``apart_numpy.py``; both make the same decisions with the same arithmetic.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .guard_numba import _cross
+from .tolerances import CROSS_EPS
+
+__all__ = ["star_crossings"]
+
+# faces of one star held in a block (a larger star is read in place)
+_STAR = 64
+# pieces the vertices are split into, one block each (load balance over threads)
+_PIECES = 64
+
+
+@njit(cache=True, inline="always")
+def _pierces(P, p, q, a, b, c):
+    """Does the segment ``P[p] P[q]`` pass through the inside of the triangle
+    ``P[a] P[b] P[c]``? Strict in every parameter (``checks._edges_through``)."""
+    dx, dy, dz = P[q, 0] - P[p, 0], P[q, 1] - P[p, 1], P[q, 2] - P[p, 2]
+    e1x, e1y, e1z = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+    e2x, e2y, e2z = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
+    hx, hy, hz = _cross(dx, dy, dz, e2x, e2y, e2z)
+    det = e1x * hx + e1y * hy + e1z * hz
+    size = ((e1x * e1x + e1y * e1y + e1z * e1z) * (dx * dx + dy * dy + dz * dz)
+            * (e2x * e2x + e2y * e2y + e2z * e2z)) ** 0.5
+    if not abs(det) > 1e-14 * size:
+        return False
+    inv = 1.0 / det
+    wx, wy, wz = P[p, 0] - P[a, 0], P[p, 1] - P[a, 1], P[p, 2] - P[a, 2]
+    u = (wx * hx + wy * hy + wz * hz) * inv
+    qx, qy, qz = _cross(wx, wy, wz, e1x, e1y, e1z)
+    v = (dx * qx + dy * qy + dz * qz) * inv
+    r = (e2x * qx + e2y * qy + e2z * qz) * inv
+    return (u > CROSS_EPS) and (v > CROSS_EPS) and (u + v < 1.0 - CROSS_EPS) and (
+        r > CROSS_EPS) and (r < 1.0 - CROSS_EPS)
+
+
+@njit(cache=True, parallel=True)
+def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
+    """
+    Pairs of faces around the vertices ``vertices`` that share only that vertex and
+    pass through each other (the edge opposite it in one crosses the inside of the
+    other); sets ``flags[f] = 1`` for both faces of each and returns their number.
+    Every pair of faces that share one vertex is in the star of that vertex, so the
+    stars of all vertices hold every such crossing: a sheet folded onto itself at a
+    vertex, or two sheets through each other at a triple line. The cheap test comes
+    first: the ends of the opposite edge strictly on two sides of the other face's
+    plane (``n . (x - v)`` with ``n = (c - v) x (d - v)``, the same in the twin), and
+    the ends of the other's opposite edge on two sides of its plane: an edge of one
+    face through the other needs both (a point inside ``v c d`` on the plane of
+    ``v a b`` has ``c`` and ``d`` on its two sides).
+    """
+    # per piece of the vertices, the star's faces: the two corners after v, relative
+    # to v, and the normal (a x b), so that each pair reads them from a small block
+    buf = np.zeros((_PIECES, _STAR, 9))
+    ids = np.zeros((_PIECES, _STAR, 3), dtype=np.int64)
+    n = len(vertices)
+    count = 0
+    for piece in prange(_PIECES):
+        count += _stars(P, faces, vf_off, vf_faces, vertices, piece * n // _PIECES,
+                        (piece + 1) * n // _PIECES, flags, buf[piece], ids[piece])
+    return count
+
+
+@njit(cache=True)
+def _stars(P, faces, vf_off, vf_faces, vertices, k0, k1, flags, B, ix):
+    """``star_crossings`` of the stars of ``vertices[k0:k1]``, with the blocks ``B``
+    (coordinates) and ``ix`` (corners, face) for one star's faces."""
+    count = 0
+    for k in range(k0, k1):
+        v = vertices[k]
+        lo, hi = vf_off[v], vf_off[v + 1]
+        if hi - lo > _STAR:  # a star too large for the block: read in place
+            count += _star_in_place(P, faces, vf_faces, v, lo, hi, flags)
+            continue
+        vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
+        for s in range(lo, hi):
+            f = vf_faces[s]
+            j = 0 if faces[f, 0] == v else (1 if faces[f, 1] == v else 2)
+            a, b = faces[f, (j + 1) % 3], faces[f, (j + 2) % 3]
+            r = s - lo
+            ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
+            bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
+            fx, fy, fz = _cross(ax, ay, az, bx, by, bz)
+            B[r, 0], B[r, 1], B[r, 2], B[r, 3], B[r, 4], B[r, 5] = ax, ay, az, bx, by, bz
+            B[r, 6], B[r, 7], B[r, 8] = fx, fy, fz
+            ix[r, 0], ix[r, 1], ix[r, 2] = a, b, f
+        m = hi - lo
+        for r in range(m):
+            a, b = ix[r, 0], ix[r, 1]
+            for t in range(r + 1, m):
+                c, d = ix[t, 0], ix[t, 1]
+                if a == c or a == d or b == c or b == d:  # an edge shared
+                    continue
+                sa = B[t, 6] * B[r, 0] + B[t, 7] * B[r, 1] + B[t, 8] * B[r, 2]
+                sb = B[t, 6] * B[r, 3] + B[t, 7] * B[r, 4] + B[t, 8] * B[r, 5]
+                if not ((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0)):
+                    continue
+                sc = B[r, 6] * B[t, 0] + B[r, 7] * B[t, 1] + B[r, 8] * B[t, 2]
+                sd = B[r, 6] * B[t, 3] + B[r, 7] * B[t, 4] + B[r, 8] * B[t, 5]
+                if not ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0)):
+                    continue
+                f, g = ix[r, 2], ix[t, 2]
+                if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
+                        or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
+                    flags[f] = 1
+                    flags[g] = 1
+                    count += 1
+    return count
+
+
+@njit(cache=True)
+def _star_in_place(P, faces, vf_faces, v, lo, hi, flags):
+    """``star_crossings`` of one star, its faces read in place (a star beyond the
+    block: rare)."""
+    count = 0
+    vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
+    for s in range(lo, hi):
+        f = vf_faces[s]
+        j = 0 if faces[f, 0] == v else (1 if faces[f, 1] == v else 2)
+        a, b = faces[f, (j + 1) % 3], faces[f, (j + 2) % 3]
+        ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
+        bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
+        fx, fy, fz = _cross(ax, ay, az, bx, by, bz)
+        for t in range(s + 1, hi):
+            g = vf_faces[t]
+            i = 0 if faces[g, 0] == v else (1 if faces[g, 1] == v else 2)
+            c, d = faces[g, (i + 1) % 3], faces[g, (i + 2) % 3]
+            if a == c or a == d or b == c or b == d:
+                continue
+            cx, cy, cz = P[c, 0] - vx, P[c, 1] - vy, P[c, 2] - vz
+            dx, dy, dz = P[d, 0] - vx, P[d, 1] - vy, P[d, 2] - vz
+            gx, gy, gz = _cross(cx, cy, cz, dx, dy, dz)
+            sa = gx * ax + gy * ay + gz * az
+            sb = gx * bx + gy * by + gz * bz
+            sc = fx * cx + fy * cy + fz * cz
+            sd = fx * dx + fy * dy + fz * dz
+            if not (((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0))
+                    and ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0))):
+                continue
+            if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
+                    or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
+                flags[f] = 1
+                flags[g] = 1
+                count += 1
+    return count
