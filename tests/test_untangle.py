@@ -205,8 +205,8 @@ def test_the_backends_untangle_alike():
 
 
 def test_a_star_of_many_faces_is_checked_too():
-    """A fan of 80 faces around one vertex, its rim crumpled: beyond the block the
-    compiled check holds for one star (64 faces), read in place, as the loop says."""
+    """A fan of 80 faces around one vertex, wound twice: beyond the block the
+    compiled check holds for one star (64 faces), checked as the loop says."""
     rng = np.random.default_rng(4)
     n = 80
     angle = np.linspace(0, 4 * np.pi, n, endpoint=False)  # wound twice: faces overlap

@@ -12,7 +12,7 @@ from .tolerances import CROSS_EPS
 
 __all__ = ["star_crossings"]
 
-# faces of one star held in a block (a larger star is read in place)
+# faces of one star held in a block (a larger star gets blocks of its own)
 _STAR = 64
 # pieces the vertices are split into, one block each (load balance over threads)
 _PIECES = 64
@@ -76,74 +76,45 @@ def _stars(P, faces, vf_off, vf_faces, vertices, k0, k1, flags, B, ix):
     for k in range(k0, k1):
         v = vertices[k]
         lo, hi = vf_off[v], vf_off[v + 1]
-        if hi - lo > _STAR:  # a star too large for the block: read in place
-            count += _star_in_place(P, faces, vf_faces, v, lo, hi, flags)
-            continue
-        vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
-        for s in range(lo, hi):
-            f = vf_faces[s]
-            j = 0 if faces[f, 0] == v else (1 if faces[f, 1] == v else 2)
-            a, b = faces[f, (j + 1) % 3], faces[f, (j + 2) % 3]
-            r = s - lo
-            ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
-            bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
-            fx, fy, fz = _cross(ax, ay, az, bx, by, bz)
-            B[r, 0], B[r, 1], B[r, 2], B[r, 3], B[r, 4], B[r, 5] = ax, ay, az, bx, by, bz
-            B[r, 6], B[r, 7], B[r, 8] = fx, fy, fz
-            ix[r, 0], ix[r, 1], ix[r, 2] = a, b, f
-        m = hi - lo
-        for r in range(m):
-            a, b = ix[r, 0], ix[r, 1]
-            for t in range(r + 1, m):
-                c, d = ix[t, 0], ix[t, 1]
-                if a == c or a == d or b == c or b == d:  # an edge shared
-                    continue
-                sa = B[t, 6] * B[r, 0] + B[t, 7] * B[r, 1] + B[t, 8] * B[r, 2]
-                sb = B[t, 6] * B[r, 3] + B[t, 7] * B[r, 4] + B[t, 8] * B[r, 5]
-                if not ((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0)):
-                    continue
-                sc = B[r, 6] * B[t, 0] + B[r, 7] * B[t, 1] + B[r, 8] * B[t, 2]
-                sd = B[r, 6] * B[t, 3] + B[r, 7] * B[t, 4] + B[r, 8] * B[t, 5]
-                if not ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0)):
-                    continue
-                f, g = ix[r, 2], ix[t, 2]
-                if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
-                        or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
-                    flags[f] = 1
-                    flags[g] = 1
-                    count += 1
+        if hi - lo > _STAR:  # a star beyond the blocks (rare): blocks of its own
+            B, ix = np.zeros((hi - lo, 9)), np.zeros((hi - lo, 3), dtype=np.int64)
+        count += _star(P, faces, vf_faces, v, lo, hi, flags, B, ix)
     return count
 
 
-@njit(cache=True)
-def _star_in_place(P, faces, vf_faces, v, lo, hi, flags):
-    """``star_crossings`` of one star, its faces read in place (a star beyond the
-    block: rare)."""
-    count = 0
+@njit(cache=True, inline="always")
+def _star(P, faces, vf_faces, v, lo, hi, flags, B, ix):
+    """The crossing pairs of the star of ``v`` (its faces ``vf_faces[lo:hi]``): each
+    face's corners after ``v`` and its normal read once into ``B``, ``ix``."""
     vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
     for s in range(lo, hi):
         f = vf_faces[s]
         j = 0 if faces[f, 0] == v else (1 if faces[f, 1] == v else 2)
         a, b = faces[f, (j + 1) % 3], faces[f, (j + 2) % 3]
+        r = s - lo
         ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
         bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
         fx, fy, fz = _cross(ax, ay, az, bx, by, bz)
-        for t in range(s + 1, hi):
-            g = vf_faces[t]
-            i = 0 if faces[g, 0] == v else (1 if faces[g, 1] == v else 2)
-            c, d = faces[g, (i + 1) % 3], faces[g, (i + 2) % 3]
-            if a == c or a == d or b == c or b == d:
+        B[r, 0], B[r, 1], B[r, 2], B[r, 3], B[r, 4], B[r, 5] = ax, ay, az, bx, by, bz
+        B[r, 6], B[r, 7], B[r, 8] = fx, fy, fz
+        ix[r, 0], ix[r, 1], ix[r, 2] = a, b, f
+    count = 0
+    m = hi - lo
+    for r in range(m):
+        a, b = ix[r, 0], ix[r, 1]
+        for t in range(r + 1, m):
+            c, d = ix[t, 0], ix[t, 1]
+            if a == c or a == d or b == c or b == d:  # an edge shared
                 continue
-            cx, cy, cz = P[c, 0] - vx, P[c, 1] - vy, P[c, 2] - vz
-            dx, dy, dz = P[d, 0] - vx, P[d, 1] - vy, P[d, 2] - vz
-            gx, gy, gz = _cross(cx, cy, cz, dx, dy, dz)
-            sa = gx * ax + gy * ay + gz * az
-            sb = gx * bx + gy * by + gz * bz
-            sc = fx * cx + fy * cy + fz * cz
-            sd = fx * dx + fy * dy + fz * dz
-            if not (((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0))
-                    and ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0))):
+            sa = B[t, 6] * B[r, 0] + B[t, 7] * B[r, 1] + B[t, 8] * B[r, 2]
+            sb = B[t, 6] * B[r, 3] + B[t, 7] * B[r, 4] + B[t, 8] * B[r, 5]
+            if not ((sa < 0.0 and sb > 0.0) or (sa > 0.0 and sb < 0.0)):
                 continue
+            sc = B[r, 6] * B[t, 0] + B[r, 7] * B[t, 1] + B[r, 8] * B[t, 2]
+            sd = B[r, 6] * B[t, 3] + B[r, 7] * B[t, 4] + B[r, 8] * B[t, 5]
+            if not ((sc < 0.0 and sd > 0.0) or (sc > 0.0 and sd < 0.0)):
+                continue
+            f, g = ix[r, 2], ix[t, 2]
             if (_pierces(P, a, b, faces[g, 0], faces[g, 1], faces[g, 2])
                     or _pierces(P, c, d, faces[f, 0], faces[f, 1], faces[f, 2])):
                 flags[f] = 1
