@@ -283,6 +283,26 @@ def test_edge_weights_with_regions(method):
 
 
 @needs_numba
+def test_coincident_vertices_twins_agree():
+    """Exactly coincident vertices, found by the compiled hash table and by the
+    numpy twin's sort alike: -0.0 is 0.0, a point one ulp away is not the same."""
+    from trimesh_conserve.kernels import layer
+
+    rng = np.random.default_rng(3)
+    P = np.round(rng.random((20000, 3)) * 40) / 4  # many exact repeats on a grid
+    P[:5] = [[0.0, 1.0, 2.0], [-0.0, 1.0, 2.0], [0.0, 1.0, np.nextafter(2.0, 3.0)],
+             [7.0, 7.0, 7.0], [7.0, 7.0, 7.0]]
+    expected = np.zeros(len(P), bool)
+    _, inverse, counts = np.unique(P + 0.0, axis=0, return_inverse=True, return_counts=True)
+    expected[counts[inverse.reshape(-1)] > 1] = True
+    for backend in ("numba", "numpy"):
+        out = np.zeros(len(P), bool)
+        layer("rows", backend).coincident(P, out)
+        np.testing.assert_array_equal(out, expected)
+    assert expected[[0, 1, 3, 4]].all() and 0 < expected.sum() < len(P)
+
+
+@needs_numba
 @pytest.mark.parametrize("case", ["potts-24", "ball"])
 def test_set_up_and_measure_twins_agree(case):
     """The compiled set-up tables and measures (kernels/rows_*) and their numpy twins."""
@@ -291,14 +311,27 @@ def test_set_up_and_measure_twins_agree(case):
     mesh, regions = tc.interfaces_from_labels(CASES[case]())
     g = RegionGeometry(mesh, regions)
     nb, npy = layer("rows", "numba"), layer("rows", "numpy")
-    A = face_normals(g.positions, g.faces)
     refs = []
-    for k in (nb, npy):
-        out = np.zeros((len(g.faces), 3), dtype=np.float32)
-        k.sheet_references(A, g.faces, g.ridx, g.vf_offsets, g.vf_faces, out)
-        refs.append(out)
+    crumpled = g.positions + np.random.default_rng(1).normal(size=g.positions.shape) * 0.3
+    for P in (g.positions, crumpled):
+        for k in (nb, npy):
+            out = np.zeros((len(g.faces), 3), dtype=np.float32)
+            k.sheet_references(P, g.faces, g.ridx, g.vf_offsets, g.vf_faces, out)
+            refs.append(out)
     np.testing.assert_allclose(refs[0], refs[1], atol=1e-6)
+    np.testing.assert_allclose(refs[2], refs[3], atol=1e-6)
     np.testing.assert_array_equal(refs[0], g.face_ref)
+    assert not np.allclose(refs[0], refs[2], atol=1e-3)  # the positions are read
+    # the closing checksums, on the regions and with one face's sides swapped
+    _, he, _, _ = triangle_edges(g.faces, g.n_points)
+    swapped = g.regions.copy()
+    swapped[7] = swapped[7, ::-1]
+    for r in (g.regions, swapped):
+        bad = [np.ones(len(g.edges), bool), np.ones(len(g.edges), bool)]
+        for k, out in zip((nb, npy), bad):
+            k.open_edges(g.faces, r, he, out)
+        np.testing.assert_array_equal(bad[0], bad[1])
+        assert bad[0].sum() == (0 if r is g.regions else 3)
     cones = []
     for k in (nb, npy):
         out = np.zeros(len(g.faces))

@@ -23,7 +23,7 @@ from .guard_numba import _area, _cross, _face_edges
 from .tolerances import KMAX, TINY
 
 __all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral"]
+           "sheet_dihedral", "open_edges", "coincident"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -159,13 +159,14 @@ def region_ranks(P, faces, ridx, L, vf_off, vf_faces, s_next, s_prev, codes, box
 
 
 @njit(cache=True, parallel=True)
-def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
+def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
     """
     The guard's reference of every face (``out``, unit, written): the sum over its
     three corners of their ring area vectors within its sheet, the faces there of
-    its label pair, each turned to its orientation (``A``: the area vectors). A
-    local orientation of the sheet that a single folded face does not spoil, as
-    the single surfaces take; zero where the sum vanishes.
+    its label pair, each turned to its orientation (every area vector taken from
+    ``P`` where it is read: no (F, 3) array of them). A local orientation of the
+    sheet that a single folded face does not spoil, as the single surfaces take;
+    zero where the sum vanishes.
     """
     for f in prange(len(faces)):
         a, b = ridx[f, 0], ridx[f, 1]
@@ -175,13 +176,15 @@ def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
             for s in range(vf_off[v], vf_off[v + 1]):
                 g = vf_faces[s]
                 if ridx[g, 0] == a and ridx[g, 1] == b:
-                    rx += A[g, 0]
-                    ry += A[g, 1]
-                    rz += A[g, 2]
+                    ax, ay, az = _area(P, faces, g)
+                    rx += ax
+                    ry += ay
+                    rz += az
                 elif ridx[g, 0] == b and ridx[g, 1] == a:
-                    rx -= A[g, 0]
-                    ry -= A[g, 1]
-                    rz -= A[g, 2]
+                    ax, ay, az = _area(P, faces, g)
+                    rx -= ax
+                    ry -= ay
+                    rz -= az
         r = np.sqrt(rx * rx + ry * ry + rz * rz)
         if r > 0.0:
             out[f, 0] = rx / r
@@ -189,6 +192,74 @@ def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
             out[f, 2] = rz / r
         else:
             out[f, 0] = out[f, 1] = out[f, 2] = 0.0
+
+
+@njit(cache=True)
+def open_edges(faces, regions, edge, bad):
+    """
+    Edges where some region's half-edges do not cancel (``bad``, (e,) bool, written;
+    ``edge``: the edge of every half-edge 3 f + k): two checksums per edge, the
+    signed sums of two 30-bit hashes of the labels, as the numpy twin (exact in
+    int64 here, in float64 there).
+    """
+    s1 = np.zeros(len(bad), dtype=np.int64)
+    s2 = np.zeros(len(bad), dtype=np.int64)
+    for f in range(len(faces)):
+        h1 = (regions[f, 1] * 2654435761) % (1 << 30) - (regions[f, 0] * 2654435761) % (1 << 30)
+        h2 = (regions[f, 1] * 40503) % (1 << 30) - (regions[f, 0] * 40503) % (1 << 30)
+        for k in range(3):
+            e = edge[3 * f + k]
+            if faces[f, k] < faces[f, (k + 1) % 3]:
+                s1[e] += h1
+                s2[e] += h2
+            else:
+                s1[e] -= h1
+                s2[e] -= h2
+    for e in range(len(bad)):
+        bad[e] = s1[e] != 0 or s2[e] != 0
+
+
+@njit(cache=True, inline="always")
+def _mix(h):
+    # the 64-bit finaliser of MurmurHash3: every bit of h reaches the low bits (the
+    # low mantissa bits of coordinates on a grid are all zero)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xFF51AFD7ED558CCD)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xC4CEB9FE1A85EC53)
+    h ^= h >> np.uint64(33)
+    return h
+
+
+@njit(cache=True)
+def _same_bits(bits, out):
+    # open addressing on a table of at least twice the points: every point is
+    # compared only with the points of its probe run
+    size = 1
+    while size < 2 * len(bits):
+        size *= 2
+    table = np.full(size, -1, dtype=np.int64)
+    mask = np.uint64(size - 1)
+    for i in range(len(bits)):
+        h = _mix(_mix(_mix(bits[i, 0]) ^ bits[i, 1]) ^ bits[i, 2])
+        slot = np.int64(h & mask)
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                break
+            if bits[j, 0] == bits[i, 0] and bits[j, 1] == bits[i, 1] and bits[j, 2] == bits[i, 2]:
+                out[i] = True
+                out[j] = True
+                break
+            slot = (slot + 1) & (size - 1)
+
+
+def coincident(P, out):
+    """Vertices at exactly the position of another vertex (``out``, (n,) bool, set
+    where so), by a hash table of their coordinates' bits (-0.0 taken as 0.0)."""
+    bits = np.ascontiguousarray(np.asarray(P, dtype=np.float64) + 0.0).view(np.uint64)
+    _same_bits(bits, out)
 
 
 @njit(cache=True, parallel=True)

@@ -12,7 +12,7 @@ from ..arrays import gather
 from .tolerances import KMAX, TINY
 
 __all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral"]
+           "sheet_dihedral", "open_edges", "coincident"]
 
 #: faces (sheet_references) and face pairs (sheet_dihedral) taken at once: bounds the
 #: memory of the (face, corner, slot) triples and of the normals
@@ -109,10 +109,11 @@ def region_ranks(P, faces, ridx, L, vf_off, vf_faces, s_next, s_prev, codes, box
         rank[part] = np.where(many[part], 3, np.minimum(r, 3))
 
 
-def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
+def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
     """The guard's reference of every face, as the numba twin (``out``, written), in
     chunks of faces: every (face, corner, slot) triple of a chunk at once."""
     counts = np.diff(vf_off)
+    A = _area_vectors(P, faces)
     for lo in range(0, len(faces), _FACE_CHUNK):
         F = np.arange(lo, min(lo + _FACE_CHUNK, len(faces)))
         V = faces[F].ravel()
@@ -127,6 +128,34 @@ def sheet_references(A, faces, ridx, vf_off, vf_faces, out):
                       for k in range(3)], axis=1)
         norm = np.sqrt(np.einsum("ij,ij->i", r, r))
         out[F] = np.where(norm[:, None] > 0, r / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
+
+
+def open_edges(faces, regions, edge, bad):
+    """Edges where some region's half-edges do not cancel (``bad``, written), as the
+    numba twin: two checksums per edge (exact in float64)."""
+    a = faces.reshape(-1)
+    b = faces[:, [1, 2, 0]].reshape(-1)
+    sign = np.where(a < b, 1.0, -1.0)
+    bad[:] = False
+    for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
+        # one value per face, repeated once per half-edge (fewer temporaries)
+        h = ((regions[:, 1] * mult) % (1 << 30) - (regions[:, 0] * mult) % (1 << 30))
+        w = np.repeat(h.astype(np.float64), 3)
+        del h
+        w *= sign
+        bad |= np.bincount(edge, weights=w, minlength=len(bad)) != 0
+
+
+def coincident(P, out):
+    """Vertices at exactly the position of another vertex (``out``, set where so), as
+    the numba twin: neighbours in lexicographic order."""
+    if len(P) < 2:
+        return
+    order = np.lexsort((P[:, 2], P[:, 1], P[:, 0]))
+    a, b = P[order[1:]], P[order[:-1]]
+    same = (a[:, 0] == b[:, 0]) & (a[:, 1] == b[:, 1]) & (a[:, 2] == b[:, 2])
+    out[order[1:][same]] = True
+    out[order[:-1][same]] = True
 
 
 def face_cones(P, faces, out):

@@ -43,10 +43,6 @@ __all__ = ["RegionGeometry", "MIXED_PAIRS"]
 MIXED_PAIRS = True
 
 
-#: faces per piece of the set-up's area vectors
-_PIECE = 1 << 18
-
-
 def _area_vectors(P, faces):
     a = P[faces[:, 0]]
     u = P[faces[:, 1]]
@@ -55,19 +51,6 @@ def _area_vectors(P, faces):
     v -= a
     del a
     return np.cross(u, v)
-
-
-def _coincident(P):
-    """Vertices at exactly the position of another vertex."""
-    if len(P) < 2:
-        return np.zeros(len(P), dtype=bool)
-    order = np.lexsort((P[:, 2], P[:, 1], P[:, 0]))
-    a, b = P[order[1:]], P[order[:-1]]
-    same = (a[:, 0] == b[:, 0]) & (a[:, 1] == b[:, 1]) & (a[:, 2] == b[:, 2])
-    out = np.zeros(len(P), dtype=bool)
-    out[order[1:][same]] = True
-    out[order[:-1][same]] = True
-    return out
 
 
 class RegionGeometry:
@@ -246,7 +229,7 @@ class RegionGeometry:
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
         del contact
-        self.contact_vertices |= _coincident(P0)
+        layer("rows").coincident(P0, self.contact_vertices)
         held = self.contact_vertices | rim
         if fixed is not None:
             held[check_indices(fixed, n)] = True
@@ -288,24 +271,14 @@ class RegionGeometry:
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
         self._sheet_tables(halfedge_edge, corner)
         del corner, halfedge_edge
-        # the guard's reference: the orientation of the sheet around every face (from
-        # the area vectors, taken here: not held through the set-up)
-        A0 = np.zeros((len(faces), 3))
-        for lo in range(0, len(faces), _PIECE):  # in pieces: no (F, 3) temporaries
-            A0[lo:lo + _PIECE] = _area_vectors(self.positions, faces[lo:lo + _PIECE])
+        # the guard's reference: the orientation of the sheet around every face
         self.face_ref = np.zeros((len(faces), 3), dtype=np.float32)
-        layer("rows").sheet_references(A0, faces, self.ridx, self.vf_offsets, self.vf_faces,
-                                       self.face_ref)
-        del A0
+        layer("rows").sheet_references(self.positions, faces, self.ridx, self.vf_offsets,
+                                       self.vf_faces, self.face_ref)
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + any_box >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
-        # the mean edge length, one coordinate at a time (no (e, 3) temporaries)
-        el2 = np.zeros(len(edges))
-        for c in range(3):
-            el2 += (self.positions[edges[:, 0], c] - self.positions[edges[:, 1], c]) ** 2
-        self.mean_edge_length = float(np.sqrt(el2).mean()) if len(el2) else 0.0
-        del el2
+        self.mean_edge_length = float(layer("surface").mean_edge_length(self.positions, edges))
 
     @functools.cached_property
     def tsur_edges(self):

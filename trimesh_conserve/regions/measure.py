@@ -9,6 +9,7 @@ import numpy as np
 import trimesh
 
 from ..arrays import unique_rows
+from ..kernels import layer
 from .chunkfiles import chunked_volumes, load_chunked, run_outside
 
 __all__ = ["check_regions", "region_volumes", "region_meshes"]
@@ -70,7 +71,7 @@ def _closes(faces, regions, edge=None):
     """
     True when every region's faces close up with consistent orientation: at every
     edge, the directed half-edges of each region cancel. Checked as two checksums
-    per edge (the signed sums of two 30-bit hashes of the labels, exact in float64),
+    per edge (the signed sums of two 30-bit hashes of the labels, exact),
     which any region that does not close breaks but with a chance of about 2^-60;
     the exact check (:func:`check_regions`) runs only to name the edge that fails.
     """
@@ -85,18 +86,10 @@ def _closes(faces, regions, edge=None):
 def _open_edges(faces, regions, edge):
     """Edges (by their index in ``edge``, the edge of every half-edge 3 f + k) where
     some region's half-edges do not cancel (the checksums of :func:`_closes`)."""
-    a = faces.reshape(-1)
-    b = faces[:, [1, 2, 0]].reshape(-1)
-    edge = edge.reshape(-1)
-    sign = np.where(a < b, 1.0, -1.0)
+    edge = np.ascontiguousarray(edge.reshape(-1))
     bad = np.zeros(int(edge.max()) + 1 if len(edge) else 0, dtype=bool)
-    for mult in (2654435761, 40503):  # two multiplicative hashes of the labels
-        # one value per face, repeated once per half-edge (fewer temporaries)
-        h = ((regions[:, 1] * mult) % (1 << 30) - (regions[:, 0] * mult) % (1 << 30))
-        w = np.repeat(h.astype(np.float64), 3)
-        del h
-        w *= sign
-        bad |= np.bincount(edge, weights=w, minlength=len(bad)) != 0
+    layer("rows").open_edges(np.ascontiguousarray(faces), np.ascontiguousarray(regions),
+                             edge, bad)
     return bad
 
 
