@@ -151,12 +151,15 @@ def test_grains_stay_closed_and_exact_after_smoothing(case, method):
     out = tc.smooth(mesh, method, regions=regions, sweeps=10)
     counts = extract.label_counts(lab)
     _check_grains(out, regions, counts, vertex_check=False)
-    # the copies of a split corner stay together: the sides cannot cross
+    # the copies of a split corner move, each with its own side (they were held
+    # before the guard kept their faces apart; on the checkerboard, where every
+    # corner is split, the first sweep crosses and its corners are held)
     P0, P1 = np.asarray(mesh.vertices), np.asarray(out.vertices)
     order = np.lexsort(P0.T[::-1])
     same = (P0[order[1:]] == P0[order[:-1]]).all(axis=1)
     a, b = order[1:][same], order[:-1][same]
-    np.testing.assert_array_equal(P1[a], P1[b])
+    if case in ("diagonal-edge", "two-cones") and method == "volume-edge":
+        assert len(a) and (P1[a] != P1[b]).any()
     # and no face passes through another anywhere (the checker finds none at the
     # start either): the guard undoes what each sweep crosses (volume-node's line
     # moves folded sheets across each other near junctions on the Voronoi volume

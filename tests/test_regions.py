@@ -202,7 +202,12 @@ def test_the_channels_facies_volume():
     assert good.mean() > 0.999
     assert (np.einsum("ij,ij->i", n1[good], ref[good]) > 0).all()
     assert (np.einsum("ij,ij->i", n0, n1) <= 0).mean() < 0.01
-    assert s.geometry.contact_vertices.any()
+    # where the channels touch themselves, the split corners' copies move, and no
+    # faces cross (the whole-mesh check, faces that share no vertex included)
+    copies = s.geometry.copies
+    assert copies.any()
+    assert np.abs(out.vertices[copies] - mesh.vertices[copies]).max() > 0.01
+    assert len(tc.checks.crossing_faces(out)) == 0
 
 
 @pytest.mark.parametrize("method", ["volume-edge", "volume-node", "tsur"])

@@ -89,6 +89,32 @@ def test_star_crossings_agree_with_a_loop_on_both_backends(seed, amount):
         assert part == sum(1 for f, g in pairs if set(faces[f]) & set(faces[g]) & at)
 
 
+@pytest.mark.parametrize("seed,amount", [(0, 0.3), (1, 0.6), (2, 0.05)])
+def test_zone_crossings_agree_with_a_loop_on_both_backends(seed, amount):
+    """Faces of a zone against every face that shares no vertex with them: both
+    twins find the pairs a plain loop over every pair finds, each pair once."""
+    P, faces = crumpled(seed, amount)
+    zone = np.arange(0, len(faces), 4, dtype=np.int64)
+    in_zone = np.zeros(len(faces), dtype=bool)
+    in_zone[zone] = True
+    X = P[faces]
+    # every pair, no candidates: a zone face with each face (zone pairs once)
+    f, g = np.repeat(zone, len(faces)), np.tile(np.arange(len(faces)), len(zone))
+    keep = (g != f) & ~(in_zone[g] & (g < f)) & ~(
+        faces[f][:, :, None] == faces[g][:, None, :]).any(axis=(1, 2))
+    f, g = f[keep], g[keep]
+    cross = _edges_through(X, f, g, 1e-9) | _edges_through(X, g, f, 1e-9)
+    pairs = list(zip(f[cross].tolist(), g[cross].tolist()))
+    if amount >= 0.3:
+        assert len(pairs) > 5  # the case has crossings to find
+    flagged = np.unique(np.array(pairs, dtype=np.int64).ravel())
+    for name in ["numpy"] + (["numba"] if tc.kernels.have_numba() else []):
+        flags = np.zeros(len(faces), dtype=np.int8)
+        count = get_backend(name).zone_crossings(P, faces, zone, in_zone, flags)
+        assert count == len(pairs), name
+        np.testing.assert_array_equal(np.flatnonzero(flags), flagged)
+
+
 def grain_drift(out, regions, lab):
     counts = dict(zip(*np.unique(lab, return_counts=True)))
     meshes = tc.region_meshes(out, regions)
@@ -141,10 +167,14 @@ def test_a_sweep_whose_crossings_stay_is_undone_bit_for_bit(monkeypatch):
     np.testing.assert_array_equal(s.geometry.positions, before)
     assert not s.converged
     assert len(tc.checks.crossing_faces(s.to_trimesh())) == 0
-    # the run goes on (the same sweep is undone again: nothing is held without a redo)
+    # the corners still crossing are held, so the run goes on with another sweep,
+    # which does not move them
+    assert entry["held"] > 0 and (s._held > 0).sum() == entry["held"]
+    hold = s._held > len(s.history)
     s.run(1)
-    assert s.history[-1]["undone"]
-    np.testing.assert_array_equal(s.geometry.positions, before)
+    assert len(s.history) >= 2 and s.history[-1] is not entry
+    np.testing.assert_array_equal(s.geometry.positions[hold], before[hold])
+    assert not (s.history[-1]["undone"] and not s.history[-1]["held"])
 
 
 @needs_numba

@@ -10,7 +10,7 @@ from numba import njit, prange
 from .guard_numba import _cross
 from .tolerances import CROSS_EPS
 
-__all__ = ["star_crossings"]
+__all__ = ["star_crossings", "zone_crossings"]
 
 # faces of one star held in a block (a larger star gets blocks of its own)
 _STAR = 64
@@ -121,3 +121,135 @@ def _star(P, faces, vf_faces, v, lo, hi, flags, B, ix):
                 flags[g] = 1
                 count += 1
     return count
+
+
+@njit(cache=True, inline="always")
+def _sphere(P, faces, f):
+    a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+    cx = (P[a, 0] + P[b, 0] + P[c, 0]) / 3.0
+    cy = (P[a, 1] + P[b, 1] + P[c, 1]) / 3.0
+    cz = (P[a, 2] + P[b, 2] + P[c, 2]) / 3.0
+    r2 = 0.0
+    for v in (a, b, c):
+        dx, dy, dz = P[v, 0] - cx, P[v, 1] - cy, P[v, 2] - cz
+        r2 = max(r2, dx * dx + dy * dy + dz * dz)
+    return cx, cy, cz, np.sqrt(r2)
+
+
+@njit(cache=True, inline="always")
+def _bucket(i, j, k, mask):
+    h = np.uint64(i * 73856093) ^ np.uint64(j * 19349663) ^ np.uint64(k * 83492791)
+    h ^= h >> np.uint64(33)
+    h *= np.uint64(0xFF51AFD7ED558CCD)
+    h ^= h >> np.uint64(33)
+    return np.int64(h & mask)
+
+
+@njit(cache=True, parallel=True)
+def _spheres(P, faces, S):
+    for f in prange(len(faces)):
+        cx, cy, cz, r = _sphere(P, faces, f)
+        S[f, 0], S[f, 1], S[f, 2] = cx, cy, cz
+        S[f, 3] = r * (1.0 + 1e-5) + 1e-5 * (abs(cx) + abs(cy) + abs(cz))  # float32: not less
+
+
+@njit(cache=True)
+def _grid(S, size):
+    """The faces in buckets of the cells of their centres (cells of four times the
+    mean sphere radius): the first face of a bucket and the next of every face; the
+    larger faces (radius over half a cell) in a list of their own; the cell size."""
+    mean = 0.0
+    for f in range(len(S)):
+        mean += S[f, 3]
+    h = 4.0 * mean / max(len(S), 1)
+    h = h if h > 0.0 else 1.0
+    head = np.full(size, -1, dtype=np.int32)  # faces: fewer than 2**31 (as the tables)
+    after = np.full(len(S), -1, dtype=np.int32)
+    mask = np.uint64(size - 1)
+    n_big = 0
+    for f in range(len(S)):
+        if S[f, 3] > 0.5 * h:
+            n_big += 1
+            continue
+        b = _bucket(np.int64(np.floor(S[f, 0] / h)), np.int64(np.floor(S[f, 1] / h)),
+                    np.int64(np.floor(S[f, 2] / h)), mask)
+        after[f] = head[b]
+        head[b] = f
+    big = np.zeros(n_big, dtype=np.int64)
+    n_big = 0
+    for f in range(len(S)):
+        if S[f, 3] > 0.5 * h:
+            big[n_big] = f
+            n_big += 1
+    return head, after, big, h
+
+
+@njit(cache=True, inline="always")
+def _test_pair(P, faces, S, in_zone, f, g, flags):
+    """1 where f and g (g not a smaller zone face) share no vertex, their spheres
+    meet and they pass through each other (then both flagged)."""
+    if g == f or (in_zone[g] and g < f):
+        return 0
+    dx, dy, dz = S[g, 0] - S[f, 0], S[g, 1] - S[f, 1], S[g, 2] - S[f, 2]
+    if dx * dx + dy * dy + dz * dz > (S[f, 3] + S[g, 3]) ** 2:
+        return 0
+    for a in range(3):
+        for b in range(3):
+            if faces[f, a] == faces[g, b]:
+                return 0
+    if not _through(P, faces, f, g):
+        return 0
+    flags[f] = 1
+    flags[g] = 1
+    return 1
+
+
+@njit(cache=True, inline="always")
+def _through(P, faces, f, g):
+    """An edge of one of the faces f, g (which share no vertex) through the other."""
+    for s, t in ((f, g), (g, f)):
+        for k in range(3):
+            if _pierces(P, faces[s, k], faces[s, (k + 1) % 3], faces[t, 0], faces[t, 1],
+                        faces[t, 2]):
+                return True
+    return False
+
+
+@njit(cache=True, parallel=True)
+def zone_crossings(P, faces, zone, in_zone, flags):
+    """
+    Pairs of a face of ``zone`` (``in_zone``: its mask) and any face, sharing no
+    vertex, that pass through each other (an edge of one through the inside of the
+    other, either way); sets ``flags`` to 1 for both and returns their number. Every
+    pair whose spheres meet is a candidate: the faces up to half a cell in radius
+    from hashed cells as far as the zone face's sphere reaches, the larger ones from
+    their own list. A pair of two zone faces counts once.
+    """
+    size = 1
+    while size < len(faces):
+        size *= 2
+    S = np.zeros((len(faces), 4), dtype=np.float32)  # every face's sphere, grown a little
+    _spheres(P, faces, S)
+    head, after, big, h = _grid(S, size)
+    mask = np.uint64(size - 1)
+    count = np.zeros(len(zone), dtype=np.int64)
+    for k in prange(len(zone)):
+        f = zone[k]
+        i0, j0, k0 = np.int64(np.floor(S[f, 0] / h)), np.int64(np.floor(S[f, 1] / h)), \
+            np.int64(np.floor(S[f, 2] / h))
+        m = np.int64(np.ceil((S[f, 3] + 0.5 * h) / h))  # 1 unless f is a large face
+        n = 0
+        for di in range(-m, m + 1):
+            for dj in range(-m, m + 1):
+                for dk in range(-m, m + 1):
+                    g = np.int64(head[_bucket(i0 + di, j0 + dj, k0 + dk, mask)])
+                    while g >= 0:
+                        if (np.int64(np.floor(S[g, 0] / h)) == i0 + di
+                                and np.int64(np.floor(S[g, 1] / h)) == j0 + dj
+                                and np.int64(np.floor(S[g, 2] / h)) == k0 + dk):
+                            n += _test_pair(P, faces, S, in_zone, f, g, flags)
+                        g = np.int64(after[g])
+        for g in big:
+            n += _test_pair(P, faces, S, in_zone, f, g, flags)
+        count[k] = n
+    return count.sum()

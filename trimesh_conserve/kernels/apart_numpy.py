@@ -9,7 +9,7 @@ import numpy as np
 from ._batch import CHUNK, dot as _dot
 from .tolerances import CROSS_EPS
 
-__all__ = ["star_crossings"]
+__all__ = ["star_crossings", "zone_crossings"]
 
 
 def _pierces(P, seg, tri):
@@ -74,3 +74,32 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
             flags[g[hit]] = 1
             count += int(hit.sum())
     return count
+
+
+def zone_crossings(P, faces, zone, in_zone, flags):
+    """Crossing pairs of a face of ``zone`` and any face sharing no vertex, as the
+    numba twin (the candidates by a k-d tree of the face centres instead of a grid:
+    the same pairs whose spheres meet)."""
+    from scipy.spatial import cKDTree  # the fallback only: the compiled twin needs none
+
+    if not len(zone) or not len(faces):
+        return 0
+    X = P[faces]
+    centre = X.sum(axis=1) / 3.0
+    radius = np.sqrt(((X - centre[:, None, :]) ** 2).sum(axis=2).max(axis=1))
+    hits = cKDTree(centre).query_ball_point(centre[zone], radius[zone] + radius.max())
+    f = np.repeat(zone, [len(x) for x in hits])
+    g = np.concatenate([np.asarray(x, dtype=np.int64) for x in hits])
+    d = centre[g] - centre[f]
+    keep = ((g != f) & ~(in_zone[g] & (g < f))
+            & (_dot(d, d) <= (radius[f] + radius[g]) ** 2)
+            & ~(faces[f][:, :, None] == faces[g][:, None, :]).any(axis=(1, 2)))
+    f, g = f[keep], g[keep]
+    hit = np.zeros(len(f), dtype=bool)
+    for s, t in ((f, g), (g, f)):
+        for k in range(3):
+            seg = np.column_stack((faces[s, k], faces[s, (k + 1) % 3]))
+            hit |= _pierces(P, seg, faces[t])
+    flags[f[hit]] = 1
+    flags[g[hit]] = 1
+    return int(hit.sum())

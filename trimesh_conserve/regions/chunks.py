@@ -134,7 +134,8 @@ def chunk_interfaces(block, start, lo, hi, shape, spacing, origin, outside=-1):
         raise ValueError("more than 8 vertices at one grid position: not a voxel mesh")
     gid_all = 8 * pos + rank
     # own vertices: no face of another chunk around them, and no copy at their
-    # position (coincident copies are held, as in one piece, wherever their faces are)
+    # position (coincident copies are held in chunks: the faces of their other side
+    # may lie in another chunk, where the faces kept apart are not checked)
     foreign = np.zeros(nv, dtype=bool)
     foreign[f[~mine].reshape(-1)] = True
     group_size = np.diff(np.r_[np.flatnonzero(first), nv])  # copies at each position

@@ -84,6 +84,10 @@ class RegionGeometry:
       The two line neighbours of a line vertex, else -1.
     box_axes : (n, 3) bool
       The outer box planes (by axis) that a vertex lies on.
+    copies : (n,) bool
+      Vertices at exactly the position of another (the copies of a corner split
+      where a region touches itself); ``copy_vertices``, ``copy_offsets`` list them
+      by corner. They move; the guard keeps the faces near them apart.
     """
 
     kind = "regions"
@@ -224,12 +228,20 @@ class RegionGeometry:
         movable = (self.rank == 1) | ((self.rank == 2) & two)
         # where a region touches itself across an edge, its two sides are not one
         # surface: those vertices stay (as single surfaces pin their non-manifold
-        # edges); so do the coincident copies of a corner split where a region
-        # touches itself (interfaces_from_labels), which could otherwise cross
+        # edges). The coincident copies of a corner split where a region touches
+        # itself (interfaces_from_labels) move: each is a manifold vertex of its own
+        # side, and the guard keeps the faces of copies apart (``copies``)
         self.contact_vertices = np.zeros(n, dtype=bool)
         self.contact_vertices[edges[contact].ravel()] = True
         del contact
-        layer("rows").coincident(P0, self.contact_vertices)
+        self.copies = np.zeros(n, dtype=bool)
+        layer("rows").coincident(P0, self.copies)
+        # the copies by their corner: copy_vertices[copy_offsets[k]:copy_offsets[k+1]]
+        cv = np.flatnonzero(self.copies)
+        _, group = np.unique(P0[cv] + 0.0, axis=0, return_inverse=True)  # -0.0 as 0.0
+        group = group.reshape(-1)
+        self.copy_vertices = cv[np.argsort(group, kind="stable")].astype(it)
+        self.copy_offsets = csr_offsets(np.sort(group), int(group.max(initial=-1)) + 1)
         held = self.contact_vertices | rim
         if fixed is not None:
             held[check_indices(fixed, n)] = True
@@ -254,9 +266,7 @@ class RegionGeometry:
                                           | (free3[b] & line_a & b_of_a)))
                             | (both & ~line_edge & (((r1 == 1) & (r2 == 2))
                                                     | ((r1 == 2) & (r2 == 1)))))
-        # not beside a pinned copy of a split corner: a line moving sideways there
-        # folds the pinched sides through each other (crossing faces on fragmented
-        # volumes)
+        # not beside a vertex held where a region touches itself across an edge
         pinned = self.contact_vertices
         beside = pinned.copy()
         beside[b[pinned[a]]] = True

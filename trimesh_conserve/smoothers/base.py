@@ -194,8 +194,8 @@ class Smoother:
                 if self.converged:
                     break
                 entry = self.sweep()
-                if entry.get("undone"):
-                    break
+                if entry.get("undone") and not entry.get("held"):
+                    break  # the next sweep would be the same (nothing was put on hold)
                 if target is not None:
                     entry["displacement"] = self.normal_displacement()
                 if tol is not None:

@@ -98,6 +98,7 @@ class _RegionSmoother(Smoother):
         self._last_skipped = 0
         self._last_crossings = 0
         self._last_undone = False
+        self._last_held = 0
         self._held = None  # the sweep up to which a vertex is held (untangling)
         self._G = np.zeros((g.n_points, 4))
         self._mark = None  # fingerprint of the positions the budgets hold for
@@ -164,6 +165,7 @@ class _RegionSmoother(Smoother):
         if self.guard:
             entry["crossings"] = self._last_crossings
             entry["undone"] = self._last_undone
+            entry["held"] = self._last_held
         return entry
 
     def region_volumes(self):
@@ -309,17 +311,17 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     so every region gives one linear constraint ``c . A_R = g_R``, and so does every
     box plane the ends lie on. c is the least-norm solution of these constraints;
     an edge whose system has rank 3, or does not solve to round-off, is skipped and
-    counted. Pairs of two classes (``RegionGeometry.mixed_edges``: a line vertex with
-    a sheet neighbour or with a junction, not beside a pinned copy of a split corner)
-    move too, each end toward its own target (a line vertex toward the midpoint of
-    its line neighbours, a sheet vertex or a junction toward the centroid of its
-    ring), with the least-norm shift; a junction (rank 3: a quadruple point, or a
-    triple line meeting the box) with its 4 regions (or 3 and a box plane) makes the
-    shift unique, the 3-D analogue of the junction pairs of 2-D label maps. These
-    pairs are taken when the shift is at most ``SHIFT_TRUST`` times the longer of
-    the moves. They let a triple line trade volume with the sheets beside it, which
-    its pairs along itself cannot. Line vertices at the ends of lines (and every
-    vertex without an edge operation) are relaxed by the node operation of
+    counted. Pairs of two classes (``RegionGeometry.mixed_edges``: a line vertex with a
+    sheet neighbour or with a junction, not beside a vertex held where a region touches
+    itself across an edge) move too, each end toward its own target (a line vertex
+    toward the midpoint of its line neighbours, a sheet vertex or a junction toward the
+    centroid of its ring), with the least-norm shift; a junction (rank 3: a quadruple
+    point, or a triple line meeting the box) with its 4 regions (or 3 and a box plane)
+    makes the shift unique, the 3-D analogue of the junction pairs of 2-D label maps.
+    These pairs are taken when the shift is at most ``SHIFT_TRUST`` times the longer of
+    the moves. They let a triple line trade volume with the sheets beside it, which its
+    pairs along itself cannot. Line vertices at the ends of lines (and every vertex
+    without an edge operation) are relaxed by the node operation of
     :class:`RegionNodeSmoother` in the same sweep.
 
     With ``target_passes > 0`` every pair moves toward shared targets instead: the

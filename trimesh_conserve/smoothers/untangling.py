@@ -1,9 +1,10 @@
 """
 The region guard's second half: faces kept apart. After a sweep, the faces that
 share one vertex and pass through each other (``star_crossings`` of the guard
-kernels) are moved back toward where they were with exact pair moves; what that
-leaves, the smoother's sweep runs again without (``_RegionSmoother._sweep`` in
-:mod:`trimesh_conserve.smoothers.regions`).
+kernels), and near the copies of split corners the faces that share none
+(``zone_crossings``), are moved back toward where they were with exact pair moves;
+what that leaves, the smoother's sweep runs again without (``_RegionSmoother._sweep``
+in :mod:`trimesh_conserve.smoothers.regions`).
 """
 
 import types
@@ -13,8 +14,8 @@ import numpy as np
 from ..arrays import gather
 from ..kernels.tolerances import RANK_RTOL
 
-__all__ = ["sweep_apart", "untangle", "moves_without", "without", "UNTANGLE_ROUNDS", "REDO",
-           "HOLD"]
+__all__ = ["sweep_apart", "untangle", "moves_without", "without", "copy_zone",
+           "UNTANGLE_ROUNDS", "REDO", "HOLD", "ZONE_RINGS"]
 
 #: rounds of moves back toward the start of a sweep for the faces it made cross
 #: (:func:`untangle`; each round costs about the check of a few hundred stars)
@@ -24,6 +25,9 @@ UNTANGLE_ROUNDS = 16
 REDO = 3
 #: sweeps for which the corners of faces that stayed crossed are held
 HOLD = 20
+#: rings of vertices around the copies of split corners whose faces are checked
+#: against each other (faces that share no vertex: :func:`copy_zone`)
+ZONE_RINGS = 1
 #: rounds after which the corners' neighbours move back too
 WIDEN = 4
 
@@ -35,8 +39,10 @@ def sweep_apart(smoother):
     sweep runs again from its start without the operations that move a corner of
     the faces still crossing, and those corners are held for the next ``HOLD``
     sweeps too (up to ``REDO`` times, adding corners each time); where crossings
-    still remain, the sweep is undone, bit for bit (``history``: ``undone``).
-    Returns (max move, rejected) as ``_moves``.
+    still remain, the sweep is undone, bit for bit (``history``: ``undone``), and
+    their corners are held too, so that the next sweep is another one (``history``:
+    ``held``, the vertices the sweep put on hold; a run stops at an undone sweep
+    that held none). Returns (max move, rejected) as ``_moves``.
     """
     g = smoother.geometry
     done = len(smoother.history)
@@ -48,23 +54,33 @@ def sweep_apart(smoother):
     else:
         out = smoother._moves()
     found, left = untangle(smoother, saved)
-    for _ in range(REDO):
+    newly = 0
+    for attempt in range(REDO + 1):
         if left is None:
             break
         if held is None:
             held = smoother._held = np.zeros(g.n_points, dtype=np.int32)
             frozen = np.zeros(g.n_points, dtype=bool)
-        frozen[left] = True
-        held[left] = done + HOLD
+        # the corners, with every copy of a split corner among them, and from the
+        # second time on their neighbours too; the last time every copy and its
+        # neighbours as well (as when the copies were held)
+        seeds = _with_copies(g, left)
+        if attempt == REDO - 1:
+            seeds = np.union1d(seeds, g.copy_vertices)
+        more = _rings(g, seeds, min(attempt, 1))
+        newly += int(np.count_nonzero(more & ~frozen))
+        frozen |= more
+        held[more] = done + HOLD
         g.positions[...] = saved
         smoother._mark = None  # set from outside: the budgets are taken again
+        if attempt == REDO:  # undone: the next sweep runs without these corners
+            break
         out = moves_without(smoother, frozen)
         more, left = untangle(smoother, saved)
         found += more
     smoother._last_crossings, smoother._last_undone = found, left is not None
+    smoother._last_held = newly
     if left is not None:
-        g.positions[...] = saved
-        smoother._mark = None
         return 0.0, out[1]
     return out
 
@@ -109,18 +125,20 @@ def untangle(smoother, saved):
     flags = np.zeros(len(g.faces), dtype=np.int8)
     found = k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
                              np.arange(g.n_points, dtype=np.int64), flags)
+    zone, in_zone = _zone_of(smoother)
+    found += k.zone_crossings(g.positions, g.faces, zone, in_zone, flags)
     if not found:
         return 0, None
     corners = np.unique(g.faces[flags.astype(bool)])
     T = g.positions.copy()  # the kernel reads the targets of the pairs' ends only
     smoother._budgets()  # the kernels keep them valid from round to round
     try:
-        return found, _rounds(smoother, saved, T, corners, flags)
+        return found, _rounds(smoother, saved, T, corners, flags, zone, in_zone)
     finally:
         smoother._swept()
 
 
-def _rounds(smoother, saved, T, corners, flags):
+def _rounds(smoother, saved, T, corners, flags, zone, in_zone):
     """The rounds of :func:`untangle`: the corners still crossing, or None."""
     g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
     inner = None
@@ -152,10 +170,51 @@ def _rounds(smoother, saved, T, corners, flags):
         check = np.flatnonzero(_rings(g, np.flatnonzero(at), 1))
         around = g.vf_faces[gather(g.vf_offsets, check)[0]]
         flags[around] = 0  # every face still flagged is around a corner: checked here
-        if not k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags):
+        # the faces around them against every face too: a pair that crosses anew has
+        # a face that moved (zone: the faces near copies, at the first check)
+        mine = np.unique(around).astype(np.int64)
+        in_mine = np.zeros(len(g.faces), dtype=bool)
+        in_mine[mine] = True
+        if not (k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags)
+                + k.zone_crossings(g.positions, g.faces, mine, in_mine, flags)):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
     return corners
+
+
+def _zone_of(smoother):
+    zone = getattr(smoother, "_zone", None)
+    if zone is None:
+        z = copy_zone(smoother.geometry)
+        in_zone = np.zeros(len(smoother.geometry.faces), dtype=bool)
+        in_zone[z] = True
+        zone = smoother._zone = (z, in_zone)
+    return zone
+
+
+def copy_zone(g):
+    """The faces with a corner within ``ZONE_RINGS`` edges of a copy of a split corner
+    (``RegionGeometry.copies``: two sides of a region that touches itself there).
+    Their faces meet at the corner as extracted, and share no vertex there; as the
+    copies move, the two sides may pass through each other, which the star check
+    cannot see."""
+    if not g.copies.any():
+        return np.zeros(0, dtype=np.int64)
+    near = _rings(g, np.flatnonzero(g.copies), ZONE_RINGS)
+    return np.flatnonzero(near[g.faces].any(axis=1))
+
+
+def _with_copies(g, vertices):
+    """``vertices`` and every other copy of the split corners among them."""
+    cv, off = g.copy_vertices, g.copy_offsets
+    if not len(cv):
+        return vertices
+    group = np.repeat(np.arange(len(off) - 1), np.diff(off))
+    order = np.argsort(cv)
+    at = np.searchsorted(cv[order], vertices).clip(0, len(cv) - 1)
+    hit = cv[order][at] == vertices
+    mates = np.isin(group, group[order][at[hit]])
+    return np.union1d(vertices, cv[mates])
 
 
 def _rings(g, seeds, k):
