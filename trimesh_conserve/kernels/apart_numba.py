@@ -225,6 +225,8 @@ def zone_crossings(P, faces, zone, in_zone, flags):
     from hashed cells as far as the zone face's sphere reaches, the larger ones from
     their own list. A pair of two zone faces counts once.
     """
+    if len(zone) == 0:  # no copies: no grid to build
+        return 0
     size = 1
     while size < len(faces):
         size *= 2

@@ -133,12 +133,12 @@ def untangle(smoother, saved):
     T = g.positions.copy()  # the kernel reads the targets of the pairs' ends only
     smoother._budgets()  # the kernels keep them valid from round to round
     try:
-        return found, _rounds(smoother, saved, T, corners, flags, zone, in_zone)
+        return found, _rounds(smoother, saved, T, corners, flags)
     finally:
         smoother._swept()
 
 
-def _rounds(smoother, saved, T, corners, flags, zone, in_zone):
+def _rounds(smoother, saved, T, corners, flags):
     """The rounds of :func:`untangle`: the corners still crossing, or None."""
     g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
     inner = None
@@ -171,7 +171,7 @@ def _rounds(smoother, saved, T, corners, flags, zone, in_zone):
         around = g.vf_faces[gather(g.vf_offsets, check)[0]]
         flags[around] = 0  # every face still flagged is around a corner: checked here
         # the faces around them against every face too: a pair that crosses anew has
-        # a face that moved (zone: the faces near copies, at the first check)
+        # a face that moved
         mine = np.unique(around).astype(np.int64)
         in_mine = np.zeros(len(g.faces), dtype=bool)
         in_mine[mine] = True
