@@ -4,10 +4,11 @@ SurfaceNets: every configuration in a fresh process (interleaved), one run.
 
 For a Voronoi volume (and a Potts volume) it reports:
 
-* ours (``volume-edge`` with regions): extraction, set-up, ms per sweep, the
-  sweeps (and seconds from labels) to a mean sheet dihedral within 1.5x of what
-  VTK's default smoothing reaches, peak memory, worst per-grain drift; the same
-  with ``target_passes=3`` (pair targets from 3 passes of the region Laplacian);
+* ours (``volume-edge`` with regions, its default: pair targets from 3 passes of
+  the region Laplacian): extraction, set-up, ms per sweep, the sweeps (and seconds
+  from labels) to a mean sheet dihedral within 1.5x of what VTK's default
+  smoothing reaches, peak memory, worst per-grain drift; the same with
+  ``target_passes=0`` (each vertex class's own targets, the thesis's);
 * the single-surface ``volume-edge``, ``volume-node`` and ``tsur`` on meshes of about
   the same face count: set-up and ms per sweep, per face, on a noisy icosphere and
   on a voxel staircase of the same kind as the grains' (a lattice of balls of
@@ -42,8 +43,8 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-#: the target passes of the second volume-edge configuration
-PASSES = 3
+#: the target passes of the second volume-edge configuration (the default is 3)
+PASSES = 0
 sys.path.insert(0, os.path.join(HERE, ".."))
 
 
@@ -335,8 +336,8 @@ def main():
     print(f"{kind} {args.size}^3, {args.grains} grains, {ours['faces']} interface faces, "
           f"{args.sweeps} sweeps; fresh process each\n")
     rows = []
-    for name, r in (("ours: volume-edge with regions", ours),
-                     (f"ours: the same, {PASSES} target passes", shared),
+    for name, r in (("ours: volume-edge with regions (3 target passes)", ours),
+                     ("ours: the same, own targets (target_passes=0)", shared),
                      ("laplacian with regions (DREAM.3D-like)", lap)):
         rows.append({"method": name, "extract s": f"{r['extract']:.2f}",
                      "set-up s": f"{r['setup']:.2f}", "ms / sweep": f"{r['ms_sweep']:.0f}",
@@ -392,7 +393,7 @@ def main():
         print(f"  set-up: {1e3 * pf(ours, ours['setup']):.2f} us per face with regions, "
               f"{names[kind]} {1e3 * pf(single, single['setup']):.2f} us "
               f"({ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.2f}x)")
-    for name, r in (("own targets", ours), (f"{PASSES} target passes", shared)):
+    for name, r in (("3 target passes (default)", ours), ("own targets", shared)):
         if v and r:
             print(f"{name}: labels -> result {r['total'] / v['seconds']:.0f}x VTK's time; "
                   f"memory {r['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "

@@ -39,8 +39,12 @@ def grain_drift(out, regions, lab):
 @needs_numba
 @pytest.mark.parametrize("weights", ["umbrella", "edge"])
 @pytest.mark.parametrize("passes", [1, 3])
-def test_the_backends_agree_toward_shared_targets(passes, weights):
-    lab = np.random.default_rng(1).integers(0, 3, (6, 6, 6))
+@pytest.mark.parametrize("grains", [(10, 12, 3), (12, 12, 0)])
+def test_the_backends_agree_toward_shared_targets(passes, weights, grains):
+    """On a volume whose sweeps make crossings to undo, and on one with split corners
+    (a fragmented random volume has both, but with 3 passes its first sweep is undone
+    and holds nearly every vertex)."""
+    lab = voronoi(*grains)
     mesh, regions = tc.interfaces_from_labels(lab)
     runs = [make_smoother(mesh, "volume-edge", regions=regions, weights=weights,
                           target_passes=passes, backend=b).run(5) for b in ("numba", "numpy")]
@@ -56,8 +60,8 @@ def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
     lab = voronoi(24, 30, 0)
     mesh, regions = tc.interfaces_from_labels(lab)
     sweeps = 10
-    own = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)
-    shared = make_smoother(mesh, "volume-edge", regions=regions, target_passes=3).run(sweeps)
+    own = make_smoother(mesh, "volume-edge", regions=regions, target_passes=0).run(sweeps)
+    shared = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)  # 3 passes
     assert grain_drift(shared.to_trimesh(), regions, lab) < 1e-12 * sweeps
     # the mean sheet dihedral after 10 sweeps: 3.41 against 3.60 degrees
     assert shared.geometry.roughness() < 0.97 * own.geometry.roughness()
@@ -69,15 +73,16 @@ def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
             np.testing.assert_array_equal(P1[on, axis], side)
 
 
-def test_no_passes_is_the_plain_method():
+def test_three_passes_are_the_default_and_none_the_plain_method():
     lab = voronoi(10, 6, 2)
     mesh, regions = tc.interfaces_from_labels(lab)
     a = tc.smooth(mesh, regions=regions, sweeps=3)
-    b = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=0)
-    c = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=2)
+    b = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=3)
+    c = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=0)
     np.testing.assert_array_equal(a.vertices, b.vertices)
     assert not np.allclose(a.vertices, c.vertices)
-    assert grain_drift(c, regions, lab) < 1e-12 * 3
+    for out in (a, c):
+        assert grain_drift(out, regions, lab) < 1e-12 * 3
 
 
 @pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])

@@ -108,11 +108,22 @@ def test_zone_crossings_agree_with_a_loop_on_both_backends(seed, amount):
     if amount >= 0.3:
         assert len(pairs) > 5  # the case has crossings to find
     flagged = np.unique(np.array(pairs, dtype=np.int64).ravel())
+    # a grid of the faces where they were before some vertices moved, with the
+    # faces that moved since marked stale (as the rounds of the untangling do)
+    rng = np.random.default_rng(seed)
+    before = P.copy()
+    moved = rng.random(len(P)) < 0.2
+    before[moved] += rng.normal(0.0, 2.0 * amount + 0.1, (moved.sum(), 3))
+    stale = moved[faces].any(axis=1)
+    assert stale.any() and not stale.all()
     for name in ["numpy"] + (["numba"] if tc.kernels.have_numba() else []):
-        flags = np.zeros(len(faces), dtype=np.int8)
-        count = get_backend(name).zone_crossings(P, faces, zone, in_zone, flags)
-        assert count == len(pairs), name
-        np.testing.assert_array_equal(np.flatnonzero(flags), flagged)
+        k = get_backend(name)
+        for grid, marked in ((k.face_grid(P, faces), np.zeros(len(faces), dtype=bool)),
+                             (k.face_grid(before, faces), stale)):
+            flags = np.zeros(len(faces), dtype=np.int8)
+            count = k.zone_crossings(P, faces, zone, in_zone, flags, grid, marked)
+            assert count == len(pairs), name
+            np.testing.assert_array_equal(np.flatnonzero(flags), flagged)
 
 
 def grain_drift(out, regions, lab):
@@ -199,24 +210,29 @@ def test_corners_that_stay_crossed_are_held_for_a_few_sweeps(monkeypatch):
 
 
 @needs_numba
-@pytest.mark.parametrize("method", ["volume-node", "volume-edge"])
-def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch, method):
+@pytest.mark.parametrize("method,options", [("volume-node", {}), ("volume-edge", {}),
+                                            ("volume-edge", {"target_passes": 0})])
+def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch, method,
+                                                                    options):
     """No moves back (0 rounds): every crossing sweep runs again from its start
     without the operations at the crossing faces' corners, and goes on."""
     monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
     lab = voronoi(14, 10, 2)
     mesh, regions = tc.interfaces_from_labels(lab)
-    s = make_smoother(mesh, method, regions=regions)
+    s = make_smoother(mesh, method, regions=regions, **options)
     s.run(8)
     assert sum(h["crossings"] for h in s.history) > 0 and not s.converged
     out = s.to_trimesh()
     assert len(tc.checks.crossing_faces(out)) == 0
     assert grain_drift(out, regions, lab) < 1e-12 * 8
-    # and smooths about as far as with the moves back
-    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 4)
-    plain = make_smoother(mesh, method, regions=regions).run(8)
-    assert s.geometry.roughness() < 1.05 * plain.geometry.roughness()
     assert np.abs(s.geometry.positions - s.geometry._initial).max() > 0.1
+    # and smooths about as far as with the moves back; with the shared targets
+    # (volume-edge's default) more sweeps cross and hold corners: 4.39 deg against
+    # 4.01 after 8 sweeps
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 4)
+    plain = make_smoother(mesh, method, regions=regions, **options).run(8)
+    near = 1.05 if method == "volume-node" or options else 1.15
+    assert s.geometry.roughness() < near * plain.geometry.roughness()
 
 
 @needs_numba

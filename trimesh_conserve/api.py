@@ -120,8 +120,8 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
       are the baselines (their junctions stay).
     target_passes
       ``volume-edge`` with ``regions`` (a region mesh): the pairs of a sweep move toward
-      the positions after this many passes of the region Laplacian (default 0: each
-      class's own targets; see :class:`RegionEdgeSmoother`).
+      the positions after this many passes of the region Laplacian (default 3; 0:
+      each class's own targets; see :class:`RegionEdgeSmoother`).
     fix_junctions
       Region maps (a Path2D with ``regions``): hold the triple junctions fixed. By
       default they move, each paired with a chain neighbour so that all three

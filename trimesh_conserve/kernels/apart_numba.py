@@ -10,7 +10,7 @@ from numba import njit, prange
 from .guard_numba import _cross
 from .tolerances import CROSS_EPS
 
-__all__ = ["star_crossings", "zone_crossings"]
+__all__ = ["star_crossings", "face_grid", "zone_crossings"]
 
 # faces of one star held in a block (a larger star gets blocks of its own)
 _STAR = 64
@@ -137,61 +137,122 @@ def _sphere(P, faces, f):
 
 
 @njit(cache=True, inline="always")
-def _bucket(i, j, k, mask):
-    h = np.uint64(i * 73856093) ^ np.uint64(j * 19349663) ^ np.uint64(k * 83492791)
-    h ^= h >> np.uint64(33)
-    h *= np.uint64(0xFF51AFD7ED558CCD)
-    h ^= h >> np.uint64(33)
-    return np.int64(h & mask)
-
-
-@njit(cache=True, parallel=True)
-def _spheres(P, faces, S):
-    for f in prange(len(faces)):
-        cx, cy, cz, r = _sphere(P, faces, f)
-        S[f, 0], S[f, 1], S[f, 2] = cx, cy, cz
-        S[f, 3] = r * (1.0 + 1e-5) + 1e-5 * (abs(cx) + abs(cy) + abs(cz))  # float32: not less
-
-
-@njit(cache=True)
-def _grid(S, size):
-    """The faces in buckets of the cells of their centres (cells of four times the
-    mean sphere radius): the first face of a bucket and the next of every face; the
-    larger faces (radius over half a cell) in a list of their own; the cell size."""
-    mean = 0.0
-    for f in range(len(S)):
-        mean += S[f, 3]
-    h = 4.0 * mean / max(len(S), 1)
-    h = h if h > 0.0 else 1.0
-    head = np.full(size, -1, dtype=np.int32)  # faces: fewer than 2**31 (as the tables)
-    after = np.full(len(S), -1, dtype=np.int32)
-    mask = np.uint64(size - 1)
-    n_big = 0
-    for f in range(len(S)):
-        if S[f, 3] > 0.5 * h:
-            n_big += 1
-            continue
-        b = _bucket(np.int64(np.floor(S[f, 0] / h)), np.int64(np.floor(S[f, 1] / h)),
-                    np.int64(np.floor(S[f, 2] / h)), mask)
-        after[f] = head[b]
-        head[b] = f
-    big = np.zeros(n_big, dtype=np.int64)
-    n_big = 0
-    for f in range(len(S)):
-        if S[f, 3] > 0.5 * h:
-            big[n_big] = f
-            n_big += 1
-    return head, after, big, h
+def _grown(P, faces, f):
+    """Face f's bounding sphere (centre, radius), grown a little to hold as float32."""
+    cx, cy, cz, r = _sphere(P, faces, f)
+    return cx, cy, cz, r * (1.0 + 1e-5) + 1e-5 * (abs(cx) + abs(cy) + abs(cz))
 
 
 @njit(cache=True, inline="always")
-def _test_pair(P, faces, S, in_zone, f, g, flags):
-    """1 where f and g (g not a smaller zone face) share no vertex, their spheres
-    meet and they pass through each other (then both flagged)."""
+def _cell(x, lo, inv, n):
+    """The cell of ``x`` along one axis of a grid of n cells of size ``1 / inv`` from
+    lo, clipped to the grid (a face beyond it goes to its last cell, and so does a
+    query: the grid's box needs to hold nothing)."""
+    return min(max(np.int64(np.floor((x - lo) * inv)), 0), n - 1)
+
+
+@njit(cache=True, parallel=True)
+def _cells(P, faces, lo, inv, dims, cell, rmax):
+    """Every face's cell (of its centre; ``dims`` cells along each axis from ``lo``)
+    or, for a face over half a cell in radius (listed apart), the number of cells;
+    the largest radius of the others, per piece, into ``rmax``."""
+    n = len(faces)
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    half = 0.5 / inv
+    for piece in prange(_PIECES):
+        top = 0.0
+        for f in range(piece * n // _PIECES, (piece + 1) * n // _PIECES):
+            cx, cy, cz, r = _grown(P, faces, f)
+            if not r <= half:  # a large face (or one not finite)
+                cell[f] = nx * ny * nz
+            else:
+                cell[f] = (_cell(cx, lo[0], inv, nx) * ny + _cell(cy, lo[1], inv, ny)) * nz \
+                    + _cell(cz, lo[2], inv, nz)
+                top = max(top, r)
+        rmax[piece] = top
+
+
+@njit(cache=True, parallel=True)
+def _sorted_spheres(P, faces, ids, C):
+    for k in prange(len(ids)):
+        cx, cy, cz, r = _grown(P, faces, ids[k])
+        C[k, 0], C[k, 1], C[k, 2], C[k, 3] = cx, cy, cz, r
+
+
+@njit(cache=True)
+def face_grid(P, faces):
+    """
+    The faces sorted by the cell of their centre on a grid (cells of four times the
+    mean sphere radius of a sample of at most 16k faces, over the box of the
+    sample's corners, made coarser where that would give more than four cells per
+    face), the faces over half a cell in radius last: (their ids, the start of every
+    cell's block (the large faces from ``start[cells]``), their spheres in that
+    order (float32, grown a little), the grid's corner, inverse cell size and cells
+    along each axis, the largest radius of the others). The cells along the last
+    axis are one block. For ``zone_crossings``, valid while the faces stay where
+    they are (the ones that move: its ``stale``).
+    """
+    n = len(faces)
+    step = max(1, n // 16384)
+    mean, m = 0.0, 0
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    for f in range(0, n, step):
+        r = _sphere(P, faces, f)[3]
+        if not np.isfinite(r):
+            continue
+        for k in range(3):
+            for c in range(3):
+                x = P[faces[f, k], c]
+                lo[c] = x if m == 0 and k == 0 else min(lo[c], x)
+                hi[c] = x if m == 0 and k == 0 else max(hi[c], x)
+        mean += r
+        m += 1
+    span = max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
+    h = 4.0 * mean / max(m, 1)
+    if not h > 1e-12 * span:
+        h = max(span, 1.0)
+    dims = np.zeros(3, dtype=np.int64)
+    limit = min(4 * n + 64, 2 ** 30)  # cells: ids of 32 bits
+    while True:
+        for c in range(3):
+            dims[c] = np.int64((hi[c] - lo[c]) / h) + 1
+        if dims[0] * dims[1] * dims[2] <= limit:
+            break
+        h *= 1.25
+    cells = dims[0] * dims[1] * dims[2]
+    cell = np.zeros(n, dtype=np.int32)  # faces: fewer than 2**31 (as the tables)
+    rmax = np.zeros(_PIECES)
+    _cells(P, faces, lo, 1.0 / h, dims, cell, rmax)
+    start = np.zeros(cells + 2, dtype=np.int32)
+    for f in range(n):
+        start[cell[f] + 1] += 1
+    for b in range(cells + 1):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    ids = np.zeros(n, dtype=np.int32)
+    for f in range(n):
+        b = cell[f]
+        ids[fill[b]] = f
+        fill[b] += 1
+    C = np.zeros((n, 4), dtype=np.float32)
+    _sorted_spheres(P, faces, ids, C)
+    return ids, start, C, lo, 1.0 / h, dims, rmax.max()
+
+
+@njit(cache=True, inline="always")
+def _meet(C, k, fx, fy, fz, fr):
+    """Does the sphere ``C[k]`` meet the sphere ``fx, fy, fz, fr``?"""
+    dx, dy, dz = C[k, 0] - fx, C[k, 1] - fy, C[k, 2] - fz
+    return dx * dx + dy * dy + dz * dz <= (fr + C[k, 3]) ** 2
+
+
+@njit(cache=True)
+def _test_pair(P, faces, in_zone, f, g, flags):
+    """1 where f and g (whose spheres meet; g not a smaller zone face) share no
+    vertex and pass through each other (then both flagged). Not inlined: the loops
+    over the candidates stay small."""
     if g == f or (in_zone[g] and g < f):
-        return 0
-    dx, dy, dz = S[g, 0] - S[f, 0], S[g, 1] - S[f, 1], S[g, 2] - S[f, 2]
-    if dx * dx + dy * dy + dz * dz > (S[f, 3] + S[g, 3]) ** 2:
         return 0
     for a in range(3):
         for b in range(3):
@@ -205,8 +266,30 @@ def _test_pair(P, faces, S, in_zone, f, g, flags):
 
 
 @njit(cache=True, inline="always")
+def _one_side(P, faces, s, t):
+    """The corners of face t strictly on one side of the plane of face s
+    (``n = (b - a) x (c - a)``, ``n . (x - a)``, the same in the twin): then no edge
+    of either passes through the other."""
+    a, b, c = faces[s, 0], faces[s, 1], faces[s, 2]
+    ax, ay, az = P[a, 0], P[a, 1], P[a, 2]
+    nx, ny, nz = _cross(P[b, 0] - ax, P[b, 1] - ay, P[b, 2] - az,
+                        P[c, 0] - ax, P[c, 1] - ay, P[c, 2] - az)
+    above = below = 0
+    for k in range(3):
+        x = faces[t, k]
+        d = (P[x, 0] - ax) * nx + (P[x, 1] - ay) * ny + (P[x, 2] - az) * nz
+        above += d > 0.0
+        below += d < 0.0
+    return above == 3 or below == 3
+
+
+@njit(cache=True, inline="always")
 def _through(P, faces, f, g):
-    """An edge of one of the faces f, g (which share no vertex) through the other."""
+    """An edge of one of the faces f, g (which share no vertex) through the other;
+    the planes first (``_one_side``: an edge of g through f needs corners of g on
+    both sides of f's plane, and an edge of f through g a point of g on it)."""
+    if _one_side(P, faces, f, g) or _one_side(P, faces, g, f):
+        return False
     for s, t in ((f, g), (g, f)):
         for k in range(3):
             if _pierces(P, faces[s, k], faces[s, (k + 1) % 3], faces[t, 0], faces[t, 1],
@@ -216,42 +299,62 @@ def _through(P, faces, f, g):
 
 
 @njit(cache=True, parallel=True)
-def zone_crossings(P, faces, zone, in_zone, flags):
+def zone_crossings(P, faces, zone, in_zone, flags, grid, stale):
     """
     Pairs of a face of ``zone`` (``in_zone``: its mask) and any face, sharing no
     vertex, that pass through each other (an edge of one through the inside of the
-    other, either way); sets ``flags`` to 1 for both and returns their number. Every
-    pair whose spheres meet is a candidate: the faces up to half a cell in radius
-    from hashed cells as far as the zone face's sphere reaches, the larger ones from
-    their own list. A pair of two zone faces counts once.
+    other, either way); sets ``flags`` to 1 for both and returns their number.
+    ``grid`` is ``face_grid`` of the faces where they were; ``stale`` marks the
+    faces moved since, which get a grid of their own here. Every pair whose spheres
+    meet is a candidate: the faces up to half a cell in radius from the cells that
+    the zone face's sphere, grown by the largest of their radii, reaches, the
+    larger ones from their own list. A pair of two zone faces counts once.
     """
-    if len(zone) == 0:  # no copies: no grid to build
+    if len(zone) == 0:
         return 0
-    size = 1
-    while size < len(faces):
-        size *= 2
-    S = np.zeros((len(faces), 4), dtype=np.float32)  # every face's sphere, grown a little
-    _spheres(P, faces, S)
-    head, after, big, h = _grid(S, size)
-    mask = np.uint64(size - 1)
-    count = np.zeros(len(zone), dtype=np.int64)
-    for k in prange(len(zone)):
-        f = zone[k]
-        i0, j0, k0 = np.int64(np.floor(S[f, 0] / h)), np.int64(np.floor(S[f, 1] / h)), \
-            np.int64(np.floor(S[f, 2] / h))
-        m = np.int64(np.ceil((S[f, 3] + 0.5 * h) / h))  # 1 unless f is a large face
-        n = 0
-        for di in range(-m, m + 1):
-            for dj in range(-m, m + 1):
-                for dk in range(-m, m + 1):
-                    g = np.int64(head[_bucket(i0 + di, j0 + dj, k0 + dk, mask)])
-                    while g >= 0:
-                        if (np.int64(np.floor(S[g, 0] / h)) == i0 + di
-                                and np.int64(np.floor(S[g, 1] / h)) == j0 + dj
-                                and np.int64(np.floor(S[g, 2] / h)) == k0 + dk):
-                            n += _test_pair(P, faces, S, in_zone, f, g, flags)
-                        g = np.int64(after[g])
-        for g in big:
-            n += _test_pair(P, faces, S, in_zone, f, g, flags)
-        count[k] = n
+    moved = np.flatnonzero(stale)
+    own = face_grid(P, faces[moved])
+    mids = moved[own[0]]  # the moved faces' ids, in their grid's order
+    count = np.zeros(_PIECES, dtype=np.int64)
+    nz = len(zone)
+    for piece in prange(_PIECES):
+        q0, q1 = piece * nz // _PIECES, (piece + 1) * nz // _PIECES
+        count[piece] = _zone_piece(P, faces, zone, in_zone, flags, grid[0], grid[1], grid[2],
+                                   grid[3], grid[4], grid[5], grid[6], stale, True, q0, q1)
+        count[piece] += _zone_piece(P, faces, zone, in_zone, flags, mids, own[1], own[2],
+                                    own[3], own[4], own[5], own[6], stale, False, q0, q1)
     return count.sum()
+
+
+@njit(cache=True)
+def _zone_piece(P, faces, zone, in_zone, flags, ids, start, C, lo, inv, dims, rsmall, stale,
+                fresh, q0, q1):
+    """``zone_crossings`` of the zone faces ``zone[q0:q1]`` on one grid of
+    ``face_grid`` (with ``fresh``, only its faces not ``stale``)."""
+    if len(ids) == 0:
+        return 0
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    big = nx * ny * nz
+    n = 0
+    for q in range(q0, q1):
+        f = zone[q]
+        fx, fy, fz, fr = _grown(P, faces, f)
+        fx, fy, fz, fr = np.float32(fx), np.float32(fy), np.float32(fz), np.float32(fr)
+        reach = fr + rsmall
+        i0, i1 = _cell(fx - reach, lo[0], inv, nx), _cell(fx + reach, lo[0], inv, nx)
+        j0, j1 = _cell(fy - reach, lo[1], inv, ny), _cell(fy + reach, lo[1], inv, ny)
+        k0, k1 = _cell(fz - reach, lo[2], inv, nz), _cell(fz + reach, lo[2], inv, nz)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                row = (i * ny + j) * nz
+                for k in range(start[row + k0], start[row + k1 + 1]):
+                    if _meet(C, k, fx, fy, fz, fr):
+                        g = np.int64(ids[k])
+                        if not (fresh and stale[g]):
+                            n += _test_pair(P, faces, in_zone, f, g, flags)
+        for k in range(start[big], start[big + 1]):
+            if _meet(C, k, fx, fy, fz, fr):
+                g = np.int64(ids[k])
+                if not (fresh and stale[g]):
+                    n += _test_pair(P, faces, in_zone, f, g, flags)
+    return n

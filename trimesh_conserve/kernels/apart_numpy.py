@@ -9,7 +9,7 @@ import numpy as np
 from ._batch import CHUNK, dot as _dot
 from .tolerances import CROSS_EPS
 
-__all__ = ["star_crossings", "zone_crossings"]
+__all__ = ["star_crossings", "face_grid", "zone_crossings"]
 
 
 def _pierces(P, seg, tri):
@@ -51,6 +51,21 @@ def _opposite(faces, f, v):
     return np.column_stack([F[rows, (j + 1) % 3], F[rows, (j + 2) % 3]])
 
 
+def _one_side(P, faces, s, t):
+    """Per row: the corners of faces t strictly on one side of the plane of faces s,
+    as the numba twin (``n = (b - a) x (c - a)``, ``n . (x - a)``)."""
+    A, B, C = P[faces[s, 0]], P[faces[s, 1]], P[faces[s, 2]]
+    n = np.cross(B - A, C - A)
+    above = np.zeros(len(s), dtype=np.int64)
+    below = np.zeros(len(s), dtype=np.int64)
+    for k in range(3):
+        X = P[faces[t, k]] - A
+        d = X[:, 0] * n[:, 0] + X[:, 1] * n[:, 1] + X[:, 2] * n[:, 2]
+        above += d > 0.0
+        below += d < 0.0
+    return (above == 3) | (below == 3)
+
+
 def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
     """Crossing pairs of faces that share one vertex, in the stars of ``vertices``:
     as the numba twin (the stars grouped by size, in pieces of about ``CHUNK`` pairs)."""
@@ -76,10 +91,17 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
     return count
 
 
-def zone_crossings(P, faces, zone, in_zone, flags):
+def face_grid(P, faces):
+    """The numba twin's grid of the faces for ``zone_crossings``; this twin takes
+    its candidates from a k-d tree of the positions of each call, and needs none."""
+    return None
+
+
+def zone_crossings(P, faces, zone, in_zone, flags, grid, stale):
     """Crossing pairs of a face of ``zone`` and any face sharing no vertex, as the
-    numba twin (the candidates by a k-d tree of the face centres instead of a grid:
-    the same pairs whose spheres meet)."""
+    numba twin (the candidates by a k-d tree of the face centres where they are,
+    instead of a grid and the moved faces' own: the same pairs whose spheres meet;
+    ``grid`` and ``stale`` are not needed)."""
     from scipy.spatial import cKDTree  # the fallback only: the compiled twin needs none
 
     if not len(zone) or not len(faces):
@@ -94,6 +116,8 @@ def zone_crossings(P, faces, zone, in_zone, flags):
     keep = ((g != f) & ~(in_zone[g] & (g < f))
             & (_dot(d, d) <= (radius[f] + radius[g]) ** 2)
             & ~(faces[f][:, :, None] == faces[g][:, None, :]).any(axis=(1, 2)))
+    f, g = f[keep], g[keep]
+    keep = ~_one_side(P, faces, f, g) & ~_one_side(P, faces, g, f)  # the planes first
     f, g = f[keep], g[keep]
     hit = np.zeros(len(f), dtype=bool)
     for s, t in ((f, g), (g, f)):

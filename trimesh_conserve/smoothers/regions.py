@@ -324,28 +324,29 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     without an edge operation) are relaxed by the node operation of
     :class:`RegionNodeSmoother` in the same sweep.
 
-    With ``target_passes > 0`` every pair moves toward shared targets instead: the
-    positions after ``target_passes`` Gauss-Seidel passes of the region Laplacian from
-    the current ones (a step of ``PASS_STEP`` toward the ring centroid, along its
-    line for a line vertex, junctions and box corners held; what
+    By default (``target_passes=3``) every pair moves toward shared targets: the
+    positions after ``target_passes`` Gauss-Seidel passes of the region Laplacian
+    from the current ones (a step of ``PASS_STEP`` toward the ring centroid, along
+    its line for a line vertex, junctions and box corners held; what
     :class:`RegionLaplacianSmoother` does), with the same least-norm shift, taken
-    only when it is at most ``SHIFT_TRUST`` times the longer move. The targets
-    carry a stair several vertices along in one sweep, where the thesis's targets
-    reach only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in
-    13 sweeps the mean sheet dihedral that the own targets reach in 35-36 (1.47
-    deg), and 1.31 deg after 40 against 1.46. The guard undoes the crossings of
-    faces that share a vertex after every sweep
-    (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`), and with it no
-    face crossed another on Voronoi and Potts volumes of 48³ to 128³; but where a
-    grain touches itself across an edge the shared targets pass sheets through
-    each other with faces that share no vertex (14 pairs after 10 sweeps on a
-    two-grain test volume, :func:`~trimesh_conserve.checks.crossing_faces` finds
-    them), so the default is 0, each class's own targets.
+    only when it is at most ``SHIFT_TRUST`` times the longer move. The targets carry
+    a stair several vertices along in one sweep, where the thesis's targets reach
+    only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in 4
+    sweeps the mean sheet dihedral that each class's own targets
+    (``target_passes=0``) reach in 7 (1.47 deg, 1.5x what VTK's default smoothing
+    reaches). More passes do not take fewer sweeps there (6, 10 and 20 passes: 4
+    as well). The guard undoes the crossings of faces that share a vertex, and of
+    faces near the copies of split corners that share none, after every sweep
+    (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`); with it no face
+    crossed another on Voronoi and Potts volumes of 20³ to 128³, on random
+    fragmented volumes and on grains that touch themselves across an edge or at
+    a corner (:func:`~trimesh_conserve.checks.crossing_faces` over every face).
 
     Parameters
     ----------
     target_passes : int >= 0
-      Laplacian passes for the targets of a sweep (0: each class's own targets).
+      Laplacian passes for the targets of a sweep (default 3; 0: each class's own
+      targets, the thesis's).
     Others as :class:`RegionNodeSmoother`.
     """
 
@@ -353,7 +354,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     options = RegionNodeSmoother.options + ("target_passes",)
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
-                 weights="umbrella", guard=True, target_passes=0, backend="auto"):
+                 weights="umbrella", guard=True, target_passes=3, backend="auto"):
         self.target_passes = _check_passes(target_passes)
         super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
                          weights=weights, guard=guard, backend=backend)

@@ -38,11 +38,14 @@ def sweep_apart(smoother):
     crossings they made undone (:func:`untangle`). Where that leaves crossings, the
     sweep runs again from its start without the operations that move a corner of
     the faces still crossing, and those corners are held for the next ``HOLD``
-    sweeps too (up to ``REDO`` times, adding corners each time); where crossings
-    still remain, the sweep is undone, bit for bit (``history``: ``undone``), and
-    their corners are held too, so that the next sweep is another one (``history``:
-    ``held``, the vertices the sweep put on hold; a run stops at an undone sweep
-    that held none). Returns (max move, rejected) as ``_moves``.
+    sweeps too (up to ``REDO`` times, adding corners each time: with the other
+    copies of their split corners, then with one ring and two rings of neighbours;
+    never every copy at once: on a real volume of thin channels that held every
+    split corner for ``HOLD`` sweeps); where crossings still remain, the sweep is
+    undone, bit for bit (``history``: ``undone``), and their corners are held too,
+    so that the next sweep is another one (``history``: ``held``, the vertices the
+    sweep put on hold; a run stops at an undone sweep that held none). Returns
+    (max move, rejected) as ``_moves``.
     """
     g = smoother.geometry
     done = len(smoother.history)
@@ -61,13 +64,10 @@ def sweep_apart(smoother):
         if held is None:
             held = smoother._held = np.zeros(g.n_points, dtype=np.int32)
             frozen = np.zeros(g.n_points, dtype=bool)
-        # the corners, with every copy of a split corner among them, and from the
-        # second time on their neighbours too; the last time every copy and its
-        # neighbours as well (as when the copies were held)
+        # the corners, with every copy of a split corner among them, the second time
+        # with their neighbours, the third time with two rings of them
         seeds = _with_copies(g, left)
-        if attempt == REDO - 1:
-            seeds = np.union1d(seeds, g.copy_vertices)
-        more = _rings(g, seeds, min(attempt, 1))
+        more = _rings(g, seeds, min(attempt, 2))
         newly += int(np.count_nonzero(more & ~frozen))
         frozen |= more
         held[more] = done + HOLD
@@ -126,20 +126,28 @@ def untangle(smoother, saved):
     found = k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
                              np.arange(g.n_points, dtype=np.int64), flags)
     zone, in_zone = _zone_of(smoother)
-    found += k.zone_crossings(g.positions, g.faces, zone, in_zone, flags)
+    stale = np.zeros(len(g.faces), dtype=bool)  # the faces moved since the grid
+    grid = None  # the faces' grid (zone_crossings), built once: the rounds reuse it
+    if len(zone):
+        grid = k.face_grid(g.positions, g.faces)
+        found += k.zone_crossings(g.positions, g.faces, zone, in_zone, flags, grid, stale)
     if not found:
         return 0, None
+    if grid is None:
+        grid = k.face_grid(g.positions, g.faces)
     corners = np.unique(g.faces[flags.astype(bool)])
     T = g.positions.copy()  # the kernel reads the targets of the pairs' ends only
     smoother._budgets()  # the kernels keep them valid from round to round
     try:
-        return found, _rounds(smoother, saved, T, corners, flags)
+        return found, _rounds(smoother, saved, T, corners, flags, grid, stale)
     finally:
         smoother._swept()
 
 
-def _rounds(smoother, saved, T, corners, flags):
-    """The rounds of :func:`untangle`: the corners still crossing, or None."""
+def _rounds(smoother, saved, T, corners, flags, grid, stale):
+    """The rounds of :func:`untangle`: the corners still crossing, or None. ``grid``
+    holds the faces where they were before the rounds; ``stale`` gains the faces
+    each round moves."""
     g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
     inner = None
     for r in range(UNTANGLE_ROUNDS):
@@ -165,6 +173,7 @@ def _rounds(smoother, saved, T, corners, flags):
             g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
             g.slot_codes, 1.0, smoother._weighted, RANK_RTOL, True, smoother._G, moved, rej,
             skip)
+        stale[g.vf_faces[gather(g.vf_offsets, ends)[0]]] = True
         # the stars the moves touched: the corners, the ends moved, their neighbours
         at[ends] = True
         check = np.flatnonzero(_rings(g, np.flatnonzero(at), 1))
@@ -176,7 +185,7 @@ def _rounds(smoother, saved, T, corners, flags):
         in_mine = np.zeros(len(g.faces), dtype=bool)
         in_mine[mine] = True
         if not (k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags)
-                + k.zone_crossings(g.positions, g.faces, mine, in_mine, flags)):
+                + k.zone_crossings(g.positions, g.faces, mine, in_mine, flags, grid, stale)):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
     return corners
