@@ -315,6 +315,18 @@ def test_set_up_and_measure_twins_agree(case):
 
     mesh, regions = tc.interfaces_from_labels(CASES[case]())
     g = RegionGeometry(mesh, regions)
+    built = [layer("tables", b).build_region_tables(g.faces, g.ridx, g.n_points, len(g.labels))
+             for b in ("numba", "numpy")]
+    for a, b in zip(*built):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(built[0][3], g.edges)
+    np.testing.assert_array_equal(built[0][9], g.vr_labels)
+    # the regions of every vertex, from its faces one by one
+    for v in range(0, g.n_points, 97):
+        star = g.ridx[g.vf_faces[g.vf_offsets[v]:g.vf_offsets[v + 1]]].ravel()
+        np.testing.assert_array_equal(g.vr_labels[g.vr_offsets[v]:g.vr_offsets[v + 1]],
+                                      np.unique(star[star != len(g.labels)]))
     nb, npy = layer("rows", "numba"), layer("rows", "numpy")
     refs = []
     crumpled = g.positions + np.random.default_rng(1).normal(size=g.positions.shape) * 0.3

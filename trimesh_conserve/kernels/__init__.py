@@ -4,7 +4,7 @@ Compiled kernels (numba) and their numpy twins, one pair of modules per layer.
 =========  ======================  ======================  ==============================
 layer      compiled                numpy twin              used by
 =========  ======================  ======================  ==============================
-tables     ``tables_numba``        ``tables_numpy``        :mod:`trimesh_conserve.tables`
+tables     ``tables_numba``        ``tables_numpy``        the tables, region geometry
 colour     ``colour_numba``        ``colour_numpy``        :mod:`trimesh_conserve.schedule`
 guard      ``guard_numba``         ``guard_numpy``         the surface sweeps
 apart      ``apart_numba``         ``apart_numpy``         the region guard's crossing check

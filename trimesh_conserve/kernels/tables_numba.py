@@ -1,13 +1,14 @@
 """
-Compiled construction of the arrays of a SurfaceTable (one pass of counting sorts
-and per-vertex lists). ``tables_numpy.py`` builds the same arrays by vectorised
-sorting and names any problem it finds.
+Compiled construction of the arrays of a SurfaceTable and of the tables of an
+interface mesh with regions (one pass of counting sorts and per-vertex lists).
+``tables_numpy.py`` builds the same arrays by vectorised sorting and names any
+problem it finds.
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-__all__ = ["build_surface_tables"]
+__all__ = ["build_surface_tables", "build_region_tables"]
 
 
 @njit(cache=True)
@@ -156,3 +157,127 @@ def build_surface_tables(faces, n, pin=False):
                 twin[h] = -1
     return (status, vf_off, vf_faces, vf_next, vf_prev, vv_off, vv_idx, edges,
             halfedge_edge, twin, wings, edge_faces, count)
+
+
+#: vertex pieces of the per-vertex lists, run in parallel (each with its own buffer)
+_PIECES = 64
+
+
+@njit(cache=True)
+def _vertex_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, lo, hi, vv_off, vv_idx,
+                  vr_off, vr_lab, fill):
+    """The neighbours (ascending) and real regions (ascending, without the index
+    ``n_labels`` of ``outside``) of the vertices ``lo .. hi - 1``: their counts into
+    the offsets' next slots, or with ``fill`` the lists themselves."""
+    for i in range(lo, hi):
+        k = 0
+        for s in range(vf_off[i], vf_off[i + 1]):
+            f, c = vf_faces[s], corner[s] % 3
+            buf[k] = faces[f, (c + 1) % 3]
+            buf[k + 1] = faces[f, (c + 2) % 3]
+            k += 2
+        u = _sorted_unique(buf, k)
+        if fill:
+            for a in range(u):
+                vv_idx[vv_off[i] + a] = buf[a]
+        else:
+            vv_off[i + 1] = u
+        k = 0
+        for s in range(vf_off[i], vf_off[i + 1]):
+            f = vf_faces[s]
+            for c in range(2):
+                if ridx[f, c] != n_labels:
+                    buf[k] = ridx[f, c]
+                    k += 1
+        u = _sorted_unique(buf, k)
+        if fill:
+            for a in range(u):
+                vr_lab[vr_off[i] + a] = buf[a]
+        else:
+            vr_off[i + 1] = u
+
+
+@njit(cache=True, parallel=True)
+def _region_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, vv_off, vv_idx, vr_off,
+                  vr_lab, fill):
+    """:func:`_vertex_lists` over every vertex, in ``len(buf)`` pieces in parallel."""
+    n = len(vf_off) - 1
+    pieces = buf.shape[0]
+    step = (n + pieces - 1) // pieces
+    for p in prange(pieces):
+        _vertex_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf[p], p * step,
+                      min(n, (p + 1) * step), vv_off, vv_idx, vr_off, vr_lab, fill)
+
+
+@njit(cache=True, parallel=True)
+def _halfedge_edges(faces, vv_off, vv_idx, vv_edge, halfedge_edge):
+    """The edge of every half-edge ``3 f + k``."""
+    for f in prange(faces.shape[0]):
+        for k in range(3):
+            a = faces[f, k]
+            b = faces[f, (k + 1) % 3]
+            lo, hi = min(a, b), max(a, b)
+            halfedge_edge[3 * f + k] = vv_edge[_find(vv_idx, vv_off[lo], vv_off[lo + 1], hi)]
+
+
+@njit(cache=True)
+def build_region_tables(faces, ridx, n, n_labels):
+    """
+    The tables of an interface mesh with regions in one compiled pass (counting
+    sorts and per-vertex lists), equal to the numpy construction: vertex -> face
+    slots and their corners ``3 f + k``, the unique edges (ascending ``(lo, hi)``),
+    the edge of every half-edge and the faces around every edge, vertex ->
+    neighbours (ascending) and vertex -> real regions (label indices ascending,
+    ``n_labels`` being ``outside``'s index and left out).
+    """
+    m = faces.shape[0]
+    it = faces.dtype
+    vf_off = np.zeros(n + 1, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            vf_off[faces[f, k] + 1] += 1
+    maxslots = 0
+    for i in range(n):
+        maxslots = max(maxslots, vf_off[i + 1])
+        vf_off[i + 1] += vf_off[i]
+    pos = vf_off[:-1].copy()
+    vf_faces = np.zeros(3 * m, dtype=it)
+    corner = np.zeros(3 * m, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            v = faces[f, k]
+            vf_faces[pos[v]] = f
+            corner[pos[v]] = 3 * f + k
+            pos[v] += 1
+    buf = np.zeros((_PIECES, 2 * maxslots + 1), dtype=it)
+    vv_off = np.zeros(n + 1, dtype=it)
+    vr_off = np.zeros(n + 1, dtype=np.int64)
+    vv_idx = np.zeros(0, dtype=it)
+    vr_lab = np.zeros(0, dtype=np.int32)
+    _region_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, vv_off, vv_idx, vr_off,
+                  vr_lab, False)
+    for i in range(n):
+        vv_off[i + 1] += vv_off[i]
+        vr_off[i + 1] += vr_off[i]
+    vv_idx = np.zeros(vv_off[n], dtype=it)
+    vr_lab = np.zeros(vr_off[n], dtype=np.int32)
+    _region_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, vv_off, vv_idx, vr_off,
+                  vr_lab, True)
+    n_edges = vv_off[n] // 2
+    edges = np.zeros((n_edges, 2), dtype=it)
+    vv_edge = np.full(vv_off[n], -1, dtype=it)
+    e = 0
+    for i in range(n):
+        for s in range(vv_off[i], vv_off[i + 1]):
+            j = vv_idx[s]
+            if j > i:
+                edges[e, 0] = i
+                edges[e, 1] = j
+                vv_edge[s] = e
+                e += 1
+    halfedge_edge = np.zeros(3 * m, dtype=it)
+    _halfedge_edges(faces, vv_off, vv_idx, vv_edge, halfedge_edge)
+    counts = np.zeros(n_edges, dtype=np.int64)
+    for h in range(3 * m):
+        counts[halfedge_edge[h]] += 1
+    return vf_off, vf_faces, corner, edges, halfedge_edge, counts, vv_off, vv_idx, vr_off, vr_lab

@@ -7,9 +7,9 @@ compiled pass.
 
 import numpy as np
 
-from ..arrays import triangle_edges, vertex_faces, vertex_neighbours
+from ..arrays import csr_offsets, triangle_edges, vertex_faces, vertex_neighbours
 
-__all__ = ["build_surface_tables"]
+__all__ = ["build_surface_tables", "build_region_tables"]
 
 
 def build_surface_tables(faces, n, pin=False):
@@ -87,3 +87,50 @@ def build_surface_tables(faces, n, pin=False):
     return (0, vf_offsets, vf_faces, vf_next, vf_prev, vv_offsets, vv_indices,
             edges.astype(it), halfedge_edge, twin, edge_wings, edge_faces, counts)
 
+
+
+def build_region_tables(faces, ridx, n, n_labels):
+    """
+    The tables of an interface mesh with regions, in the order of the compiled
+    ``tables_numba.build_region_tables``: vertex -> face slots and their corners,
+    the unique edges, the edge of every half-edge and the faces around every edge,
+    vertex -> neighbours and vertex -> real regions (``n_labels``, ``outside``'s
+    index, left out).
+    """
+    faces = np.ascontiguousarray(faces)
+    it = faces.dtype
+    vf_offsets, vf_faces, corner = vertex_faces(faces, n)
+    edges, halfedge_edge, counts, _ = triangle_edges(faces, n)
+    vv_offsets, vv_indices = vertex_neighbours(edges, n)
+    # (vertex, region) pairs: a vertex whose faces all have one label pair has those
+    # two; the others (lines, corners) by one int64 key pass over their slots
+    L1 = n_labels + 1
+    per = np.diff(vf_offsets)
+    slot_vertex = np.repeat(np.arange(n, dtype=np.int64), per)
+    lo_f = np.minimum(ridx[:, 0], ridx[:, 1])[vf_faces]
+    hi_f = np.maximum(ridx[:, 0], ridx[:, 1])[vf_faces]
+    has = per > 0
+    starts = vf_offsets[:-1][has]
+    one = np.zeros(n, dtype=bool)
+    lo_v = np.zeros(n, dtype=np.int64)
+    hi_v = np.zeros(n, dtype=np.int64)
+    if has.any():
+        lo_v[has] = np.minimum.reduceat(lo_f, starts)
+        hi_v[has] = np.maximum.reduceat(hi_f, starts)
+        one[has] = ((np.maximum.reduceat(lo_f, starts) == lo_v[has])
+                    & (np.minimum.reduceat(hi_f, starts) == hi_v[has]))
+    del lo_f, hi_f
+    v1 = np.flatnonzero(one)
+    key1 = np.concatenate((v1 * L1 + lo_v[v1], v1 * L1 + hi_v[v1]))
+    del lo_v, hi_v, v1
+    many = ~one[slot_vertex]
+    sv, sf = slot_vertex[many], vf_faces[many]
+    key2 = np.unique(np.concatenate((sv * L1 + ridx[sf, 1], sv * L1 + ridx[sf, 0])))
+    del sv, sf, many, slot_vertex
+    key = np.concatenate((key1, key2))
+    key = np.sort(key[(key % L1) != L1 - 1])
+    del key1, key2
+    vr_labels = (key % L1).astype(np.int32)
+    vr_offsets = csr_offsets(key // L1, n)
+    return (vf_offsets, vf_faces, corner.astype(it), edges, halfedge_edge, counts, vv_offsets,
+            vv_indices, vr_offsets, vr_labels)

@@ -28,9 +28,7 @@ import warnings
 import numpy as np
 import trimesh
 
-from ..arrays import (
-    csr_offsets, triangle_edges, unique_rows, vertex_faces, vertex_neighbours,
-)
+from ..arrays import csr_offsets, triangle_edges, unique_rows
 from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
@@ -51,6 +49,25 @@ def _area_vectors(P, faces):
     v -= a
     del a
     return np.cross(u, v)
+
+
+def _label_indices(r, outside):
+    """The real labels (ascending) and the label index of every face side for the
+    compiled sweeps: ``0 .. L - 1``, and ``L`` for ``outside``. Labels of a compact
+    range (as label volumes give) by a table, others by sorting."""
+    lo, hi = (int(r.min()), int(r.max())) if len(r) else (0, 0)
+    if hi - lo < max(4 * r.size, 1 << 20):
+        shifted = r - lo
+        present = np.bincount(shifted.ravel(), minlength=hi - lo + 1) > 0
+        if lo <= outside <= hi:
+            present[outside - lo] = False
+        labels = (np.flatnonzero(present) + lo).astype(r.dtype)
+        table = np.full(hi - lo + 1, len(labels), dtype=np.int32)
+        table[labels - lo] = np.arange(len(labels), dtype=np.int32)
+        return labels, np.ascontiguousarray(table[shifted])
+    labels = np.unique(r[r != outside])
+    ridx = np.where(r == outside, len(labels), np.searchsorted(labels, r))
+    return labels, np.ascontiguousarray(ridx, dtype=np.int32)
 
 
 class RegionGeometry:
@@ -107,27 +124,26 @@ class RegionGeometry:
         # 32-bit indices, as the single-surface tables (the slots count 3 per face)
         it = np.int32 if max(3 * len(mesh.faces), n) < 2 ** 31 - 1 else np.int64
         faces = np.ascontiguousarray(mesh.faces, dtype=it)
+        if len(faces) and (faces.min() < 0 or faces.max() >= n):
+            raise ValueError(f"mesh faces index vertices outside 0..{n - 1}: the mesh is "
+                             "broken; rebuild it from valid faces")
         self.faces, self.regions = faces, r
         self.origin = P0.mean(axis=0)
         self._source = P0
         self.positions = P0 - self.origin
-        self.labels = np.unique(r[r != self.outside])
+        self.labels, self.ridx = _label_indices(r, self.outside)
         if len(r) and not piece and not (r == self.outside).any():
             warnings.warn(
                 f"no face borders `outside` ({self.outside}): nothing is taken as the grid's "
                 "outer box, so no vertex is held on it; pass the label beyond the grid as "
                 "`outside` (interfaces_from_labels uses -1)", stacklevel=3)
-        # label indices for the compiled sweeps: 0 .. L - 1, and L for `outside`
-        self.ridx = np.ascontiguousarray(np.where(r == self.outside, len(self.labels),
-                                                  np.searchsorted(self.labels, r)),
-                                         dtype=np.int32)
-        # vertex -> face slots (every corner of every face)
-        # the table code of single surfaces: vertex -> faces, unique edges and the
-        # edge of every half-edge, vertex -> neighbours (ascending)
-        self.vf_offsets, self.vf_faces, corner = vertex_faces(faces, n)
-        corner = corner.astype(it)  # 32-bit, as the other slot tables
-        edges, halfedge_edge, edge_faces, _ = triangle_edges(faces, n)
-        del _  # the sorted half-edges: not needed here
+        # the tables (compiled, with a numpy twin; the numpy one is the single surfaces'
+        # table code): vertex -> face slots (every corner of every face), unique edges,
+        # the edge of every half-edge and the faces around it, vertex -> neighbours
+        # (ascending), vertex -> real regions (label indices ascending)
+        (self.vf_offsets, self.vf_faces, corner, edges, halfedge_edge, edge_faces,
+         self.vv_offsets, self.vv_indices, self.vr_offsets, self.vr_labels) = layer(
+            "tables").build_region_tables(faces, self.ridx, n, len(self.labels))
         # a piece of a closed mesh (a chunk of a chunked run) may be open: its
         # vertices on edges that do not close are held
         rim = np.zeros(n, dtype=bool)
@@ -136,40 +152,8 @@ class RegionGeometry:
         elif len(faces) and not _closes(faces, r, halfedge_edge):
             check_regions(mesh, regions)  # names the edge where a region does not close
         self.edges = edges
-        self.vv_offsets, self.vv_indices = vertex_neighbours(edges, n)
         self.degree = np.diff(self.vv_offsets)
-        # (vertex, region) pairs, regions without `outside`: a vertex whose faces all
-        # have one label pair has those two; the others (lines, corners) by one
-        # int64 key pass over their slots
         L1 = len(self.labels) + 1
-        counts = np.diff(self.vf_offsets)
-        slot_vertex = np.repeat(np.arange(n, dtype=np.int64), counts)
-        lo_f = np.minimum(self.ridx[:, 0], self.ridx[:, 1])[self.vf_faces]
-        hi_f = np.maximum(self.ridx[:, 0], self.ridx[:, 1])[self.vf_faces]
-        has = counts > 0
-        starts = self.vf_offsets[:-1][has]
-        one = np.zeros(n, dtype=bool)
-        lo_v = np.zeros(n, dtype=np.int64)
-        hi_v = np.zeros(n, dtype=np.int64)
-        if has.any():
-            lo_v[has] = np.minimum.reduceat(lo_f, starts)
-            hi_v[has] = np.maximum.reduceat(hi_f, starts)
-            one[has] = ((np.maximum.reduceat(lo_f, starts) == lo_v[has])
-                        & (np.minimum.reduceat(hi_f, starts) == hi_v[has]))
-        del lo_f, hi_f
-        v1 = np.flatnonzero(one)
-        key1 = np.concatenate((v1 * L1 + lo_v[v1], v1 * L1 + hi_v[v1]))
-        del lo_v, hi_v, v1
-        many = ~one[slot_vertex]
-        sv, sf = slot_vertex[many], self.vf_faces[many]
-        key2 = np.unique(np.concatenate((sv * L1 + self.ridx[sf, 1], sv * L1 + self.ridx[sf, 0])))
-        del sv, sf, many, slot_vertex
-        key = np.concatenate((key1, key2))
-        key = np.sort(key[(key % L1) != L1 - 1])
-        del key1, key2
-        self.vr_labels = (key % L1).astype(np.int32)  # label indices, as in ridx
-        self.vr_offsets = csr_offsets(key // L1, n)
-        del key
         # outer box planes: the axes of the vertex's faces that border `outside`
         on_box = (r[:, 0] == self.outside) | (r[:, 1] == self.outside)
         box = np.zeros((n, 3), dtype=bool)

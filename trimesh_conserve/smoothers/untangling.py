@@ -136,7 +136,8 @@ def untangle(smoother, saved):
     if grid is None:
         grid = k.face_grid(g.positions, g.faces)
     corners = np.unique(g.faces[flags.astype(bool)])
-    T = g.positions.copy()  # the kernel reads the targets of the pairs' ends only
+    # the kernel reads the targets of the pairs' ends only, set in each round
+    T = np.zeros_like(g.positions)
     smoother._budgets()  # the kernels keep them valid from round to round
     try:
         return found, _rounds(smoother, saved, T, corners, flags, grid, stale)
