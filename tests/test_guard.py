@@ -222,3 +222,44 @@ def test_compiled_cache_is_dropped_when_a_helper_module_changes(tmp_path):
     _refresh_compiled_cache(str(tmp_path))
     assert not list(cache.glob("*.nb*"))
     assert (cache / "kernels.digest").exists()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_region_budgets_keep_every_face_past_the_exact_check(backend):
+    # the region sweeps take larger budgets (factor 0.75): inside them o . r must stay
+    # above TINY |o| for every face whose corners have a budget (the exact check
+    # refuses the rest), between any two positions inside them and in the worst case
+    import trimesh_conserve as tc
+    from trimesh_conserve.kernels.tolerances import TINY
+    from trimesh_conserve.smoothers.regions import _FLOOR, BUDGET
+
+    labels = np.random.default_rng(4).integers(1, 4, (7, 7, 7))
+    mesh, regions = tc.interfaces_from_labels(labels)
+    s = make_smoother(mesh, "volume-edge", regions=regions, backend=backend)
+    s.run(2)  # off the voxel planes
+    g = s.geometry
+    P = g.positions.copy()
+    G = np.zeros((len(P), 4))
+    s.kernels.guard_budgets(P, g.faces, g.face_ref, g.vf_offsets, g.vf_faces, G, _FLOOR,
+                            BUDGET)
+    f, ref = g.faces, g.face_ref.astype(np.float64)
+    rho = np.sqrt(np.where(np.isfinite(G[:, 3]), G[:, 3], 0.0))
+    held = (rho[f] > 0).all(axis=1)  # faces whose corners all move unchecked
+    assert held.mean() > 0.5
+    rng = np.random.default_rng(2)
+    previous = _normals(P, f)
+    for _ in range(30):
+        d = rng.normal(size=P.shape)
+        d *= (0.999 * rho * rng.uniform(0.5, 1.0, len(P)) / np.linalg.norm(d, axis=1))[:, None]
+        new = _normals(P + d, f)
+        norm = np.linalg.norm(previous, axis=1)
+        assert np.all(_dot(new, ref)[held] > TINY * norm[held])
+        previous = new
+    a, b, c = P[f[:, 0]], P[f[:, 1]], P[f[:, 2]]
+    moved = []
+    for k, w in enumerate((np.cross(b - c, ref), np.cross(c - a, ref), np.cross(a - b, ref))):
+        unit = w / np.maximum(np.linalg.norm(w, axis=1), 1e-300)[:, None]
+        moved.append(P[f[:, k]] - 0.999 * rho[f[:, k], None] * unit)
+    worst = np.cross(moved[1] - moved[0], moved[2] - moved[0])
+    o = _normals(P, f)
+    assert np.all(_dot(worst, ref)[held] > 0.087 * _dot(o, ref)[held])  # the bound

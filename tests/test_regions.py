@@ -171,6 +171,9 @@ def test_region_smoothing_errors():
         tc.smooth(path, regions=regions)
     with pytest.raises(ValueError, match="takes no option"):
         tc.smooth(mesh, regions=regions, feature_angle=30)
+    broken = trimesh.Trimesh(mesh.vertices[:-1], mesh.faces, process=False)
+    with pytest.raises(ValueError, match="index vertices outside"):
+        tc.smooth(broken, regions=regions)
 
 
 def test_the_channels_facies_volume():

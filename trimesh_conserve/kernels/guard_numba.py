@@ -240,7 +240,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
 
 
 @njit(cache=True, parallel=True)
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_BUDGET):
     """
     Take the guard's step budgets: for every vertex, its position now (``G[:, :3]``)
     and its squared budget (``G[:, 3]``). While every vertex stays within the square
@@ -262,6 +262,12 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
     With ``floor >= 0`` (the region sweeps, whose exact check refuses ``new . r <=
     TINY |o|``), a face with ``o . r <= floor |o|``, folded ones included, gives its
     corners no budget: every move of theirs is checked exactly.
+
+    ``factor`` is the 0.49 above. In general, with ``rho = factor (o . r) /
+    perimeter`` the change of ``o`` is at most ``(factor + factor^2 / (2 sqrt 3))
+    (o . r)``: below ``o . r`` for any factor up to 0.8. The region sweeps, whose
+    exact check compares with the reference only (not with the old normal), take
+    0.75 (``smoothers/regions.py``).
     """
     m = len(faces)
     q = np.zeros(m)
@@ -280,7 +286,7 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
         vz = wz - uz
         per2 = 3.0 * (ux * ux + uy * uy + uz * uz + wx * wx + wy * wy + wz * wz
                       + vx * vx + vy * vy + vz * vz)
-        q[f] = _BUDGET * _BUDGET * orr * orr / per2
+        q[f] = factor * factor * orr * orr / per2
     n = len(vf_off) - 1
     for i in prange(n):
         G[i, 0] = P[i, 0]

@@ -61,7 +61,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
 
 
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_BUDGET):
     """
     The guard's step budgets, as the numba twin (which explains the bound): the
     numpy sweeps check every move exactly and do not read them, but the budgets
@@ -76,7 +76,7 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0):
     per2 = 3.0 * (_dot(u, u) + _dot(w, w) + _dot(v, v))
     good = orr > 0.0
     q = np.full(len(faces), np.inf)
-    q[good] = _BUDGET * _BUDGET * orr[good] * orr[good] / per2[good]
+    q[good] = factor * factor * orr[good] * orr[good] / per2[good]
     if floor >= 0.0:
         q[orr <= floor * np.sqrt(_dot(o, o))] = 0.0
     G[:, :3] = P

@@ -44,10 +44,17 @@ __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
            "RegionLaplacianSmoother", "RegionTaubinSmoother"]
 
 
+#: the guard's budget factor for region sweeps (``guard_numba.guard_budgets``): their
+#: exact check compares a face with its reference only, so the budgets need only keep
+#: ``o . r`` positive: the change of ``o`` inside them is at most
+#: ``(0.75 + 0.75^2 / (2 sqrt 3)) (o . r) = 0.913 (o . r)`` (0.49, the surfaces'
+#: factor, also keeps the new normal within 34 degrees of the old one). At 128³, 4
+#: edge sweeps took about 15 % less time than with 0.49, the same moves taken
+BUDGET = 0.75
 #: budgets only for faces with ``o . r > _FLOOR |o|``: inside the budgets a face's
-#: ``o . r`` keeps more than 0.44 of its value and ``|o|`` grows by at most 1.56x,
-#: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 3.6 TINY |o|``
-_FLOOR = 4.5 * TINY
+#: ``o . r`` keeps more than 0.087 of its value and ``|o|`` grows by at most 1.92x,
+#: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 22 TINY |o|``
+_FLOOR = 25.0 * TINY
 
 
 #: the step of the Laplacian passes of the region ``volume-edge`` targets
@@ -118,7 +125,7 @@ class _RegionSmoother(Smoother):
             mark, spent = self.kernels.guard_state(g.positions, self._G)
             if mark != self._mark or spent > RETAKE * len(g.positions):
                 self.kernels.guard_budgets(g.positions, g.faces, g.face_ref, g.vf_offsets,
-                                           g.vf_faces, self._G, _FLOOR)
+                                           g.vf_faces, self._G, _FLOOR, BUDGET)
         return self._G
 
     def _swept(self):
