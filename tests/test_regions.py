@@ -174,6 +174,10 @@ def test_region_smoothing_errors():
     broken = trimesh.Trimesh(mesh.vertices[:-1], mesh.faces, process=False)
     with pytest.raises(ValueError, match="index vertices outside"):
         tc.smooth(broken, regions=regions)
+    collapsed = mesh.faces.copy()
+    collapsed[collapsed == collapsed[10, 1]] = collapsed[10, 0]  # an edge merged
+    with pytest.raises(ValueError, match="repeat a vertex"):
+        tc.smooth(trimesh.Trimesh(mesh.vertices, collapsed, process=False), regions=regions)
 
 
 def test_the_channels_facies_volume():

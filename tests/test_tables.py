@@ -192,3 +192,30 @@ def test_compiled_and_numpy_tables_are_identical():
         tc.SurfaceTable(bowtie.faces, 5, backend="numba")
     with pytest.raises(ValueError, match="fix_normals"):
         tc.SurfaceTable(np.array([[0, 1, 2], [0, 1, 3]]), 4, backend="numba")
+
+
+@needs_numba
+@pytest.mark.parametrize("dtype", [np.int32, np.int64])
+def test_compiled_and_numpy_region_tables_are_identical(dtype):
+    # random face soups (any number of faces at an edge, unreferenced vertices) with
+    # two different label indices per face, index L being `outside`
+    from trimesh_conserve.kernels import layer
+
+    rng = np.random.default_rng(0)
+    twins = [layer("tables", b).build_region_tables for b in ("numba", "numpy")]
+    cases = [(np.zeros((0, 3), dtype), np.zeros((0, 2), np.int32), 5, 2)]
+    for _ in range(40):
+        n, m, L = int(rng.integers(3, 30)), int(rng.integers(1, 40)), int(rng.integers(1, 5))
+        faces = np.array([rng.choice(n, 3, replace=False) for _ in range(m)], dtype=dtype)
+        ridx = np.array([rng.choice(L + 1, 2, replace=False) for _ in range(m)], np.int32)
+        cases.append((faces, ridx, n, L))
+    for faces, ridx, n, L in cases:
+        built = [twin(faces, ridx, n, L) for twin in twins]
+        for a, b in zip(*built):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+        vr_off, vr_lab = built[0][8], built[0][9]
+        for v in range(n):  # every vertex's real regions, from its faces
+            mine = ridx[(faces == v).any(axis=1)].ravel()
+            np.testing.assert_array_equal(vr_lab[vr_off[v]:vr_off[v + 1]],
+                                          np.unique(mine[mine != L]))

@@ -127,6 +127,14 @@ class RegionGeometry:
         if len(faces) and (faces.min() < 0 or faces.max() >= n):
             raise ValueError(f"mesh faces index vertices outside 0..{n - 1}: the mesh is "
                              "broken; rebuild it from valid faces")
+        repeated = ((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
+                    | (faces[:, 2] == faces[:, 0]))
+        if repeated.any():
+            raise ValueError(
+                f"{int(repeated.sum())} faces repeat a vertex (e.g. face "
+                f"{int(np.argmax(repeated))}): collapsed faces leave a region without a "
+                "closed surface; rebuild the interfaces from the labels "
+                "(tc.interfaces_from_labels) or merge no vertices of one face")
         self.faces, self.regions = faces, r
         self.origin = P0.mean(axis=0)
         self._source = P0
