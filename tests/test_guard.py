@@ -25,6 +25,24 @@ def _normals(P, faces):
     return np.cross(P[faces[:, 1]] - P[faces[:, 0]], P[faces[:, 2]] - P[faces[:, 0]])
 
 
+def _moves_inside(rho, rng):
+    """Random moves of every vertex to between half and all of its budget radius."""
+    d = rng.normal(size=(len(rho), 3))
+    return d * (0.999 * rho * rng.uniform(0.5, 1.0, len(rho)) / np.linalg.norm(d, axis=1))[:, None]
+
+
+def _worst_normals(P, f, ref, rho):
+    """The normals of the faces after the worst moves for each: every corner at the
+    edge of its budget, against the gradient of o . r
+    (d_a x (b - c) + d_b x (c - a) + d_c x (a - b))."""
+    a, b, c = P[f[:, 0]], P[f[:, 1]], P[f[:, 2]]
+    moved = []
+    for k, g in enumerate((np.cross(b - c, ref), np.cross(c - a, ref), np.cross(a - b, ref))):
+        unit = g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
+        moved.append(P[f[:, k]] - 0.999 * rho[f[:, k], None] * unit)
+    return np.cross(moved[1] - moved[0], moved[2] - moved[0])
+
+
 def _budgets(mesh, backend):
     s = make_smoother(mesh, "volume-edge", backend=backend)
     t = s.geometry.table
@@ -62,21 +80,12 @@ def test_no_face_turns_while_every_vertex_stays_in_its_budget(name):
     rng = np.random.default_rng(1)
     previous = o
     for _ in range(30):  # random moves to the edge of every budget at once
-        d = rng.normal(size=P.shape)
-        d *= (0.999 * rho * rng.uniform(0.5, 1.0, len(P)) / np.linalg.norm(d, axis=1))[:, None]
-        new = _normals(P + d, f)
+        new = _normals(P + _moves_inside(rho, rng), f)
         assert np.all(_dot(new, ref)[good] > 0)
         assert np.all(_dot(new, o)[good] > 0)
         assert np.all(_dot(new, previous)[good] > 0)  # between two such positions too
         previous = new
-    # the worst moves for each face: every corner at the edge of its budget, against
-    # the gradient of o . r (d_a x (b - c) + d_b x (c - a) + d_c x (a - b))
-    a, b, c = P[f[:, 0]], P[f[:, 1]], P[f[:, 2]]
-    moved = []
-    for k, g in enumerate((np.cross(b - c, ref), np.cross(c - a, ref), np.cross(a - b, ref))):
-        unit = g / np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
-        moved.append(P[f[:, k]] - 0.999 * rho[f[:, k], None] * unit)
-    worst = np.cross(moved[1] - moved[0], moved[2] - moved[0])
+    worst = _worst_normals(P, f, ref, rho)  # the worst moves for each face
     assert np.all(_dot(worst, ref)[good] > 0)
     assert np.all(_dot(worst, o)[good] > 0)
     # and the bound is not loose by orders of magnitude: the worst case uses a good
@@ -249,17 +258,10 @@ def test_region_budgets_keep_every_face_past_the_exact_check(backend):
     rng = np.random.default_rng(2)
     previous = _normals(P, f)
     for _ in range(30):
-        d = rng.normal(size=P.shape)
-        d *= (0.999 * rho * rng.uniform(0.5, 1.0, len(P)) / np.linalg.norm(d, axis=1))[:, None]
-        new = _normals(P + d, f)
+        new = _normals(P + _moves_inside(rho, rng), f)
         norm = np.linalg.norm(previous, axis=1)
         assert np.all(_dot(new, ref)[held] > TINY * norm[held])
         previous = new
-    a, b, c = P[f[:, 0]], P[f[:, 1]], P[f[:, 2]]
-    moved = []
-    for k, w in enumerate((np.cross(b - c, ref), np.cross(c - a, ref), np.cross(a - b, ref))):
-        unit = w / np.maximum(np.linalg.norm(w, axis=1), 1e-300)[:, None]
-        moved.append(P[f[:, k]] - 0.999 * rho[f[:, k], None] * unit)
-    worst = np.cross(moved[1] - moved[0], moved[2] - moved[0])
+    worst = _worst_normals(P, f, ref, rho)
     o = _normals(P, f)
     assert np.all(_dot(worst, ref)[held] > 0.087 * _dot(o, ref)[held])  # the bound

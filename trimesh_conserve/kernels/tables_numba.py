@@ -45,6 +45,52 @@ def _find(arr, lo, hi, x):
 
 
 @njit(cache=True)
+def _slot_table(faces, n):
+    """Vertex -> face slots by a counting sort (every vertex's slots in face order):
+    offsets, faces, corners ``3 f + k``, and the most slots of one vertex."""
+    m = faces.shape[0]
+    it = faces.dtype
+    vf_off = np.zeros(n + 1, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            vf_off[faces[f, k] + 1] += 1
+    maxslots = 0
+    for i in range(n):
+        maxslots = max(maxslots, vf_off[i + 1])
+        vf_off[i + 1] += vf_off[i]
+    pos = vf_off[:-1].copy()
+    vf_faces = np.zeros(3 * m, dtype=it)
+    corner = np.zeros(3 * m, dtype=it)
+    for f in range(m):
+        for k in range(3):
+            v = faces[f, k]
+            vf_faces[pos[v]] = f
+            corner[pos[v]] = 3 * f + k
+            pos[v] += 1
+    return vf_off, vf_faces, corner, maxslots
+
+
+@njit(cache=True)
+def _unique_edges(vv_off, vv_idx):
+    """The edges ``(i, j)``, ``i < j``, in increasing order, from the ascending
+    neighbour lists, and the edge of every slot ``i -> j`` with ``j > i`` (-1 in the
+    others)."""
+    n = len(vv_off) - 1
+    edges = np.zeros((vv_off[n] // 2, 2), dtype=vv_idx.dtype)
+    vv_edge = np.full(vv_off[n], -1, dtype=vv_idx.dtype)
+    e = 0
+    for i in range(n):
+        for s in range(vv_off[i], vv_off[i + 1]):
+            j = vv_idx[s]
+            if j > i:
+                edges[e, 0] = i
+                edges[e, 1] = j
+                vv_edge[s] = e
+                e += 1
+    return edges, vv_edge
+
+
+@njit(cache=True)
 def build_surface_tables(faces, n, pin=False):
     """
     The arrays of a SurfaceTable in one compiled pass (counting sorts and per-vertex
@@ -56,27 +102,13 @@ def build_surface_tables(faces, n, pin=False):
     """
     m = faces.shape[0]
     it = faces.dtype
-    vf_off = np.zeros(n + 1, dtype=it)
-    for f in range(m):
-        for k in range(3):
-            vf_off[faces[f, k] + 1] += 1
-    for i in range(n):
-        vf_off[i + 1] += vf_off[i]
-    pos = vf_off[:-1].copy()
-    vf_faces = np.zeros(3 * m, dtype=it)
+    vf_off, vf_faces, corner, maxslots = _slot_table(faces, n)
     vf_next = np.zeros(3 * m, dtype=it)
     vf_prev = np.zeros(3 * m, dtype=it)
-    for f in range(m):
-        for k in range(3):
-            v = faces[f, k]
-            s = pos[v]
-            pos[v] += 1
-            vf_faces[s] = f
-            vf_next[s] = faces[f, (k + 1) % 3]
-            vf_prev[s] = faces[f, (k + 2) % 3]
-    maxslots = 0
-    for i in range(n):
-        maxslots = max(maxslots, vf_off[i + 1] - vf_off[i])
+    for s in range(3 * m):
+        f, k = vf_faces[s], corner[s] % 3
+        vf_next[s] = faces[f, (k + 1) % 3]
+        vf_prev[s] = faces[f, (k + 2) % 3]
     buf = np.zeros(2 * maxslots + 1, dtype=it)
     vv_off = np.zeros(n + 1, dtype=it)
     for i in range(n):
@@ -97,17 +129,7 @@ def build_surface_tables(faces, n, pin=False):
         for a in range(u):
             vv_idx[vv_off[i] + a] = buf[a]
     n_edges = vv_off[n] // 2
-    edges = np.zeros((n_edges, 2), dtype=it)
-    vv_edge = np.full(vv_off[n], -1, dtype=it)
-    e = 0
-    for i in range(n):
-        for s in range(vv_off[i], vv_off[i + 1]):
-            j = vv_idx[s]
-            if j > i:
-                edges[e, 0] = i
-                edges[e, 1] = j
-                vv_edge[s] = e
-                e += 1
+    edges, vv_edge = _unique_edges(vv_off, vv_idx)
     for i in range(n):
         for s in range(vv_off[i], vv_off[i + 1]):
             j = vv_idx[s]
@@ -232,23 +254,7 @@ def build_region_tables(faces, ridx, n, n_labels):
     """
     m = faces.shape[0]
     it = faces.dtype
-    vf_off = np.zeros(n + 1, dtype=it)
-    for f in range(m):
-        for k in range(3):
-            vf_off[faces[f, k] + 1] += 1
-    maxslots = 0
-    for i in range(n):
-        maxslots = max(maxslots, vf_off[i + 1])
-        vf_off[i + 1] += vf_off[i]
-    pos = vf_off[:-1].copy()
-    vf_faces = np.zeros(3 * m, dtype=it)
-    corner = np.zeros(3 * m, dtype=it)
-    for f in range(m):
-        for k in range(3):
-            v = faces[f, k]
-            vf_faces[pos[v]] = f
-            corner[pos[v]] = 3 * f + k
-            pos[v] += 1
+    vf_off, vf_faces, corner, maxslots = _slot_table(faces, n)
     buf = np.zeros((_PIECES, 2 * maxslots + 1), dtype=it)
     vv_off = np.zeros(n + 1, dtype=it)
     vr_off = np.zeros(n + 1, dtype=np.int64)
@@ -264,17 +270,7 @@ def build_region_tables(faces, ridx, n, n_labels):
     _region_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, vv_off, vv_idx, vr_off,
                   vr_lab, True)
     n_edges = vv_off[n] // 2
-    edges = np.zeros((n_edges, 2), dtype=it)
-    vv_edge = np.full(vv_off[n], -1, dtype=it)
-    e = 0
-    for i in range(n):
-        for s in range(vv_off[i], vv_off[i + 1]):
-            j = vv_idx[s]
-            if j > i:
-                edges[e, 0] = i
-                edges[e, 1] = j
-                vv_edge[s] = e
-                e += 1
+    edges, vv_edge = _unique_edges(vv_off, vv_idx)
     halfedge_edge = np.zeros(3 * m, dtype=it)
     _halfedge_edges(faces, vv_off, vv_idx, vv_edge, halfedge_edge)
     counts = np.zeros(n_edges, dtype=np.int64)
