@@ -197,8 +197,58 @@ def test_grains_of_many_volumes_are_closed():
             assert m.volume == pytest.approx(counts[label], rel=1e-12)
 
 
-def _split_everywhere(p, used):
-    return np.ones(len(used), dtype=bool)
+def _split_everywhere(p, cells):
+    out = np.zeros(int(np.prod([s - 1 for s in p.shape])), dtype=bool)
+    out[cells] = True
+    return out
+
+
+def _alone(cube, d):
+    """Voxel d of a 2 x 2 x 2 cube has no face neighbour of its label in it."""
+    return all(cube[tuple(d[:c] + (1 - d[c],) + d[c + 1:])] != cube[d] for c in range(3))
+
+
+def _pinches_one_by_one(p):
+    """``extract._pinch_corners`` of every corner, one corner at a time."""
+    n = [s - 1 for s in p.shape]
+    out = np.zeros(n, dtype=bool)
+    for i, j, k in np.ndindex(*n):
+        cube = p[i:i + 2, j:j + 2, k:k + 2]
+        for a in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)):
+            b = tuple(1 - x for x in a)
+            if _alone(cube, a) and _alone(cube, b):
+                out[i, j, k] = True
+            if cube[a] != cube[b]:
+                continue
+            joined = False
+            for first in range(3):
+                for second in range(3):
+                    if second == first:
+                        continue
+                    m1 = list(a)
+                    m1[first] = 1 - m1[first]
+                    m2 = list(m1)
+                    m2[second] = 1 - m2[second]
+                    joined |= cube[tuple(m1)] == cube[a] and cube[tuple(m2)] == cube[a]
+            if not joined:
+                out[i, j, k] = True
+    return out.reshape(-1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pinch_corners_match_one_corner_at_a_time(seed, monkeypatch):
+    """The gathered, blocked test of every corner agrees with a loop over the
+    corners (blocks smaller than the grid, so that several are taken)."""
+    rng = np.random.default_rng(seed)
+    p = rng.integers(0, 2 + seed, (7, 6, 8))
+    monkeypatch.setattr(extract, "_PINCH_BLOCK", 37)
+    want = _pinches_one_by_one(p)
+    every = np.arange(len(want))
+    np.testing.assert_array_equal(extract._pinch_corners(p, every), want)
+    some = np.sort(rng.choice(every, len(every) // 3, replace=False))
+    np.testing.assert_array_equal(np.flatnonzero(extract._pinch_corners(p, some)),
+                                  some[want[some]])
+    assert want.any() and not want.all()
 
 
 @pytest.mark.parametrize("seed", range(6))

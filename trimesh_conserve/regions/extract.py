@@ -246,49 +246,47 @@ def _split_edges(p, cstride):
     return key[order], np.concatenate(seps)[order]
 
 
-def _pinch_corners(p, used):
+#: the voxels around a grid corner, ``k = 4 d0 + 2 d1 + d2`` for the offsets ``d``: the
+#: neighbour of voxel k across axis c is ``k ^ _BIT[c]``, its opposite ``k ^ 7``
+_BIT = (4, 2, 1)
+#: the corners of a block of ``_pinch_corners`` (8 label gathers each)
+_PINCH_BLOCK = 1 << 18
+
+
+def _pinch_corners(p, cells):
     """
-    Grid corners (flat bool) where a region may touch itself at a point: two
-    opposite voxels of the eight around are each alone among them (no face
-    neighbour of their label), or have one label that no path of face neighbours
-    of that label joins there.
+    The grid corners among ``cells`` (flat, ascending) where a region may touch
+    itself at a point: two opposite voxels of the eight around are each alone among
+    them (no face neighbour of their label), or have one label that no path of face
+    neighbours of that label joins there. Returns them as a mask of every corner.
+    Only the corners given are read (the eight labels gathered, in blocks).
     """
     n = [s - 1 for s in p.shape]
-    stride = np.array([p.shape[1] * p.shape[2], p.shape[2], 1])
+    stride = (p.shape[1] * p.shape[2], p.shape[2], 1)
     flat = p.reshape(-1)
-    out = np.zeros(len(used), dtype=bool)
-
-    def view(d):
-        return p[d[0]:d[0] + n[0], d[1]:d[1] + n[1], d[2]:d[2] + n[2]]
-    def alone(d):
-        """Where voxel d of the eight has no face neighbour of its label among them."""
-        v = view(d)
-        same = np.zeros(v.shape, dtype=bool)
-        for axis in range(3):
-            e = list(d)
-            e[axis] = 1 - e[axis]
-            same |= view(e) == v
-        return ~same
-    for a in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)):
-        b = tuple(1 - x for x in a)
-        # two opposite voxels that are each alone (their faces are two cones)
-        out |= (alone(a) & alone(b)).reshape(-1)
-        # or of one label, not joined by a path of face neighbours of that label
-        hit = np.flatnonzero((view(a) == view(b)).reshape(-1) & used)
-        if not len(hit):
-            continue
-        c = np.unravel_index(hit, n)
-        base = c[0] * stride[0] + c[1] * stride[1] + c[2] * stride[2]
-        lab = flat[base + int(np.dot(a, stride))]
-        joined = np.zeros(len(hit), dtype=bool)
-        for order in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
-            m1 = list(a)
-            m1[order[0]] = 1 - m1[order[0]]
-            m2 = list(m1)
-            m2[order[1]] = 1 - m2[order[1]]
-            joined |= ((flat[base + int(np.dot(m1, stride))] == lab)
-                       & (flat[base + int(np.dot(m2, stride))] == lab))
-        out[hit[~joined]] = True
+    offsets = [sum(stride[c] for c in range(3) if k & _BIT[c]) for k in range(8)]
+    out = np.zeros(int(np.prod(n)), dtype=bool)
+    for lo in range(0, len(cells), _PINCH_BLOCK):
+        c = cells[lo:lo + _PINCH_BLOCK]
+        i = np.unravel_index(c, n)
+        base = i[0] * stride[0] + i[1] * stride[1] + i[2] * stride[2]
+        v = [flat[base + o] for o in offsets]
+        alone = [(v[k] != v[k ^ 4]) & (v[k] != v[k ^ 2]) & (v[k] != v[k ^ 1])
+                 for k in range(8)]
+        pinch = np.zeros(len(c), dtype=bool)
+        for a in (0, 4, 2, 1):
+            b = a ^ 7
+            # two opposite voxels that are each alone (their faces are two cones)
+            pinch |= alone[a] & alone[b]
+            # or of one label, not joined by a path of face neighbours of that label
+            joined = np.zeros(len(c), dtype=bool)
+            for first in range(3):
+                for second in range(3):
+                    if second != first:
+                        m1 = a ^ _BIT[first]
+                        joined |= (v[m1] == v[a]) & (v[m1 ^ _BIT[second]] == v[a])
+            pinch |= (v[a] == v[b]) & ~joined
+        out[c[pinch]] = True
     return out
 
 
@@ -315,7 +313,7 @@ def _corner_copies(p, key, normal_axis, cstride):
     ids = compact[key].astype(np.int64)
     del compact
     split, sep = _split_edges(p, cstride)
-    cand = _pinch_corners(p, used) & used
+    cand = _pinch_corners(p, cells)
     del used
     ends = split // 3
     cand[ends] = True

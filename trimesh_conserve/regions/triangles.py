@@ -75,17 +75,22 @@ def _triangles(ids, mids, turn=None):
     """Two triangles per quad (along the diagonal 0-2, or 1-3 where ``turn``); where
     sides hold middle vertices, a fan from the first of them over the quad's corners
     and the other middles (k middles: k + 2 triangles, none with three points on one
-    side); returns the faces and the triangles of every quad, in quad order."""
+    side); returns the faces and the triangles of every quad, in quad order (written
+    in place: every quad's first triangle at ``start``, the sum of those before)."""
     q = len(ids)
     n_mid = (mids >= 0).sum(axis=1)
     per_quad = 2 + n_mid
-    tri = np.full((q, 6, 3), -1, dtype=np.int64)
-    tri[:, 0] = ids[:, [0, 1, 2]]
-    tri[:, 1] = ids[:, [0, 2, 3]]
+    start = np.zeros(q, dtype=np.int64)
+    np.cumsum(per_quad[:-1], out=start[1:])
+    tri = np.zeros((int(per_quad.sum()), 3), dtype=np.int64)
+    for c, (x, y) in enumerate(((0, 0), (1, 2), (2, 3))):
+        tri[start, c] = ids[:, x]
+        tri[start + 1, c] = ids[:, y]
     if turn is not None:
         tq = np.flatnonzero(turn & (n_mid == 0))
-        tri[tq, 0] = ids[tq][:, [1, 2, 3]]
-        tri[tq, 1] = ids[tq][:, [1, 3, 0]]
+        for c, (x, y) in enumerate(((1, 1), (2, 3), (3, 0))):
+            tri[start[tq], c] = ids[tq, x]
+            tri[start[tq] + 1, c] = ids[tq, y]
     hq = np.flatnonzero(n_mid > 0)
     if len(hq):
         side = np.argmax(mids[hq] >= 0, axis=1)  # the fan's apex: the first middle
@@ -99,13 +104,12 @@ def _triangles(ids, mids, turn=None):
         # compact each ring to its points, in order
         order = np.argsort(~keep, axis=1, kind="stable")
         ring = np.take_along_axis(ring, order, axis=1)
-        count = keep.sum(axis=1)  # 4 + (k - 1)
+        count = keep.sum(axis=1)  # 4 + (k - 1): the fan's k + 2 triangles
         apex = m[:, 0]
         for t in range(6):
             has = t + 1 < count
-            rows = hq[has]
-            tri[rows, t, 0] = apex[has]
-            tri[rows, t, 1] = ring[has, t]
-            tri[rows, t, 2] = ring[has, t + 1]
-    keep = np.arange(6)[None, :] < per_quad[:, None]
-    return tri[keep], per_quad
+            rows = start[hq[has]] + t
+            tri[rows, 0] = apex[has]
+            tri[rows, 1] = ring[has, t]
+            tri[rows, 2] = ring[has, t + 1]
+    return tri, per_quad
