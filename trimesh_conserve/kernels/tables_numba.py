@@ -185,6 +185,18 @@ def build_surface_tables(faces, n, pin=False):
 _PIECES = 64
 
 
+@njit(cache=True, inline="always")
+def _keep(buf, k, off, lists, i, fill):
+    """The distinct values of ``buf[:k]`` (sorted) as vertex i's list: their count into
+    ``off[i + 1]``, or with ``fill`` the values into ``lists`` from ``off[i]``."""
+    u = _sorted_unique(buf, k)
+    if fill:
+        for a in range(u):
+            lists[off[i] + a] = buf[a]
+    else:
+        off[i + 1] = u
+
+
 @njit(cache=True)
 def _vertex_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, lo, hi, vv_off, vv_idx,
                   vr_off, vr_lab, fill):
@@ -198,12 +210,7 @@ def _vertex_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, lo, hi, 
             buf[k] = faces[f, (c + 1) % 3]
             buf[k + 1] = faces[f, (c + 2) % 3]
             k += 2
-        u = _sorted_unique(buf, k)
-        if fill:
-            for a in range(u):
-                vv_idx[vv_off[i] + a] = buf[a]
-        else:
-            vv_off[i + 1] = u
+        _keep(buf, k, vv_off, vv_idx, i, fill)
         k = 0
         for s in range(vf_off[i], vf_off[i + 1]):
             f = vf_faces[s]
@@ -211,12 +218,7 @@ def _vertex_lists(faces, ridx, n_labels, vf_off, vf_faces, corner, buf, lo, hi, 
                 if ridx[f, c] != n_labels:
                     buf[k] = ridx[f, c]
                     k += 1
-        u = _sorted_unique(buf, k)
-        if fill:
-            for a in range(u):
-                vr_lab[vr_off[i] + a] = buf[a]
-        else:
-            vr_off[i + 1] = u
+        _keep(buf, k, vr_off, vr_lab, i, fill)
 
 
 @njit(cache=True, parallel=True)
