@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import _allowed, _area, _area_and_ring, _cross, _move_pair
-from .rows_numba import _CHUNKS, _ROWS, _edge_terms, _orthonormalise, _piece, _vertex_rows
+from .rows_numba import _ROWS, _edge_terms, _orthonormalise, _vertex_rows
 from .surface_numba import _NO_SHIFT, _joint_moves, _target_moves, _tsur_lift, _weighted_ring
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
@@ -159,51 +159,54 @@ def _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
 
 
 @njit(cache=True, parallel=True)
-def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      codes, relax, weighted, rtol, guard, G, moved, rejected, skipped):
+def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off, vf_faces,
+                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet,
+                      s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved, rejected,
+                      skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
-    scratch = np.zeros((_CHUNKS, _ROWS, 8))
-    for bt in range(len(offsets) - 1):
-        for c in prange(_CHUNKS):
-            start, stop = _piece(offsets[bt], offsets[bt + 1], c)
-            for t in range(start, stop):
-                v = order[t]
-                if sheet[v]:  # one constraint: the single-surface node move
-                    moved[t] = 0.0
-                    rejected[t] = 0
-                    skipped[t] = 0
-                    _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next,
-                                   s_prev, codes, face_ref, relax, weighted, guard, moved,
-                                   rejected, skipped)
-                    continue
-                _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
-                         face_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard,
-                         moved, rejected, skipped, scratch[c])
+    scratch = np.zeros((pieces.shape[1] - 1, _ROWS, 8))
+    for st in range(len(stages) - 1):
+        for c in prange(pieces.shape[1] - 1):
+            for bt in range(stages[st], stages[st + 1]):
+                for t in range(pieces[bt, c], pieces[bt, c + 1]):
+                    v = order[t]
+                    if sheet[v]:  # one constraint: the single-surface node move
+                        moved[t] = 0.0
+                        rejected[t] = 0
+                        skipped[t] = 0
+                        _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box,
+                                       s_next, s_prev, codes, face_ref, relax, weighted, guard,
+                                       moved, rejected, skipped)
+                        continue
+                    _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank,
+                             line_nb, face_ref, vr_off, s_next, s_prev, codes, relax, weighted,
+                             rtol, guard, moved, rejected, skipped, scratch[c])
 
 
 @njit(cache=True, parallel=True)
-def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
-                           lamb_line, weighted, moved):
+def region_laplacian_sweep(P, order, offsets, stages, pieces, vv_off, vv_idx, box, rank,
+                           line_nb, lamb, lamb_line, weighted, moved):
     """Laplacian steps (conserving nothing): interface vertices toward the centroid of
     their neighbours by ``lamb`` (weighted by inverse edge lengths when ``weighted``),
     line vertices toward the midpoint of their line neighbours by ``lamb_line``, box
     vertices within their box planes."""
-    for bt in range(len(offsets) - 1):
-        for t in prange(offsets[bt], offsets[bt + 1]):
-            v = order[t]
-            moved[t] = 0.0
-            tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
-            w = lamb_line if rank[v] == 2 else lamb
-            dx = 0.0 if box[v, 0] else w * (tx - P[v, 0])
-            dy = 0.0 if box[v, 1] else w * (ty - P[v, 1])
-            dz = 0.0 if box[v, 2] else w * (tz - P[v, 2])
-            if not np.isfinite(dx + dy + dz):
-                continue
-            P[v, 0] += dx
-            P[v, 1] += dy
-            P[v, 2] += dz
-            moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+    for st in range(len(stages) - 1):
+        for c in prange(pieces.shape[1] - 1):
+            for bt in range(stages[st], stages[st + 1]):
+                for t in range(pieces[bt, c], pieces[bt, c + 1]):
+                    v = order[t]
+                    moved[t] = 0.0
+                    tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
+                    w = lamb_line if rank[v] == 2 else lamb
+                    dx = 0.0 if box[v, 0] else w * (tx - P[v, 0])
+                    dy = 0.0 if box[v, 1] else w * (ty - P[v, 1])
+                    dz = 0.0 if box[v, 2] else w * (tz - P[v, 2])
+                    if not np.isfinite(dx + dy + dz):
+                        continue
+                    P[v, 0] += dx
+                    P[v, 1] += dy
+                    P[v, 2] += dz
+                    moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True)
@@ -389,59 +392,59 @@ def _edge_move(P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_n
 
 
 @njit(cache=True, parallel=True)
-def region_edge_sweep(P, T, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
-                      rejected, skipped):
+def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, ridx, L,
+                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off,
+                      vr_lab, sheet_edges, wings, s_next, s_prev, codes, relax, weighted, rtol,
+                      guard, G, moved, rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
     per edge), every region exact; toward the targets ``T`` (n, 3) when it has rows,
     else toward each class's own."""
-    scratch = np.zeros((_CHUNKS, _ROWS, 8))
+    scratch = np.zeros((pieces.shape[1] - 1, _ROWS, 8))
     given = len(T) > 0
-    for bt in range(len(offsets) - 1):
-        for c in prange(_CHUNKS):
-            start, stop = _piece(offsets[bt], offsets[bt + 1], c)
-            for t in range(start, stop):
-                e = order[t]
-                moved[t] = 0.0
-                rejected[t] = 0
-                skipped[t] = 0
-                i, j = edges[e, 0], edges[e, 1]
-                if sheet_edges[e]:  # one constraint: the single-surface pair move
-                    if given:
-                        status, d1x, d1y, d1z, d2x, d2y, d2z = _target_moves(
-                            P, T, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev,
-                            relax)
-                    else:
-                        status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
-                            P, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev, relax,
-                            weighted)
-                    if status == _NO_SHIFT:
+    for st in range(len(stages) - 1):
+        for c in prange(pieces.shape[1] - 1):
+            for bt in range(stages[st], stages[st + 1]):
+                for t in range(pieces[bt, c], pieces[bt, c + 1]):
+                    e = order[t]
+                    moved[t] = 0.0
+                    rejected[t] = 0
+                    skipped[t] = 0
+                    i, j = edges[e, 0], edges[e, 1]
+                    if sheet_edges[e]:  # one constraint: the single-surface pair move
+                        if given:
+                            status, d1x, d1y, d1z, d2x, d2y, d2z = _target_moves(
+                                P, T, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev,
+                                relax)
+                        else:
+                            status, d1x, d1y, d1z, d2x, d2y, d2z = _joint_moves(
+                                P, i, j, wings[e, 0], wings[e, 1], vf_off, s_next, s_prev,
+                                relax, weighted)
+                        if status == _NO_SHIFT:
+                            skipped[t] = 1
+                        elif status == 0:
+                            # inside a face of the box: in its plane (the shift is round-off)
+                            if box[i, 0]:
+                                d1x = d2x = 0.0
+                            if box[i, 1]:
+                                d1y = d2y = 0.0
+                            if box[i, 2]:
+                                d1z = d2z = 0.0
+                            _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes,
+                                       face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y, d1z,
+                                       d2x, d2y, d2z, t, moved, rejected)
+                        continue
+                    if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
                         skipped[t] = 1
-                    elif status == 0:
-                        # inside a face of the box: in its plane (the shift is round-off)
-                        if box[i, 0]:
-                            d1x = d2x = 0.0
-                        if box[i, 1]:
-                            d1y = d2y = 0.0
-                        if box[i, 2]:
-                            d1z = d2z = 0.0
-                        _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
-                                   vv_off, vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z,
-                                   t, moved, rejected)
-                    continue
-                if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
-                    skipped[t] = 1
-                    continue
-                ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
-                    P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb, vr_off,
-                    vr_lab, s_next, s_prev, codes, relax, weighted, rtol, scratch[c])
-                if not ok:
-                    skipped[t] = 1
-                    continue
-                _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
-                           vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
-                           rejected)
+                        continue
+                    ok, d1x, d1y, d1z, d2x, d2y, d2z = _edge_move(
+                        P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_nb,
+                        vr_off, vr_lab, s_next, s_prev, codes, relax, weighted, rtol, scratch[c])
+                    if not ok:
+                        skipped[t] = 1
+                        continue
+                    _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
+                               vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
+                               rejected)
 
 
 @njit(cache=True, inline="always")
@@ -458,29 +461,31 @@ def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
 
 
 @njit(cache=True, parallel=True)
-def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref, relax, guard, G,
-                      moved, rejected, skipped):
+def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, faces, ridx,
+                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref,
+                      relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
-    for bt in range(len(offsets) - 1):
-        for t in prange(offsets[bt], offsets[bt + 1]):
-            e = order[t]
-            moved[t] = 0.0
-            rejected[t] = 0
-            skipped[t] = 0
-            i, j = edges[e, 0], edges[e, 1]
-            lab = tsur_label[e]
-            if sheet[i] and sheet[j]:  # N of the smaller region from the turned slots
-                a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, s_next, s_prev)
-                a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, s_next, s_prev)
-            else:
-                a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
-                a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
-            ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z,
-                                               relax)
-            if not ok:
-                skipped[t] = 1
-                continue
-            _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx,
-                       guard, i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, t,
-                       moved, rejected)
+    for st in range(len(stages) - 1):
+        for c in prange(pieces.shape[1] - 1):
+            for bt in range(stages[st], stages[st + 1]):
+                for t in range(pieces[bt, c], pieces[bt, c + 1]):
+                    e = order[t]
+                    moved[t] = 0.0
+                    rejected[t] = 0
+                    skipped[t] = 0
+                    i, j = edges[e, 0], edges[e, 1]
+                    lab = tsur_label[e]
+                    if sheet[i] and sheet[j]:  # N of the smaller region from the turned slots
+                        a1x, a1y, a1z, _, _, _ = _area_and_ring(P, i, vf_off, s_next, s_prev)
+                        a2x, a2y, a2z, _, _, _ = _area_and_ring(P, j, vf_off, s_next, s_prev)
+                    else:
+                        a1x, a1y, a1z = _side_normal(P, faces, ridx, vf_off, vf_faces, i, lab)
+                        a2x, a2y, a2z = _side_normal(P, faces, ridx, vf_off, vf_faces, j, lab)
+                    ok, nx, ny, nz, s1, s2 = _tsur_lift(P, i, j, a1x, a1y, a1z, a2x, a2y, a2z,
+                                                       relax)
+                    if not ok:
+                        skipped[t] = 1
+                        continue
+                    _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
+                               vv_idx, guard, i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny,
+                               s2 * nz, t, moved, rejected)

@@ -94,9 +94,10 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
     return out
 
 
-def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_off, vv_idx,
-                      box, rank, line_nb, face_ref, vr_off, vr_lab, sheet, s_next, s_prev,
-                      codes, relax, weighted, rtol, guard, G, moved, rejected, skipped):
+def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off, vf_faces,
+                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet,
+                      s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved, rejected,
+                      skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
     k = int(np.diff(vr_off).max(initial=0))
     for b, V in _batches(order, offsets):
@@ -140,8 +141,8 @@ def region_node_sweep(P, order, offsets, faces, ridx, L, vf_off, vf_faces, vv_of
         skipped[rows] = ~ok
 
 
-def region_laplacian_sweep(P, order, offsets, vv_off, vv_idx, box, rank, line_nb, lamb,
-                           lamb_line, weighted, moved):
+def region_laplacian_sweep(P, order, offsets, stages, pieces, vv_off, vv_idx, box, rank,
+                           line_nb, lamb, lamb_line, weighted, moved):
     """Laplacian steps (conserving nothing): interface vertices toward the centroid of
     their neighbours by ``lamb`` (weighted by inverse edge lengths when ``weighted``),
     line vertices toward the midpoint of their line neighbours by ``lamb_line``, box
@@ -330,10 +331,10 @@ def _pair_moves(P, T, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off,
     return d1, d2, ok
 
 
-def region_edge_sweep(P, T, order, offsets, edges, kind, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet_edges,
-                      wings, s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved,
-                      rejected, skipped):
+def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, ridx, L,
+                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off,
+                      vr_lab, sheet_edges, wings, s_next, s_prev, codes, relax, weighted, rtol,
+                      guard, G, moved, rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
     per edge), every region exact; toward the targets ``T`` (n, 3) when it has rows,
     else toward each class's own."""
@@ -356,9 +357,9 @@ def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
     return np.add.reduceat(sign[:, None] * A, seg, axis=0)
 
 
-def region_tsur_sweep(P, order, offsets, edges, tsur_label, faces, ridx, vf_off, vf_faces,
-                      vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref, relax, guard, G,
-                      moved, rejected, skipped):
+def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, faces, ridx,
+                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref,
+                      relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for b, E in _batches(order, offsets):
         lo = offsets[b]

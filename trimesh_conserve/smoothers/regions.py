@@ -30,6 +30,7 @@ import numbers
 
 import numpy as np
 
+from ..blocks import blocked, cell_grid
 from ..kernels.tolerances import RANK_RTOL, TINY
 from ..options import check_bool, check_outside, check_positive, check_relax, check_taubin
 from ..options import check_weights
@@ -73,9 +74,9 @@ def _laplacian_pass(kernels, g, P, sch, lamb, lamb_line, weighted):
     """One Gauss-Seidel pass of the region Laplacian over the batches ``sch``, on the
     positions ``P`` (in place); returns the longest move."""
     moved = np.zeros(len(sch.order))
-    kernels.region_laplacian_sweep(P, sch.order, sch.offsets, g.vv_offsets, g.vv_indices,
-                                   g.box_axes, g.rank, g.line_nb, lamb, lamb_line, weighted,
-                                   moved)
+    kernels.region_laplacian_sweep(P, sch.order, sch.offsets, sch.stages, sch.pieces,
+                                   g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb,
+                                   lamb, lamb_line, weighted, moved)
     return float(moved.max()) if len(moved) else 0.0
 
 
@@ -99,8 +100,9 @@ class _RegionSmoother(Smoother):
         self.relax = check_relax(relax)
         self.guard = check_bool(guard, "guard")
         g = self.geometry
-        # one schedule for both backends
-        self.schedule = node_schedule(g, g.movable, backend="auto")
+        # one schedule for both backends, laid out in blocks of space (``blocks``)
+        self._grid = cell_grid(g.positions, g.edges, g.vv_offsets, g.vv_indices)
+        self.schedule = self._nodes(g.movable)
         self.skipped = 0
         self._last_skipped = 0
         self._last_crossings = 0
@@ -109,6 +111,17 @@ class _RegionSmoother(Smoother):
         self._held = None  # the sweep up to which a vertex is held (untangling)
         self._G = np.zeros((g.n_points, 4))
         self._mark = None  # fingerprint of the positions the budgets hold for
+
+    def _nodes(self, movable):
+        """The node operations of the ``movable`` vertices, laid out in blocks."""
+        g = self.geometry
+        return blocked(node_schedule(g, movable, backend="auto"), np.arange(g.n_points),
+                       self._grid)
+
+    def _edges(self, active):
+        """The pair operations of the ``active`` edges, laid out in blocks."""
+        g = self.geometry
+        return blocked(edge_schedule(g, active, backend="auto"), g.edges[:, 0], self._grid)
 
     def _budgets(self):
         """
@@ -145,11 +158,11 @@ class _RegionSmoother(Smoother):
         g, sch = self.geometry, self.schedule
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_node_sweep(
-            g.positions, sch.order, sch.offsets, g.faces, g.ridx, len(g.labels),
-            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes, g.rank,
-            g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
-            g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard, self._G,
-            moved, rej, skip)
+            g.positions, sch.order, sch.offsets, sch.stages, sch.pieces, g.faces, g.ridx,
+            len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
+            g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
+            g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard,
+            self._G, moved, rej, skip)
         return _summary(moved, rej, skip)
 
     def _moves(self):
@@ -371,10 +384,10 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         # the targets' passes visit every movable vertex: the node batches of all
         self.pass_plan = self.schedule if self.target_passes else None
         active = g.interface_edges | g.triple_edges | g.mixed_edges
-        self.edge_plan = edge_schedule(g, active, backend="auto")
+        self.edge_plan = self._edges(active)
         covered = np.zeros(g.n_points, dtype=bool)
         covered[g.edges[active].ravel()] = True
-        self.schedule = node_schedule(g, g.movable & ~covered, backend="auto")
+        self.schedule = self._nodes(g.movable & ~covered)
 
     def targets(self):
         """The targets of the next sweep's pairs: ``target_passes`` Laplacian passes from
@@ -394,12 +407,12 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         T = self.targets()
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_edge_sweep(
-            g.positions, T, sch.order, sch.offsets, g.edges, g.edge_kind, g.faces, g.ridx,
-            len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings,
-            g.slot_next, g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL,
-            self.guard, self._G,
-            moved, rej, skip)
+            g.positions, T, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
+            g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
+            g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
+            g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
+            g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard, self._G, moved,
+            rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self._swept()
         self.skipped += s1 + s2
@@ -423,7 +436,7 @@ class RegionTsurSmoother(RegionNodeSmoother):
     method = "tsur"
 
     def _plan(self):
-        self.edge_plan = edge_schedule(self.geometry, self.geometry.tsur_edges, backend="auto")
+        self.edge_plan = self._edges(self.geometry.tsur_edges)
 
     def _moves(self):
         self._budgets()
@@ -431,10 +444,10 @@ class RegionTsurSmoother(RegionNodeSmoother):
         g, sch = self.geometry, self.edge_plan
         moved, rej, skip = _outputs(len(sch.order))
         self.kernels.region_tsur_sweep(
-            g.positions, sch.order, sch.offsets, g.edges, g.tsur_label, g.faces, g.ridx,
-            g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.sheet, g.slot_next,
-            g.slot_prev, g.slot_codes, g.face_ref, self.relax, self.guard, self._G, moved, rej,
-            skip)
+            g.positions, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
+            g.tsur_label, g.faces, g.ridx, g.vf_offsets, g.vf_faces, g.vv_offsets,
+            g.vv_indices, g.sheet, g.slot_next, g.slot_prev, g.slot_codes, g.face_ref,
+            self.relax, self.guard, self._G, moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self._swept()
         self.skipped += s1 + s2

@@ -12,6 +12,7 @@ import types
 import numpy as np
 
 from ..arrays import gather
+from ..blocks import unblocked, without
 from ..kernels.tolerances import RANK_RTOL
 
 __all__ = ["sweep_apart", "untangle", "moves_without", "without", "copy_zone",
@@ -167,13 +168,13 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
         T[back] = saved[back]
         moved = np.zeros(len(ops))
         rej, skip = np.zeros(len(ops), np.int8), np.zeros(len(ops), np.int8)
+        one = unblocked(types.SimpleNamespace(order=ops, offsets=np.arange(len(ops) + 1)), 1)
         k.region_edge_sweep(
-            g.positions, T, ops, np.arange(len(ops) + 1, dtype=np.int64), e,
-            g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
-            g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
-            g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
-            g.slot_codes, 1.0, smoother._weighted, RANK_RTOL, True, smoother._G, moved, rej,
-            skip)
+            g.positions, T, one.order, one.offsets, one.stages, one.pieces, e, g.edge_kind,
+            g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
+            g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels,
+            g.sheet_edges, g.wings, g.slot_next, g.slot_prev, g.slot_codes, 1.0,
+            smoother._weighted, RANK_RTOL, True, smoother._G, moved, rej, skip)
         stale[g.vf_faces[gather(g.vf_offsets, ends)[0]]] = True
         # the stars the moves touched: the corners, the ends moved, their neighbours
         at[ends] = True
@@ -238,14 +239,3 @@ def _rings(g, seeds, k):
         front = np.unique(nb[~mask[nb]]).astype(np.int64)
         mask[front] = True
     return mask
-
-
-def without(sch, out):
-    """The schedule ``sch`` without the operations where ``out`` (per operation) is
-    true: the same batches, in the same order."""
-    sizes = np.diff(sch.offsets)
-    keep = ~out[sch.order]
-    counts = np.bincount(np.repeat(np.arange(len(sizes)), sizes)[keep], minlength=len(sizes))
-    offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    return types.SimpleNamespace(order=np.ascontiguousarray(sch.order[keep]), offsets=offsets)
