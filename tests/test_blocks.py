@@ -125,6 +125,10 @@ def test_sweeps_in_blocks_agree_with_the_numpy_twin(small_cells, method):
     cls = tc.REGISTRY[(method, "regions")]
     runs = [cls(mesh, regions=regions, backend=b) for b in ("numba", "numpy")]
     for s in runs:
+        g = s.geometry
+        if getattr(s, "edge_plan", None) is None:  # node operations: blocks as well
+            s.schedule = blocks.blocked(node_schedule(g, g.movable), np.arange(g.n_points),
+                                        s._grid)
         plan = getattr(s, "edge_plan", None) or s.schedule
         assert plan.cells >= 8 and len(plan.stages) - 1 > 1
         s.run(sweeps=6)
