@@ -89,11 +89,21 @@ def test_star_crossings_agree_with_a_loop_on_both_backends(seed, amount):
         assert part == sum(1 for f, g in pairs if set(faces[f]) & set(faces[g]) & at)
 
 
-@pytest.mark.parametrize("seed,amount", [(0, 0.3), (1, 0.6), (2, 0.05)])
-def test_zone_crossings_agree_with_a_loop_on_both_backends(seed, amount):
+@pytest.mark.parametrize("seed,amount,far", [(0, 0.3, 0), (1, 0.6, 0), (2, 0.05, 0),
+                                             (3, 0.3, 40)])
+def test_zone_crossings_agree_with_a_loop_on_both_backends(seed, amount, far):
     """Faces of a zone against every face that shares no vertex with them: both
-    twins find the pairs a plain loop over every pair finds, each pair once."""
+    twins find the pairs a plain loop over every pair finds, each pair once (also
+    with ``far`` vertices thrown far: long faces, over half a grid cell in radius,
+    which the compiled twin's grid keeps in a list of their own)."""
     P, faces = crumpled(seed, amount)
+    if far:
+        P = P.copy()
+        P[np.random.default_rng(seed).choice(len(P), far, replace=False)] *= 3.0
+        grid = get_backend("numba").face_grid(P, faces) if tc.kernels.have_numba() else None
+        if grid is not None:
+            cells = int(np.prod(grid[5]))
+            assert grid[1][cells + 1] - grid[1][cells] > 20  # many large faces
     zone = np.arange(0, len(faces), 4, dtype=np.int64)
     in_zone = np.zeros(len(faces), dtype=bool)
     in_zone[zone] = True
@@ -273,3 +283,21 @@ def test_a_star_of_many_faces_is_checked_too():
         assert count == len(pairs), name
         np.testing.assert_array_equal(np.flatnonzero(flags),
                                       np.unique(np.array(pairs).ravel()))
+
+
+def test_the_pairs_near_the_crossings_are_every_pair_edge_within_the_rings():
+    """The moves back take the pair edges with both ends within two rings of the
+    corners, found from the vertices' own edges: the same edges, in the same order,
+    as a pass over every edge."""
+    from trimesh_conserve.regions.geometry import RegionGeometry
+
+    mesh, regions = tc.interfaces_from_labels(voronoi(20, 12, 0))
+    g = RegionGeometry(mesh, regions)
+    s = type("S", (), {"geometry": g})()
+    rng = np.random.default_rng(0)
+    pair = g.interface_edges | g.triple_edges | g.mixed_edges
+    for k in (1, 5, 40):
+        ring = untangling._rings(g, rng.integers(0, g.n_points, k), 2)
+        every = np.flatnonzero(pair & ring[g.edges[:, 0]] & ring[g.edges[:, 1]])
+        assert len(every) and np.array_equal(untangling._pairs_within(s, ring), every)
+    assert not len(untangling._pairs_within(s, np.zeros(g.n_points, dtype=bool)))

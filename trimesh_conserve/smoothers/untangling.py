@@ -158,8 +158,7 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
             # the pair edges near the crossings, found once (not per round)
             ring = _rings(g, back, 2)
             inner = _rings(g, back, 1)
-            near_pairs = (g.interface_edges | g.triple_edges | g.mixed_edges) & ring[e[:, 0]]
-            cand = np.flatnonzero(near_pairs & ring[e[:, 1]])
+            cand = _pairs_within(smoother, ring)
         at = np.zeros(g.n_points, dtype=bool)
         at[back] = True
         ops = cand[at[e[cand, 0]] | at[e[cand, 1]]]
@@ -191,6 +190,22 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
     return corners
+
+
+def _pairs_within(smoother, mask):
+    """The pair edges (interface, triple-line and two-class) with both ends in ``mask``,
+    in increasing order: the edges of its vertices as first ends (the edges are
+    sorted by first end, then second: ``build_region_tables``), not a pass over every
+    edge (at 256³, 9M edges: 50 ms each time)."""
+    g = smoother.geometry
+    start = getattr(smoother, "_edge_start", None)
+    if start is None:
+        start = smoother._edge_start = np.searchsorted(
+            g.edges[:, 0], np.arange(g.n_points + 1)).astype(np.int64)
+    flat = gather(start, np.flatnonzero(mask))[0]
+    keep = mask[g.edges[flat, 1]] & (g.interface_edges[flat] | g.triple_edges[flat]
+                                     | g.mixed_edges[flat])
+    return flat[keep]
 
 
 def _zone_of(smoother):
