@@ -167,7 +167,10 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
         T[back] = saved[back]
         moved = np.zeros(len(ops))
         rej, skip = np.zeros(len(ops), np.int8), np.zeros(len(ops), np.int8)
-        one = unblocked(types.SimpleNamespace(order=ops, offsets=np.arange(len(ops) + 1)), 1)
+        # the sweeps' own index type (``Schedule``): the same compiled kernel, not another
+        wide = np.int32 if len(e) < 2 ** 31 - 1 else np.int64
+        one = unblocked(types.SimpleNamespace(order=ops.astype(wide),
+                                              offsets=np.arange(len(ops) + 1)), 1)
         k.region_edge_sweep(
             g.positions, T, one.order, one.offsets, one.stages, one.pieces, e, g.edge_kind,
             g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
