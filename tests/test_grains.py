@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 import trimesh_conserve as tc
 from trimesh_conserve.checks import _edges_through
 from trimesh_conserve.regions import extract
+from trimesh_conserve.smoothers import regions as region_smoothers
 
 from _helpers import needs_numba
 
@@ -291,11 +292,13 @@ def _line_sides(mesh, regions):
     return int((line.reshape(-1, 3).sum(axis=1) >= 2).sum())
 
 
-def test_staircase_lines_are_not_split_into_flat_triangles():
+def test_staircase_lines_are_not_split_into_flat_triangles(monkeypatch):
     """At the inner corner of a staircase line a quad is split through that corner, so
     that the line straightens without folding triangles flat: fewer faces with two
     line sides (only quads with three line sides keep one), fewer moves refused, a
-    smoother result."""
+    smoother result. (Measured with one pass of the pairs per sweep, as the figures
+    below were; the default two refuse 3014 over their 20 passes, to 1.46 deg.)"""
+    monkeypatch.setattr(region_smoothers, "PAIR_PASSES", 1)
     lab = voronoi(32, 20, 0)
     mesh, regions = tc.interfaces_from_labels(lab)
     flat = _line_sides(mesh, regions)

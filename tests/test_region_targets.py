@@ -14,6 +14,7 @@ from scipy.spatial import cKDTree
 import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
 from trimesh_conserve.checks import _edges_through
+from trimesh_conserve.smoothers import regions as region_smoothers
 
 from _helpers import needs_numba
 
@@ -61,9 +62,9 @@ def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
     mesh, regions = tc.interfaces_from_labels(lab)
     sweeps = 10
     own = make_smoother(mesh, "volume-edge", regions=regions, target_passes=0).run(sweeps)
-    shared = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)  # 3 passes
+    shared = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)  # 6 passes
     assert grain_drift(shared.to_trimesh(), regions, lab) < 1e-12 * sweeps
-    # the mean sheet dihedral after 10 sweeps: 3.41 against 3.60 degrees
+    # the mean sheet dihedral after 10 sweeps: 2.48 against 2.83 degrees
     assert shared.geometry.roughness() < 0.97 * own.geometry.roughness()
     # the box stays a box
     P0, P1 = np.asarray(mesh.vertices), shared.positions
@@ -73,11 +74,27 @@ def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
             np.testing.assert_array_equal(P1[on, axis], side)
 
 
-def test_three_passes_are_the_default_and_none_the_plain_method():
+@needs_numba
+def test_the_second_pair_pass_spreads_the_shifts(monkeypatch):
+    """Two passes of the pairs toward one sweep's targets (the default): each stays
+    exact, and the first sweep ends far smoother than with one pass (on this volume
+    4.72 against 9.87 deg, 3.12 against 4.49 after two)."""
+    lab = voronoi(24, 30, 0)
+    mesh, regions = tc.interfaces_from_labels(lab)
+    rough = {}
+    for passes in (1, 2):
+        monkeypatch.setattr(region_smoothers, "PAIR_PASSES", passes)
+        s = make_smoother(mesh, "volume-edge", regions=regions)
+        rough[passes] = [s.run(1).geometry.roughness() for _ in range(2)]
+        assert grain_drift(s.to_trimesh(), regions, lab) < 1e-12 * 2
+    assert rough[2][0] < 0.6 * rough[1][0] and rough[2][1] < 0.8 * rough[1][1]
+
+
+def test_six_passes_are_the_default_and_none_the_plain_method():
     lab = voronoi(10, 6, 2)
     mesh, regions = tc.interfaces_from_labels(lab)
     a = tc.smooth(mesh, regions=regions, sweeps=3)
-    b = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=3)
+    b = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=6)
     c = tc.smooth(mesh, regions=regions, sweeps=3, target_passes=0)
     np.testing.assert_array_equal(a.vertices, b.vertices)
     assert not np.allclose(a.vertices, c.vertices)

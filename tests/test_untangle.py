@@ -227,7 +227,8 @@ def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch,
     """No moves back (0 rounds): every crossing sweep runs again from its start
     without the operations at the crossing faces' corners, and goes on."""
     monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
-    lab = voronoi(14, 10, 2)
+    # (volume-edge's two pair passes toward shared targets cross none on (14, 10, 2))
+    lab = voronoi(16, 12, 3)
     mesh, regions = tc.interfaces_from_labels(lab)
     s = make_smoother(mesh, method, regions=regions, **options)
     s.run(8)
@@ -237,8 +238,8 @@ def test_a_sweep_run_again_without_the_crossing_corners_stays_exact(monkeypatch,
     assert grain_drift(out, regions, lab) < 1e-12 * 8
     assert np.abs(s.geometry.positions - s.geometry._initial).max() > 0.1
     # and smooths about as far as with the moves back; with the shared targets
-    # (volume-edge's default) more sweeps cross and hold corners: 4.39 deg against
-    # 4.01 after 8 sweeps
+    # (volume-edge's default) more sweeps cross and hold corners: 3.55 deg against
+    # 3.37 after 8 sweeps
     monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 4)
     plain = make_smoother(mesh, method, regions=regions, **options).run(8)
     near = 1.05 if method == "volume-node" or options else 1.15

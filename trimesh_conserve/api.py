@@ -120,7 +120,7 @@ def smooth(obj, method=None, *, sweeps=None, tol=None, progress=False, relax=Non
       are the baselines (their junctions stay).
     target_passes
       ``volume-edge`` with ``regions`` (a region mesh): the pairs of a sweep move toward
-      the positions after this many passes of the region Laplacian (default 3; 0:
+      the positions after this many passes of the region Laplacian (default 6; 0:
       each class's own targets; see :class:`RegionEdgeSmoother`).
     fix_junctions
       Region maps (a Path2D with ``regions``): hold the triple junctions fixed. By

@@ -64,8 +64,8 @@ def _add_smoothing_options(p):
                    help="lowpass and taubin: pass band (lowpass default: chosen by "
                         "cross-validation)")
     p.add_argument("--target-passes", type=int, default=None, metavar="N", help="volume-edge "
-                   "with regions: pair targets from N region Laplacian passes (default 3); 0 "
-                   "takes each vertex class's own targets (the thesis's), in about 2x the sweeps")
+                   "with regions: pair targets from N region Laplacian passes (default 6); 0 "
+                   "takes each vertex class's own targets (the thesis's), in about 3x the sweeps")
     p.add_argument("--allow-rougher", action="store_true",
                    help="keep sweeps that raise the mean dihedral angle (by default such a "
                         "sweep is undone and smoothing stops: a clean mesh never gets "

@@ -60,6 +60,15 @@ _FLOOR = 25.0 * TINY
 
 #: the step of the Laplacian passes of the region ``volume-edge`` targets
 PASS_STEP = 0.9
+#: passes of the pair operations of one ``volume-edge`` sweep toward its shared
+#: targets. Each pair puts back exactly what its own move would change of every
+#: region, so one pass leaves the targets' smooth shrinkage put back pair by pair,
+#: as noise: on a 128³ Voronoi volume one sweep reaches a mean sheet dihedral of
+#: 10.4 deg toward targets of 2.0. A second pass toward the same targets spreads
+#: it (3.4 deg after one sweep with 6 target passes, 1.41 after two, against 4
+#: sweeps of one pass to 1.46): each pass stays exact, and the targets, the node
+#: operations and the check for crossings are taken once per sweep
+PAIR_PASSES = 2
 
 
 def _check_passes(passes):
@@ -347,19 +356,22 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     without an edge operation) are relaxed by the node operation of
     :class:`RegionNodeSmoother` in the same sweep.
 
-    By default (``target_passes=3``) every pair moves toward shared targets: the
+    By default (``target_passes=6``) every pair moves toward shared targets: the
     positions after ``target_passes`` Gauss-Seidel passes of the region Laplacian
     from the current ones (a step of ``PASS_STEP`` toward the ring centroid, along
     its line for a line vertex, junctions and box corners held; what
     :class:`RegionLaplacianSmoother` does), with the same least-norm shift, taken
-    only when it is at most ``SHIFT_TRUST`` times the longer move. The targets carry
-    a stair several vertices along in one sweep, where the thesis's targets reach
-    only the ring: on a 128³ Voronoi volume with 300 grains, 3 passes reach in 4
-    sweeps the mean sheet dihedral that each class's own targets
-    (``target_passes=0``) reach in 7 (1.47 deg, 1.5x what VTK's default smoothing
-    reaches). More passes do not take fewer sweeps there (6, 10 and 20 passes: 4
-    as well). The guard undoes the crossings of faces that share a vertex, and of
-    faces near the copies of split corners that share none, after every sweep
+    only when it is at most ``SHIFT_TRUST`` times the longer move, in
+    ``PAIR_PASSES`` (2) passes of the pair operations toward the same targets. The
+    targets carry a stair several vertices along in one sweep, where the thesis's
+    targets reach only the ring; the second pass spreads what the first put back of
+    every region pair by pair. On a 128³ Voronoi volume with 300 grains, 2 sweeps
+    reach a mean sheet dihedral of 1.41 deg (1.5x what VTK's default smoothing
+    reaches is 1.47), where one pass toward 3 target passes took 4 sweeps and each
+    class's own targets (``target_passes=0``, one pass) 7; 3 target passes and 2
+    pair passes reach 1.59 deg in 2 sweeps. The guard undoes the crossings of faces
+    that share a vertex, and of faces near the copies of split corners that share
+    none, after every sweep
     (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`); with it no face
     crossed another on Voronoi and Potts volumes of 20³ to 128³, on random
     fragmented volumes and on grains that touch themselves across an edge or at
@@ -368,8 +380,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     Parameters
     ----------
     target_passes : int >= 0
-      Laplacian passes for the targets of a sweep (default 3; 0: each class's own
-      targets, the thesis's).
+      Laplacian passes for the targets of a sweep (default 6; 0: each class's own
+      targets, the thesis's, in one pass of the pair operations).
     Others as :class:`RegionNodeSmoother`.
     """
 
@@ -377,7 +389,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     options = RegionNodeSmoother.options + ("target_passes",)
 
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
-                 weights="umbrella", guard=True, target_passes=3, backend="auto"):
+                 weights="umbrella", guard=True, target_passes=6, backend="auto"):
         self.target_passes = _check_passes(target_passes)
         super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
                          weights=weights, guard=guard, backend=backend)
@@ -409,14 +421,21 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         g, sch = self.geometry, self.edge_plan
         T = self.targets()
         moved, rej, skip = _outputs(len(sch.order))
-        self.kernels.region_edge_sweep(
-            g.positions, T, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
-            g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
-            g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
-            g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next, g.slot_prev,
-            g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard, self._G, moved,
-            rej, skip)
-        m2, r2, s2 = _summary(moved, rej, skip)
+        m2 = r2 = s2 = 0
+        # toward given targets, PAIR_PASSES passes (toward each class's own, one)
+        for p in range(PAIR_PASSES if len(T) else 1):
+            if p:  # the budgets the last pass spent, taken again
+                self._swept()
+                self._budgets()
+            self.kernels.region_edge_sweep(
+                g.positions, T, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
+                g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
+                g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
+                g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next,
+                g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard,
+                self._G, moved, rej, skip)
+            m, r, k = _summary(moved, rej, skip)
+            m2, r2, s2 = max(m2, m), r2 + r, s2 + k
         self._swept()
         self.skipped += s1 + s2
         self._last_skipped = s1 + s2
