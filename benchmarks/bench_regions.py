@@ -4,10 +4,11 @@ SurfaceNets: every configuration in a fresh process (interleaved), one run.
 
 For a Voronoi volume (and a Potts volume) it reports:
 
-* ours (``volume-edge`` with regions, its default: pair targets from 3 passes of
-  the region Laplacian): extraction, set-up, ms per sweep, the sweeps (and seconds
-  from labels) to a mean sheet dihedral within 1.5x of what VTK's default
-  smoothing reaches, peak memory, worst per-grain drift; the same with
+* ours (``volume-edge`` with regions, its default: pair targets from 6 passes of
+  the region Laplacian, two passes of the pairs toward them per sweep): extraction,
+  set-up, ms per sweep, the sweeps (and seconds from labels) to a mean sheet
+  dihedral within 1.5x of what VTK's default smoothing reaches, peak memory, worst
+  per-grain drift; the same with
   ``target_passes=0`` (each vertex class's own targets, the thesis's);
 * the single-surface ``volume-edge``, ``volume-node`` and ``tsur`` on meshes of about
   the same face count: set-up and ms per sweep, per face, on a noisy icosphere and
@@ -16,7 +17,8 @@ For a Voronoi volume (and a Potts volume) it reports:
 * ``volume-node`` and ``tsur`` with regions: ms per sweep (median over the sweeps);
 * the same ratios measured in one process, a sweep repeated from the same state
   after ``--sweeps`` sweeps on all three meshes, interleaved (``run_ratio``: on a
-  shared machine the medians of separate processes vary 1.5-2x);
+  shared machine the medians of separate processes vary 1.5-2x), and for
+  ``volume-edge`` also a region sweep of one pass of the pairs;
 * the DREAM.3D-like Laplacian with regions (conserves nothing);
 * VTK ``vtkSurfaceNets3D`` with its default smoothing (what pyvista's
   ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
@@ -187,6 +189,9 @@ def run_ratio(labels, warm, reps):
         cls = tc.REGISTRY[(m, "surface")]
         runs = {"regions": (make_smoother(mesh, m, regions=regions), len(mesh.faces)),
                 "balls": (cls(balls), len(balls.faces)), "icosphere": (cls(ico), len(ico.faces))}
+        if m == "volume-edge":  # a sweep of one pass of the pairs (the default: two)
+            runs["one pass"] = (make_smoother(mesh, m, regions=regions), len(mesh.faces))
+            runs["one pass"][0].pair_passes = 1
         start = {}
         for k, (s, _) in runs.items():
             s.run(warm)
@@ -336,7 +341,7 @@ def main():
     print(f"{kind} {args.size}^3, {args.grains} grains, {ours['faces']} interface faces, "
           f"{args.sweeps} sweeps; fresh process each\n")
     rows = []
-    for name, r in (("ours: volume-edge with regions (3 target passes)", ours),
+    for name, r in (("ours: volume-edge with regions (6 target passes, 2 pair passes)", ours),
                      ("ours: the same, own targets (target_passes=0)", shared),
                      ("laplacian with regions (DREAM.3D-like)", lap)):
         rows.append({"method": name, "extract s": f"{r['extract']:.2f}",
@@ -389,11 +394,15 @@ def main():
                   f"{r['balls']:.0f} ns ({r['regions'] / r['balls']:.2f}x); "
                   f"{names['icosphere']} {r['icosphere']:.0f} ns "
                   f"({r['regions'] / r['icosphere']:.2f}x)")
+            if "one pass" in r:
+                one = r["one pass"]
+                print(f"    one pass of the pairs per sweep: {one:.0f} ns "
+                      f"({one / r['balls']:.2f}x, {one / r['icosphere']:.2f}x)")
     for kind, single in singles.items():
         print(f"  set-up: {1e3 * pf(ours, ours['setup']):.2f} us per face with regions, "
               f"{names[kind]} {1e3 * pf(single, single['setup']):.2f} us "
               f"({ours['setup'] / ours['faces'] / (single['setup'] / single['faces']):.2f}x)")
-    for name, r in (("3 target passes (default)", ours), ("own targets", shared)):
+    for name, r in (("6 target passes, 2 pair passes (default)", ours), ("own targets", shared)):
         if v and r:
             print(f"{name}: labels -> result {r['total'] / v['seconds']:.0f}x VTK's time; "
                   f"memory {r['peak_added'] / max(v['peak_added'], 1):.1f}x; quality target "

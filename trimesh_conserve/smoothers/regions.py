@@ -391,6 +391,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
                  weights="umbrella", guard=True, target_passes=6, backend="auto"):
         self.target_passes = _check_passes(target_passes)
+        self.pair_passes = PAIR_PASSES
         super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
                          weights=weights, guard=guard, backend=backend)
 
@@ -423,7 +424,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         moved, rej, skip = _outputs(len(sch.order))
         m2 = r2 = s2 = 0
         # toward given targets, PAIR_PASSES passes (toward each class's own, one)
-        for p in range(PAIR_PASSES if len(T) else 1):
+        for p in range(self.pair_passes if len(T) else 1):
             if p:  # the budgets the last pass spent, taken again
                 self._swept()
                 self._budgets()
