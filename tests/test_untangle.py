@@ -302,3 +302,46 @@ def test_the_pairs_near_the_crossings_are_every_pair_edge_within_the_rings():
         every = np.flatnonzero(pair & ring[g.edges[:, 0]] & ring[g.edges[:, 1]])
         assert len(every) and np.array_equal(untangling._pairs_within(s, ring), every)
     assert not len(untangling._pairs_within(s, np.zeros(g.n_points, dtype=bool)))
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["volume-node", "volume-edge"])
+def test_held_corners_stay_put_through_the_moves_back(method):
+    """On a crop of a real volume of thin channels (``../shared/labels``), the corners
+    held after crossings do not move while they are held, the moves back near other
+    crossings included (their pair shifts once moved them by up to 0.18 voxel, which
+    made new crossings, so that sweeps were undone), and no sweep is undone."""
+    import os
+
+    from _helpers import SHARED
+
+    path = os.path.join(SHARED, "..", "labels", "channels_facies.npz")
+    if not os.path.exists(path):
+        pytest.skip("../shared/labels is absent")
+    lab = np.load(path)["labels"][100:140, 100:140, 30:50]
+    mesh, regions = tc.interfaces_from_labels(lab)
+    s = make_smoother(mesh, method, regions=regions)
+    orig, seen = untangling.untangle, []
+
+    def spy(smoother, saved):
+        held = smoother._held
+        frozen = (held > len(smoother.history) if held is not None
+                  else np.zeros(len(saved), dtype=bool))
+        before = smoother.geometry.positions[frozen].copy()
+        out = orig(smoother, saved)
+        seen.append((int(frozen.sum()), smoother.geometry.positions[frozen] - before))
+        return out
+
+    untangling.untangle = spy
+    try:
+        s.run(8)
+    finally:
+        untangling.untangle = orig
+    assert sum(1 for n, _ in seen if n) >= 5  # moves back with corners held
+    assert not any(moved.any() for _, moved in seen)
+    assert not any(h["undone"] for h in s.history)
+    out = s.to_trimesh()
+    assert grain_drift(out, regions, lab) < 1e-12 * 8
+    assert len(tc.checks.crossing_faces(out)) == 0
+    if method == "volume-edge":  # (volume-node does not take stair steps away)
+        assert s.geometry.roughness() < 0.5 * s.geometry.roughness(s.geometry._initial)

@@ -118,7 +118,8 @@ def untangle(smoother, saved):
     faces apart) and move them back, exactly: the pair moves of ``volume-edge``
     on every pair edge at their corners, toward the corners' positions before the
     sweep (the other ends toward where they are), with the exact volume shift,
-    one edge after the other. Up to ``UNTANGLE_ROUNDS`` rounds, each checking the
+    one edge after the other; not on an edge with a held end (``_held``), whose
+    share of the shift would move it. Up to ``UNTANGLE_ROUNDS`` rounds, each checking the
     stars the moves touched. Returns (the crossing pairs the sweep made, the
     corners of the faces still crossing or None).
     """
@@ -151,6 +152,8 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
     holds the faces where they were before the rounds; ``stale`` gains the faces
     each round moves."""
     g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
+    held = smoother._held
+    frozen = held > len(smoother.history) if held is not None else None
     inner = None
     for r in range(UNTANGLE_ROUNDS):
         back = corners if r < WIDEN else np.flatnonzero(_rings(g, corners, 1))
@@ -162,6 +165,8 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
         at = np.zeros(g.n_points, dtype=bool)
         at[back] = True
         ops = cand[at[e[cand, 0]] | at[e[cand, 1]]]
+        if frozen is not None:  # a held vertex stays where the sweep found it
+            ops = ops[~(frozen[e[ops, 0]] | frozen[e[ops, 1]])]
         ends = e[ops].ravel()
         T[ends] = g.positions[ends]
         T[back] = saved[back]
