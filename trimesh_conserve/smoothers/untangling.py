@@ -52,7 +52,7 @@ def sweep_apart(smoother):
     done = len(smoother.history)
     saved = g.positions.copy()
     held = smoother._held
-    frozen = held > done if held is not None else None
+    frozen = _held_now(smoother)
     if frozen is not None and frozen.any():
         out = moves_without(smoother, frozen)
     else:
@@ -152,8 +152,7 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
     holds the faces where they were before the rounds; ``stale`` gains the faces
     each round moves."""
     g, k, e = smoother.geometry, smoother.kernels, smoother.geometry.edges
-    held = smoother._held
-    frozen = held > len(smoother.history) if held is not None else None
+    frozen = _held_now(smoother)
     inner = None
     for r in range(UNTANGLE_ROUNDS):
         back = corners if r < WIDEN else np.flatnonzero(_rings(g, corners, 1))
@@ -198,6 +197,12 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
     return corners
+
+
+def _held_now(smoother):
+    """The vertices held in the sweep under way (a mask), or None before any hold."""
+    held = smoother._held
+    return held > len(smoother.history) if held is not None else None
 
 
 def _pairs_within(smoother, mask):
