@@ -90,20 +90,23 @@ def test_star_crossings_agree_with_a_loop_on_both_backends(seed, amount):
 
 
 @pytest.mark.parametrize("seed,amount,far", [(0, 0.3, 0), (1, 0.6, 0), (2, 0.05, 0),
-                                             (3, 0.3, 40)])
+                                             (3, 0.3, 60)])
 def test_zone_crossings_agree_with_a_loop_on_both_backends(seed, amount, far):
     """Faces of a zone against every face that shares no vertex with them: both
     twins find the pairs a plain loop over every pair finds, each pair once (also
-    with ``far`` vertices thrown far: long faces, over half a grid cell in radius,
-    which the compiled twin's grid keeps in a list of their own)."""
+    with ``far`` vertices thrown far, a few of them very far: long faces, over half
+    a grid cell in radius, which the compiled twin's grid keeps on a level of their
+    own, and the longest of those in a list)."""
     P, faces = crumpled(seed, amount)
     if far:
         P = P.copy()
-        P[np.random.default_rng(seed).choice(len(P), far, replace=False)] *= 3.0
+        rng = np.random.default_rng(seed)
+        pick = rng.choice(len(P), far, replace=False)
+        P[pick] *= rng.choice([3.0] * 6 + [40.0], far)[:, None]
         grid = get_backend("numba").face_grid(P, faces) if tc.kernels.have_numba() else None
-        if grid is not None:
-            cells = int(np.prod(grid[5]))
-            assert grid[1][cells + 1] - grid[1][cells] > 20  # many large faces
+        if grid is not None:  # many large faces on the second level, some listed
+            cells = int(np.prod(grid[1][5]))
+            assert len(grid[1][0]) > 20 and grid[1][1][cells + 1] > grid[1][1][cells]
     zone = np.arange(0, len(faces), 4, dtype=np.int64)
     in_zone = np.zeros(len(faces), dtype=bool)
     in_zone[zone] = True

@@ -182,6 +182,25 @@ def _sorted_spheres(P, faces, ids, C):
 @njit(cache=True)
 def face_grid(P, faces):
     """
+    The faces on two grids, for ``zone_crossings`` (valid while the faces stay where
+    they are; the ones that move: its ``stale``): the faces up to half a cell in
+    radius on one (``_level``), the larger ones on a grid of their own, of four
+    times their mean radius, whose faces over half of its cell are listed (in
+    ``start[cells]:``). One grid with a list of the large faces checked every
+    zone face against each: on a real facies volume after a sweep, 2,890 faces
+    stretched past half a cell against 386k zone faces took 1.2-1.9 s per check.
+    """
+    small = _level(P, faces)
+    cells = small[5][0] * small[5][1] * small[5][2]
+    large = small[0][small[1][cells]:small[1][cells + 1]].astype(np.int64)
+    big = _level(P, faces[large])
+    return small, (large[big[0]].astype(np.int32), big[1], big[2], big[3], big[4], big[5],
+                   big[6])
+
+
+@njit(cache=True)
+def _level(P, faces):
+    """
     The faces sorted by the cell of their centre on a grid (cells of four times the
     mean sphere radius of a sample of at most 16k faces, over the box of the
     sample's corners, made coarser where that would give more than four cells per
@@ -189,8 +208,7 @@ def face_grid(P, faces):
     cell's block (the large faces from ``start[cells]``), their spheres in that
     order (float32, grown a little), the grid's corner, inverse cell size and cells
     along each axis, the largest radius of the others). The cells along the last
-    axis are one block. For ``zone_crossings``, valid while the faces stay where
-    they are (the ones that move: its ``stale``).
+    axis are one block.
     """
     n = len(faces)
     step = max(1, n // 16384)
@@ -306,31 +324,42 @@ def zone_crossings(P, faces, zone, in_zone, flags, grid, stale):
     other, either way); sets ``flags`` to 1 for both and returns their number.
     ``grid`` is ``face_grid`` of the faces where they were; ``stale`` marks the
     faces moved since, which get a grid of their own here. Every pair whose spheres
-    meet is a candidate: the faces up to half a cell in radius from the cells that
-    the zone face's sphere, grown by the largest of their radii, reaches, the
-    larger ones from their own list. A pair of two zone faces counts once.
+    meet is a candidate: on each level, the faces up to half a cell in radius from
+    the cells that the zone face's sphere, grown by the largest of their radii,
+    reaches; the faces over half a cell of the second level from their list. A
+    pair of two zone faces counts once.
     """
     if len(zone) == 0:
         return 0
     moved = np.flatnonzero(stale)
     own = face_grid(P, faces[moved])
-    mids = moved[own[0]]  # the moved faces' ids, in their grid's order
+    # the grids: the faces where they were (both levels; the large ones of the
+    # first are the second's), and the moved faces' own, their ids mapped back
+    a, b = grid[0], grid[1]
+    c, d = own[0], own[1]
+    cids, dids = moved[c[0]], moved[d[0]]
     count = np.zeros(_PIECES, dtype=np.int64)
     nz = len(zone)
     for piece in prange(_PIECES):
         q0, q1 = piece * nz // _PIECES, (piece + 1) * nz // _PIECES
-        count[piece] = _zone_piece(P, faces, zone, in_zone, flags, grid[0], grid[1], grid[2],
-                                   grid[3], grid[4], grid[5], grid[6], stale, True, q0, q1)
-        count[piece] += _zone_piece(P, faces, zone, in_zone, flags, mids, own[1], own[2],
-                                    own[3], own[4], own[5], own[6], stale, False, q0, q1)
+        n = _zone_piece(P, faces, zone, in_zone, flags, a[0], a[1], a[2], a[3], a[4], a[5],
+                        a[6], stale, True, False, q0, q1)
+        n += _zone_piece(P, faces, zone, in_zone, flags, b[0], b[1], b[2], b[3], b[4], b[5],
+                         b[6], stale, True, True, q0, q1)
+        n += _zone_piece(P, faces, zone, in_zone, flags, cids, c[1], c[2], c[3], c[4], c[5],
+                         c[6], stale, False, False, q0, q1)
+        n += _zone_piece(P, faces, zone, in_zone, flags, dids, d[1], d[2], d[3], d[4], d[5],
+                         d[6], stale, False, True, q0, q1)
+        count[piece] = n
     return count.sum()
 
 
 @njit(cache=True)
 def _zone_piece(P, faces, zone, in_zone, flags, ids, start, C, lo, inv, dims, rsmall, stale,
-                fresh, q0, q1):
-    """``zone_crossings`` of the zone faces ``zone[q0:q1]`` on one grid of
-    ``face_grid`` (with ``fresh``, only its faces not ``stale``)."""
+                fresh, listed, q0, q1):
+    """``zone_crossings`` of the zone faces ``zone[q0:q1]`` on one level of
+    ``face_grid`` (with ``fresh``, only its faces not ``stale``; with ``listed``,
+    its large faces too: those of the first level are the second's)."""
     if len(ids) == 0:
         return 0
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -352,7 +381,7 @@ def _zone_piece(P, faces, zone, in_zone, flags, ids, start, C, lo, inv, dims, rs
                         g = np.int64(ids[k])
                         if not (fresh and stale[g]):
                             n += _test_pair(P, faces, in_zone, f, g, flags)
-        for k in range(start[big], start[big + 1]):
+        for k in range(start[big], start[big + 1] if listed else start[big]):
             if _meet(C, k, fx, fy, fz, fr):
                 g = np.int64(ids[k])
                 if not (fresh and stale[g]):
