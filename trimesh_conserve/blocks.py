@@ -158,29 +158,32 @@ def blocked(sch, anchor, grid):
     nb = sch.n_batches
     colour = np.repeat(np.arange(nb, dtype=np.int64), np.diff(sch.offsets))
     v = np.asarray(anchor)[order]
-    batch = phase_of[v].astype(np.int64) * nb + colour  # the layout's batches, in order
-    block = block_of[v]
+    # the layout's batch (phase, then colour) and the place of the cell, as one key
+    key = (phase_of[v].astype(np.int64) * nb + colour) * m + block_of[v]
     del colour, v
-    # sorted by batch, then cell, then place: two stable sorts of small integers (radix
-    # sorts in numpy) where they fit in 16 bits
-    if m < 2 ** 15 and 8 * nb < 2 ** 15:
-        perm = np.argsort(block.astype(np.int16), kind="stable")
-        perm = perm[np.argsort(batch[perm].astype(np.int16), kind="stable")]
+    # the operations of every batch in every cell, counted: the offsets and blocks
+    # come from the counts, not from the sorted keys (two gathers of every operation)
+    hist = np.bincount(key, minlength=8 * nb * m).reshape(8 * nb, m)
+    # sorted by batch, then cell, then place: stable sorts of small integers (radix
+    # sorts in numpy), one where the key fits in 16 bits (at 256³, 8.7M pair
+    # operations: 110 ms, against 610 ms for two and the gather between them)
+    if 8 * nb * m <= 2 ** 16:
+        perm = np.argsort(key.astype(np.uint16), kind="stable")
+    elif m < 2 ** 15 and 8 * nb < 2 ** 15:
+        perm = np.argsort((key % m).astype(np.int16), kind="stable")
+        perm = perm[np.argsort((key[perm] // m).astype(np.int16), kind="stable")]
     else:
-        perm = np.argsort(batch * m + block, kind="stable")
-    batch = batch[perm]
-    block = block[perm]
+        perm = np.argsort(key, kind="stable")
+    del key
     new_order = order[perm]
     del perm
-    first = np.flatnonzero(np.r_[True, batch[1:] != batch[:-1]])
-    used = batch[first]
+    sizes = hist.sum(axis=1)
+    used = np.flatnonzero(sizes)
     k = len(used)
-    offsets = np.append(first, len(batch)).astype(np.int64)
-    dense = np.repeat(np.arange(k, dtype=np.int64), np.diff(offsets))
-    counts = np.bincount(dense * m + block, minlength=k * m).reshape(k, m)
-    del dense, block, batch
+    offsets = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(sizes[used], out=offsets[1:])
     pieces = np.zeros((k, m + 1), dtype=np.int64)
-    np.cumsum(counts, axis=1, out=pieces[:, 1:])
+    np.cumsum(hist[used], axis=1, out=pieces[:, 1:])
     pieces += offsets[:-1, None]
     # a stage per phase: the batches of the layout whose phase is the same
     phase = used // nb

@@ -191,9 +191,12 @@ class RegionGeometry:
             contact[el_edge[el_count > 2]] = True
             del el, el_count, el_edge
         del busy
-        both = box[edges[:, 0]] & box[edges[:, 1]]
-        shared_box = (both[:, 0].astype(np.int8) + both[:, 1] + both[:, 2]) >= 2
-        del both
+        # the box planes both ends lie on, as bits of one byte per vertex (one small
+        # gather per end, not three of bools)
+        bits = box[:, 0] | (box[:, 1].view(np.uint8) << 1) | (box[:, 2].view(np.uint8) << 2)
+        both = bits[edges[:, 0]] & bits[edges[:, 1]]
+        shared_box = (both & (both - 1)) != 0  # two bits or more
+        del bits, both
         line_edge = (n_labels >= 3) | shared_box
         del n_labels, shared_box
         # the turned slots of every vertex and the places of their labels
@@ -246,8 +249,8 @@ class RegionGeometry:
         # pair operations: both ends movable and of one class, along a line or not
         a, b = edges[:, 0], edges[:, 1]
         both = movable[a] & movable[b]
-        self.interface_edges = both & (self.rank[a] == 1) & (self.rank[b] == 1) & ~line_edge
         r1, r2 = self.rank[a], self.rank[b]
+        self.interface_edges = both & (r1 == 1) & (r2 == 1) & ~line_edge
         b_of_a = (line_nb[a, 0] == b) | (line_nb[a, 1] == b)  # b is a line neighbour of a
         a_of_b = (line_nb[b, 0] == a) | (line_nb[b, 1] == a)
         self.triple_edges = both & (r1 == 2) & (r2 == 2) & line_edge & b_of_a & a_of_b
@@ -269,7 +272,8 @@ class RegionGeometry:
             self.mixed_edges[:] = False
         del free3, line_a, line_b, b_of_a, a_of_b, r1, r2
         # the kind of every pair operation: 1 along a line, 2 of two classes, 0 else
-        self.edge_kind = (self.triple_edges + 2 * self.mixed_edges).astype(np.int8)
+        self.edge_kind = self.triple_edges.astype(np.int8)
+        self.edge_kind[self.mixed_edges] = 2
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
         self._sheet_tables(halfedge_edge, corner)
         del corner, halfedge_edge

@@ -75,10 +75,10 @@ def _closes(faces, regions, edge=None):
     which any region that does not close breaks but with a chance of about 2^-60;
     the exact check (:func:`check_regions`) runs only to name the edge that fails.
     """
-    n = int(faces.max()) + 1
-    a = faces.reshape(-1)
-    b = faces[:, [1, 2, 0]].reshape(-1)
     if edge is None:  # the edge of every half-edge 3 f + k (else as given)
+        n = int(faces.max()) + 1
+        a = faces.reshape(-1)
+        b = faces[:, [1, 2, 0]].reshape(-1)
         _, edge = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
     return not _open_edges(faces, regions, edge).any()
 
