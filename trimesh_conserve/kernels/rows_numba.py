@@ -231,28 +231,67 @@ def _mix(h):
     return h
 
 
-@njit(cache=True)
+#: points per bucket of ``_same_bits``, about: the bucket's table (two int64 slots
+#: per point) stays in the cache
+_BUCKET = 1 << 12
+
+
+@njit(cache=True, parallel=True)
+def _hash_all(bits, h):
+    for i in prange(len(bits)):
+        h[i] = _mix(_mix(_mix(bits[i, 0]) ^ bits[i, 1]) ^ bits[i, 2])
+
+
+@njit(cache=True, parallel=True)
 def _same_bits(bits, out):
-    # open addressing on a table of at least twice the points: every point is
-    # compared only with the points of its probe run
-    size = 1
-    while size < 2 * len(bits):
-        size *= 2
-    table = np.full(size, -1, dtype=np.int64)
-    mask = np.uint64(size - 1)
-    for i in range(len(bits)):
-        h = _mix(_mix(_mix(bits[i, 0]) ^ bits[i, 1]) ^ bits[i, 2])
-        slot = np.int64(h & mask)
-        while True:
-            j = table[slot]
-            if j < 0:
-                table[slot] = i
-                break
-            if bits[j, 0] == bits[i, 0] and bits[j, 1] == bits[i, 1] and bits[j, 2] == bits[i, 2]:
-                out[i] = True
-                out[j] = True
-                break
-            slot = (slot + 1) & (size - 1)
+    """
+    ``out[i] = True`` where the bits of point i equal another point's. The points
+    are split into buckets by the high bits of their hash (a counting sort), and
+    each bucket is an open-addressing table of its own, keyed by the low bits,
+    buckets in parallel. One table over every point read it at random: at 256³
+    (3M points, a 64 MiB table) that took 0.4-0.5 s, most of it in cache misses.
+    """
+    n = len(bits)
+    h = np.zeros(n, dtype=np.uint64)
+    _hash_all(bits, h)
+    shift = 64
+    buckets = 1
+    while buckets * _BUCKET < n:
+        buckets *= 2
+        shift -= 1
+    start = np.zeros(buckets + 1, dtype=np.int64)
+    for i in range(n):
+        b = np.int64(h[i] >> np.uint64(shift)) if shift < 64 else 0
+        start[b + 1] += 1
+    for b in range(buckets):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    ids = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        b = np.int64(h[i] >> np.uint64(shift)) if shift < 64 else 0
+        ids[fill[b]] = i
+        fill[b] += 1
+    for b in prange(buckets):
+        lo, hi = start[b], start[b + 1]
+        size = 1
+        while size < 2 * (hi - lo):
+            size *= 2
+        table = np.full(size, -1, dtype=np.int64)
+        mask = np.uint64(size - 1)
+        for k in range(lo, hi):
+            i = ids[k]
+            slot = np.int64(h[i] & mask)
+            while True:
+                j = table[slot]
+                if j < 0:
+                    table[slot] = i
+                    break
+                if (bits[j, 0] == bits[i, 0] and bits[j, 1] == bits[i, 1]
+                        and bits[j, 2] == bits[i, 2]):
+                    out[i] = True
+                    out[j] = True
+                    break
+                slot = (slot + 1) & (size - 1)
 
 
 def coincident(P, out):
