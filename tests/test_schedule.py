@@ -147,3 +147,33 @@ def test_both_colourings_are_valid(method):
         for i, (a, b) in enumerate(t.edges[batch]):
             for c, d in t.edges[batch][i + 1:]:
                 assert not ({c, d} & ({a, b} | adj[a] | adj[b]))
+
+
+@needs_numba
+def test_edge_colours_with_one_mask_word_first_are_the_greedy_colours():
+    """The compiled edge colouring tries one 64-bit word of colour masks first and
+    takes the bound's words only where 64 colours do not do: the same colours as
+    with the bound's words from the start, on a sphere (one word does) and around a
+    cone apex of valence 80 (more than 64 colours: the second try)."""
+    from trimesh_conserve.kernels import colour_numba as k
+    n = 80
+    t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack((np.cos(t_), np.sin(t_), np.zeros(n)))
+    v = np.vstack(([0, 0, 1.0], ring, [0, 0, -1.0]))
+    f = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)]
+                 + [[n + 1, 1 + (i + 1) % n, 1 + i] for i in range(n)])
+    for mesh, many in ((trimesh.creation.icosphere(3), False),
+                       (trimesh.Trimesh(v, f, process=False), True)):
+        t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
+        active = np.ones(t.n_edges, bool)
+        active[::5] = False
+        e0 = np.ascontiguousarray(t.edges[:, 0])
+        e1 = np.ascontiguousarray(t.edges[:, 1])
+        words = schedule.edge_color_words(t)
+        assert words > 1
+        first = k.color_edges(active, e0, e1, t.vv_offsets, t.vv_indices)
+        bound = k.color_edges(active, e0, e1, t.vv_offsets, t.vv_indices, words)
+        np.testing.assert_array_equal(first, bound)
+        assert (first.max() >= 64) == many and first.min() == -1
+        one = k.color_edges(active, e0, e1, t.vv_offsets, t.vv_indices, 1)
+        assert (one.min() == -2) == many  # one word alone: stopped where it ran out

@@ -7,7 +7,7 @@ package.
 import numpy as np
 
 __all__ = ["unique_rows", "csr_offsets", "csr_from_pairs", "gather", "segment_reduce", "dot",
-           "triangle_edges", "vertex_faces", "vertex_neighbours"]
+           "triangle_edges", "vertex_faces", "vertex_neighbours", "edge_color_words"]
 
 
 def unique_rows(rows, return_inverse=False, return_counts=False):
@@ -161,3 +161,13 @@ def vertex_neighbours(edges, n):
 def dot(a, b):
     """Row-wise dot products of two (k, d) arrays."""
     return np.einsum("ij,ij->i", a, b)
+
+
+def edge_color_words(e0, e1, vv_offsets, vv_indices):
+    """64-bit words enough for every greedy edge colour: the edges that conflict with
+    one (an end equal or adjacent to one of its ends) are at most the sum of the
+    degrees over the closed neighbourhoods of its two ends."""
+    deg = np.diff(vv_offsets)
+    closed_sum = deg + segment_reduce(np.add, deg[vv_indices], vv_offsets, 0)
+    bound = int((closed_sum[e0] + closed_sum[e1]).max(initial=0))
+    return bound // 64 + 1

@@ -27,7 +27,7 @@ along each loop, with the remainder of a closed loop in phases of its own.
 
 import numpy as np
 
-from .arrays import segment_reduce
+from .arrays import edge_color_words as _edge_words
 from .kernels import layer
 from .tables import GUARD_REACH
 
@@ -145,20 +145,15 @@ def edge_schedule(table, active, backend="auto"):
     e0 = np.ascontiguousarray(edges[:, 0])
     e1 = np.ascontiguousarray(edges[:, 1])
     k = layer("colour", backend)
-    colors = k.color_edges(active, e0, e1, table.vv_offsets, table.vv_indices,
-                           edge_color_words(table))
+    colors = k.color_edges(active, e0, e1, table.vv_offsets, table.vv_indices)
     del e0, e1, active
     return Schedule(colors)
 
 
 def edge_color_words(table):
     """64-bit words enough for every greedy edge colour (bound: conflicting edges)."""
-    deg = table.degree
-    off, idx = table.vv_offsets, table.vv_indices
-    closed_sum = deg + segment_reduce(np.add, deg[idx], off, 0)
     e = table.edges
-    bound = int((closed_sum[e[:, 0]] + closed_sum[e[:, 1]]).max(initial=0))
-    return bound // 64 + 1
+    return _edge_words(e[:, 0], e[:, 1], table.vv_offsets, table.vv_indices)
 
 
 def _curve_phases(curves, active, stride):

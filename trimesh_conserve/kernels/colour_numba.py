@@ -7,6 +7,8 @@ rounds, which equals greedy colouring in decreasing pseudo-random priority order
 import numpy as np
 from numba import njit
 
+from ..arrays import edge_color_words
+
 __all__ = ["color_nodes", "color_edges"]
 
 
@@ -42,7 +44,8 @@ def greedy_color_edges(order, active, E0, E1, vv_off, vv_idx, words):
     """
     Greedy colouring of edges, visited in ``order``: an edge conflicts with every
     edge that has an end point equal or adjacent to one of its end points. Each
-    vertex keeps a mask (``words`` 64-bit words) of the colours of its edges.
+    vertex keeps a mask (``words`` 64-bit words) of the colours of its edges; an
+    edge that finds every colour of them taken gets -2, and the colouring stops.
     """
     m = len(E0)
     n = len(vv_off) - 1
@@ -72,6 +75,9 @@ def greedy_color_edges(order, active, E0, E1, vv_off, vv_idx, words):
                     b += 1
                 c = 64 * w + b
                 break
+        if c < 0:
+            colors[e] = -2
+            return colors
         colors[e] = c
         bit = one << np.uint64(c % 64)
         vmask[E0[e], c // 64] |= bit
@@ -85,7 +91,19 @@ def color_nodes(active, vv_off, vv_idx):
     return greedy_color_nodes(order, active, vv_off, vv_idx)
 
 
-def color_edges(active, e0, e1, vv_off, vv_idx, words):
-    """Greedy edge colours in index order (-1 for inactive edges)."""
+def color_edges(active, e0, e1, vv_off, vv_idx, words=None):
+    """
+    Greedy edge colours in index order (-1 for inactive edges), with ``words``
+    64-bit words of colour masks per vertex (None: one, then enough for any edge,
+    ``arrays.edge_color_words``, if 64 colours do not do). Greedy colours are the
+    same with any number of words that holds them; one word's masks (8 bytes per
+    vertex) stay in the caches: at 256³ (8.7M edges, 37 colours) one word took
+    0.46-0.56 s, the bound's 5 words 0.76-0.82 s and the bound 0.12-0.80 s more.
+    """
     order = np.arange(len(e0), dtype=np.int32 if len(e0) < 2 ** 31 else np.int64)
+    if words is None:
+        colors = greedy_color_edges(order, active, e0, e1, vv_off, vv_idx, 1)
+        if not len(colors) or colors.min() > -2:
+            return colors
+        words = edge_color_words(e0, e1, vv_off, vv_idx)
     return greedy_color_edges(order, active, e0, e1, vv_off, vv_idx, words)

@@ -8,7 +8,7 @@ compiled counterpart, ``colour_numba.py``, colours greedily in index order.
 
 import numpy as np
 
-from ..arrays import segment_reduce
+from ..arrays import edge_color_words, segment_reduce
 
 __all__ = ["color_nodes", "color_edges"]
 
@@ -88,8 +88,12 @@ def color_nodes(active, vv_off, vv_idx):
     return _jones_plassmann(priority, incident, conflict, active, words)
 
 
-def color_edges(active, e0, e1, vv_off, vv_idx, words):
-    """Edge colours: no end point of one edge is equal or adjacent to one of another."""
+def color_edges(active, e0, e1, vv_off, vv_idx, words=None):
+    """Edge colours: no end point of one edge is equal or adjacent to one of another
+    (``words`` 64-bit words of colour masks; None: enough for any edge,
+    ``arrays.edge_color_words``)."""
+    if words is None:
+        words = edge_color_words(e0, e1, vv_off, vv_idx)
     n = len(vv_off) - 1
     ends = np.column_stack((e0, e1)).ravel()
     ve_edges = np.argsort(ends, kind="stable") // 2
