@@ -165,3 +165,19 @@ def test_blocks_change_the_order_not_the_kind_of_result(small_cells, monkeypatch
     meshes = tc.region_meshes(out, regions)
     assert max(abs(m.volume / counts[k] - 1) for k, m in meshes.items()) < 6e-12
     assert len(tc.checks.crossing_faces(out)) == 0
+
+
+@pytest.mark.parametrize("backend", [pytest.param("numba", marks=needs_numba), "numpy"])
+def test_edge_reach_is_the_longest_extent_along_each_axis(backend):
+    """The grid's safety bound (``cell_grid``: cells more than four times as wide as
+    the longest edge along each axis), from either twin, against a plain loop."""
+    from trimesh_conserve.kernels import layer
+
+    rng = np.random.default_rng(4)
+    P = rng.random((500, 3)) * [1.0, 5.0, 20.0] - 3.0
+    E = rng.integers(0, 500, (1700, 2)).astype(np.int32)
+    expected = np.zeros(3)
+    for a, b in E:
+        expected = np.maximum(expected, np.abs(P[a] - P[b]))
+    np.testing.assert_array_equal(layer("tables", backend).edge_reach(P, E), expected)
+    np.testing.assert_array_equal(layer("tables", backend).edge_reach(P, E[:0]), np.zeros(3))

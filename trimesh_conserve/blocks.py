@@ -28,6 +28,7 @@ An unblocked layout has one stage per batch, cut into ``PIECES`` pieces.
 import numpy as np
 
 from .arrays import segment_reduce
+from .kernels import layer
 
 __all__ = ["Layout", "unblocked", "cell_grid", "blocked", "without", "PIECES", "CELL_POINTS",
            "MIN_POINTS"]
@@ -111,9 +112,8 @@ def cell_grid(positions, edges, vv_offsets, vv_indices, cell_points=None):
     span = np.array([x.max() for x in cols]) - lo
     if not np.isfinite(span).all():
         return None
-    e0, e1 = edges[:, 0], edges[:, 1]
-    reach = np.array([np.abs(x[e0] - x[e1]).max() for x in cols])
-    del e0, e1
+    reach = layer("tables").edge_reach(np.ascontiguousarray(positions, dtype=np.float64),
+                                        np.ascontiguousarray(edges))
     volume = float(np.prod(np.maximum(span, 1e-300)))
     side = (volume * cell_points / n) ** (1.0 / 3.0)
     while True:

@@ -8,7 +8,7 @@ problem it finds.
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["build_surface_tables", "build_region_tables"]
+__all__ = ["build_surface_tables", "build_region_tables", "edge_reach"]
 
 
 @njit(cache=True)
@@ -279,3 +279,23 @@ def build_region_tables(faces, ridx, n, n_labels):
     for h in range(3 * m):
         counts[halfedge_edge[h]] += 1
     return vf_off, vf_faces, corner, edges, halfedge_edge, counts, vv_off, vv_idx, vr_off, vr_lab
+
+
+@njit(cache=True, parallel=True)
+def edge_reach(P, edges):
+    """The longest extent of an edge along each axis, (3,): every edge read once,
+    its two ends as rows (three gathers of columns took 3x longer at 256³)."""
+    pieces = _PIECES
+    m = len(edges)
+    part = np.zeros((pieces, 3))
+    for k in prange(pieces):
+        for e in range(k * m // pieces, (k + 1) * m // pieces):
+            a = edges[e, 0]
+            b = edges[e, 1]
+            for c in range(3):
+                part[k, c] = max(part[k, c], abs(P[a, c] - P[b, c]))
+    out = np.zeros(3)
+    for k in range(pieces):
+        for c in range(3):
+            out[c] = max(out[c], part[k, c])
+    return out

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..arrays import csr_offsets, triangle_edges, vertex_faces, vertex_neighbours
 
-__all__ = ["build_surface_tables", "build_region_tables"]
+__all__ = ["build_surface_tables", "build_region_tables", "edge_reach"]
 
 
 def build_surface_tables(faces, n, pin=False):
@@ -134,3 +134,13 @@ def build_region_tables(faces, ridx, n, n_labels):
     vr_offsets = csr_offsets(key // L1, n)
     return (vf_offsets, vf_faces, corner.astype(it), edges, halfedge_edge, counts, vv_offsets,
             vv_indices, vr_offsets, vr_labels)
+
+
+def edge_reach(P, edges):
+    """The longest extent of an edge along each axis, (3,), as the numba twin."""
+    out = np.zeros(3)
+    for c in range(3):  # column by column: contiguous columns reduce faster
+        x = np.ascontiguousarray(P[:, c], dtype=np.float64)
+        if len(edges):
+            out[c] = np.abs(x[edges[:, 0]] - x[edges[:, 1]]).max()
+    return out
