@@ -17,6 +17,17 @@ def _adjacent(table):
     return adj
 
 
+def _double_cone(n):
+    """Two cones on a ring of n vertices: apexes of valence n (n > 64 forces more
+    than 64 edge colours, two mask words)."""
+    t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack((np.cos(t_), np.sin(t_), np.zeros(n)))
+    v = np.vstack(([0, 0, 1.0], ring, [0, 0, -1.0]))
+    f = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)]
+                 + [[n + 1, 1 + (i + 1) % n, 1 + i] for i in range(n)])
+    return trimesh.Trimesh(v, f, process=False)
+
+
 def _setup(mesh):
     t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
     return t, _adjacent(t)
@@ -105,14 +116,7 @@ def test_guard_neighbourhood_covers_a_short_loop_whole():
 def test_numpy_colouring_equals_greedy_in_priority_order():
     from trimesh_conserve.kernels import colour_numba as k
     from trimesh_conserve.kernels import colour_numpy
-    # a cone apex of valence 80 forces more than 64 edge colours (two mask words)
-    n = 80
-    t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    ring = np.column_stack((np.cos(t_), np.sin(t_), np.zeros(n)))
-    v = np.vstack(([0, 0, 1.0], ring, [0, 0, -1.0]))
-    f = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)]
-                 + [[n + 1, 1 + (i + 1) % n, 1 + i] for i in range(n)])
-    for mesh in (trimesh.creation.icosphere(3), trimesh.Trimesh(v, f, process=False)):
+    for mesh in (trimesh.creation.icosphere(3), _double_cone(80)):
         t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
         act_v = np.ones(t.n_vertices, bool)
         act_v[::7] = False
@@ -156,14 +160,8 @@ def test_edge_colours_with_one_mask_word_first_are_the_greedy_colours():
     with the bound's words from the start, on a sphere (one word does) and around a
     cone apex of valence 80 (more than 64 colours: the second try)."""
     from trimesh_conserve.kernels import colour_numba as k
-    n = 80
-    t_ = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    ring = np.column_stack((np.cos(t_), np.sin(t_), np.zeros(n)))
-    v = np.vstack(([0, 0, 1.0], ring, [0, 0, -1.0]))
-    f = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)]
-                 + [[n + 1, 1 + (i + 1) % n, 1 + i] for i in range(n)])
     for mesh, many in ((trimesh.creation.icosphere(3), False),
-                       (trimesh.Trimesh(v, f, process=False), True)):
+                       (_double_cone(80), True)):
         t = tc.SurfaceTable(mesh.faces, len(mesh.vertices))
         active = np.ones(t.n_edges, bool)
         active[::5] = False
