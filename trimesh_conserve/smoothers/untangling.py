@@ -16,11 +16,12 @@ from ..blocks import unblocked, without
 from ..kernels.tolerances import RANK_RTOL
 
 __all__ = ["sweep_apart", "untangle", "moves_without", "without", "copy_zone",
-           "UNTANGLE_ROUNDS", "REDO", "HOLD", "ZONE_RINGS"]
+           "UNTANGLE_ROUNDS", "REDO", "HOLD", "ZONE_RINGS", "HALVE"]
 
 #: rounds of moves back toward the start of a sweep for the faces it made cross
-#: (:func:`untangle`; each round costs about the check of a few hundred stars)
-UNTANGLE_ROUNDS = 16
+#: (:func:`untangle`; each round costs about the check of a few hundred stars), the
+#: last ones in shorter steps (``HALVE``)
+UNTANGLE_ROUNDS = 24
 #: times a sweep runs again without the operations at faces that stay crossed,
 #: before it is undone
 REDO = 3
@@ -31,6 +32,13 @@ HOLD = 20
 ZONE_RINGS = 1
 #: rounds after which the corners' neighbours move back too
 WIDEN = 4
+#: rounds of full steps back, after which the moves take half steps toward the start
+#: of the sweep, and quarter steps four rounds later: where every full step back of a
+#: cluster (a junction and its line neighbours) would turn a face, a shorter one may
+#: not. At 256³ a sweep left 12 such corners crossed after 16 full rounds (and after
+#: 48) and ran again; with the shorter steps it settles. The first 16 rounds are
+#: what they were, so a sweep that settled in them settles as before
+HALVE = 16
 
 
 def sweep_apart(smoother):
@@ -120,7 +128,8 @@ def untangle(smoother, saved):
     sweep (the other ends toward where they are), with the exact volume shift,
     one edge after the other; not on an edge with a held end (``_held``), whose
     share of the shift would move it. Up to ``UNTANGLE_ROUNDS`` rounds, each checking the
-    stars the moves touched. Returns (the crossing pairs the sweep made, the
+    stars the moves touched; after ``HALVE`` rounds the moves take half, then quarter
+    steps back. Returns (the crossing pairs the sweep made, the
     corners of the faces still crossing or None).
     """
     g, k = smoother.geometry, smoother.kernels
@@ -169,18 +178,7 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
         ends = e[ops].ravel()
         T[ends] = g.positions[ends]
         T[back] = saved[back]
-        moved = np.zeros(len(ops))
-        rej, skip = np.zeros(len(ops), np.int8), np.zeros(len(ops), np.int8)
-        # the sweeps' own index type (``Schedule``): the same compiled kernel, not another
-        wide = np.int32 if len(e) < 2 ** 31 - 1 else np.int64
-        one = unblocked(types.SimpleNamespace(order=ops.astype(wide),
-                                              offsets=np.arange(len(ops) + 1)), 1)
-        k.region_edge_sweep(
-            g.positions, T, one.order, one.offsets, one.stages, one.pieces, e, g.edge_kind,
-            g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets,
-            g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels,
-            g.sheet_edges, g.wings, g.slot_next, g.slot_prev, g.slot_codes, 1.0,
-            smoother._weighted, RANK_RTOL, True, smoother._G, moved, rej, skip)
+        _moves_back(smoother, T, ops, 1.0 if r < HALVE else 0.5 ** ((r - HALVE) // 4 + 1))
         stale[g.vf_faces[gather(g.vf_offsets, ends)[0]]] = True
         # the stars the moves touched: the corners, the ends moved, their neighbours
         at[ends] = True
@@ -197,6 +195,25 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
     return corners
+
+
+def _moves_back(smoother, T, ops, step):
+    """The pair moves of the edges ``ops`` toward ``T``, one after the other, ``step``
+    of the way (``relax``)."""
+    g = smoother.geometry
+    e = g.edges
+    moved = np.zeros(len(ops))
+    rej, skip = np.zeros(len(ops), np.int8), np.zeros(len(ops), np.int8)
+    # the sweeps' own index type (``Schedule``): the same compiled kernel, not another
+    wide = np.int32 if len(e) < 2 ** 31 - 1 else np.int64
+    one = unblocked(types.SimpleNamespace(order=ops.astype(wide),
+                                          offsets=np.arange(len(ops) + 1)), 1)
+    smoother.kernels.region_edge_sweep(
+        g.positions, T, one.order, one.offsets, one.stages, one.pieces, e, g.edge_kind,
+        g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices,
+        g.box_axes, g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges,
+        g.wings, g.slot_next, g.slot_prev, g.slot_codes, step, smoother._weighted, RANK_RTOL,
+        True, smoother._G, moved, rej, skip)
 
 
 def _held_now(smoother):
