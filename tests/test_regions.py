@@ -350,12 +350,23 @@ def test_set_up_and_measure_twins_agree(case):
     _, he, _, _ = triangle_edges(g.faces, g.n_points)
     swapped = g.regions.copy()
     swapped[7] = swapped[7, ::-1]
-    for r in (g.regions, swapped):
-        bad = [np.ones(len(g.edges), bool), np.ones(len(g.edges), bool)]
+    relabelled = g.regions.copy()  # a few faces given another region on one side
+    relabelled[[3, 50, 51, 400], 0] = relabelled[[9, 9, 700, 1], 1]
+    for r in (g.regions, swapped, relabelled):
+        bad = [np.ones(len(g.edges), bool) for _ in range(4)]
         for k, out in zip((nb, npy), bad):
             k.open_edges(g.faces, r, he, out)
-        np.testing.assert_array_equal(bad[0], bad[1])
-        assert bad[0].sum() == (0 if r is g.regions else 3)
+        # edge by edge from the slots of the smaller end (the set-up's check)
+        for k, out in zip((nb, npy), bad[2:]):
+            k.open_pairs(g.faces, r, g.edges, g.vf_offsets, g.vf_faces, built[0][2], out)
+        for other in bad[1:]:
+            np.testing.assert_array_equal(bad[0], other)
+        if r is g.regions:
+            assert not bad[0].any()
+        elif r is swapped:
+            assert bad[0].sum() == 3
+        else:
+            assert bad[0].sum() >= 6
     cones = []
     for k in (nb, npy):
         out = np.zeros(len(g.faces))

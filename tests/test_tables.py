@@ -219,3 +219,85 @@ def test_compiled_and_numpy_region_tables_are_identical(dtype):
             mine = ridx[(faces == v).any(axis=1)].ravel()
             np.testing.assert_array_equal(vr_lab[vr_off[v]:vr_off[v + 1]],
                                           np.unique(mine[mine != L]))
+
+
+def _loop_edge_classes(edges, movable, rank, line_nb, line_edge, free3, pinned, mixed_pairs):
+    """The region pair classes edge by edge, as RegionGeometry documents them."""
+    beside = pinned.copy()
+    for a, b in edges:
+        beside[a] |= pinned[b]
+        beside[b] |= pinned[a]
+    out = np.zeros((4, len(edges)), dtype=np.int64)
+    for e, (a, b) in enumerate(edges):
+        both = movable[a] and movable[b]
+        along = b in line_nb[a] and a in line_nb[b]
+        out[0, e] = both and rank[a] == rank[b] == 1 and not line_edge[e]
+        out[1, e] = both and rank[a] == rank[b] == 2 and line_edge[e] and along
+        junction = ((free3[a] and movable[b] and rank[b] == 2 and a in line_nb[b])
+                    or (free3[b] and movable[a] and rank[a] == 2 and b in line_nb[a]))
+        line_sheet = both and not line_edge[e] and {rank[a], rank[b]} == {1, 2}
+        out[2, e] = (mixed_pairs and not beside[a] and not beside[b]
+                     and ((line_edge[e] and junction) or line_sheet))
+        out[3, e] = 2 if out[2, e] else out[1, e]
+    return out
+
+
+@pytest.mark.parametrize("backend", [pytest.param("numba", marks=needs_numba), "numpy"])
+@pytest.mark.parametrize("mixed_pairs", [True, False])
+def test_edge_classes_against_a_loop(backend, mixed_pairs):
+    """The pair classes of the region sweeps from either twin, on random edges with
+    every class present (line neighbours drawn from the edges themselves, pinned
+    vertices beside some pairs), against a plain loop."""
+    from trimesh_conserve.kernels import layer
+
+    rng = np.random.default_rng(7)
+    n = 300
+    edges = np.unique(np.sort(rng.integers(0, n, (1500, 2)), axis=1), axis=0)
+    edges = edges[edges[:, 0] != edges[:, 1]].astype(np.int32)
+    rank = rng.integers(1, 4, n).astype(np.int8)
+    movable = (rank < 3) & (rng.random(n) < 0.9)
+    line_edge = rng.random(len(edges)) < 0.4
+    line_nb = np.full((n, 2), -1, dtype=np.int32)
+    for a, b in edges[line_edge]:
+        for v, w in ((a, b), (b, a)):
+            free = np.flatnonzero(line_nb[v] < 0)
+            if len(free):
+                line_nb[v, free[0]] = w
+    free3 = (rank == 3) & (rng.random(n) < 0.7)
+    pinned = rng.random(n) < 0.03
+    vv = [[] for _ in range(n)]
+    for a, b in edges:
+        vv[a].append(b)
+        vv[b].append(a)
+    vv_off = np.concatenate(([0], np.cumsum([len(x) for x in vv]))).astype(np.int64)
+    vv_idx = np.array([w for x in vv for w in sorted(x)], dtype=np.int32)
+    got = layer("tables", backend).edge_classes(edges, movable, rank, line_nb, line_edge, free3,
+                                                pinned, vv_off, vv_idx, mixed_pairs)
+    want = _loop_edge_classes(edges, movable, rank, line_nb, line_edge, free3, pinned,
+                              mixed_pairs)
+    assert [x.dtype for x in got] == [np.bool_, np.bool_, np.bool_, np.int8]
+    for k in range(4):
+        np.testing.assert_array_equal(got[k].astype(np.int64), want[k])
+    assert want[0].any() and want[1].any() and (want[2].any() or not mixed_pairs)
+
+
+@pytest.mark.parametrize("backend", [pytest.param("numba", marks=needs_numba), "numpy"])
+def test_box_planes_against_a_loop(backend):
+    """The outer box plane of every box face (the largest component of its area
+    vector, the first of equal ones) marked at its corners, from either twin,
+    against a plain loop; axis-aligned faces with equal components included."""
+    from trimesh_conserve.kernels import layer
+
+    rng = np.random.default_rng(3)
+    P = np.round(rng.random((200, 3)) * 4) / 2  # a coarse grid: many equal components
+    faces = rng.integers(0, 200, (600, 3)).astype(np.int32)
+    on_box = rng.random(600) < 0.5
+    want = np.zeros((200, 3), dtype=bool)
+    for f in np.flatnonzero(on_box):
+        a, b, c = P[faces[f]]
+        area = np.abs(np.cross(b - a, c - a))
+        axis = int(np.flatnonzero(area == area.max())[0])
+        want[faces[f], axis] = True
+    got = np.zeros((200, 3), dtype=bool)
+    layer("tables", backend).box_planes(P, faces, on_box, got)
+    np.testing.assert_array_equal(got, want)

@@ -23,7 +23,7 @@ from .guard_numba import _area, _cross, _face_edges
 from .tolerances import KMAX, TINY
 
 __all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral", "open_edges", "coincident"]
+           "sheet_dihedral", "open_edges", "open_pairs", "coincident"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -163,11 +163,15 @@ def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
     """
     The guard's reference of every face (``out``, unit, written): the sum over its
     three corners of their ring area vectors within its sheet, the faces there of
-    its label pair, each turned to its orientation (every area vector taken from
-    ``P`` where it is read: no (F, 3) array of them). A local orientation of the
+    its label pair, each turned to its orientation (every face's area vector taken
+    once, as the numpy twin: each is read by the nine or so faces around it, and the
+    same values in the same order as taken where read). A local orientation of the
     sheet that a single folded face does not spoil, as the single surfaces take;
     zero where the sum vanishes.
     """
+    A = np.zeros((len(faces), 3))
+    for f in prange(len(faces)):
+        A[f, 0], A[f, 1], A[f, 2] = _area(P, faces, f)
     for f in prange(len(faces)):
         a, b = ridx[f, 0], ridx[f, 1]
         rx = ry = rz = 0.0
@@ -176,15 +180,13 @@ def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
             for s in range(vf_off[v], vf_off[v + 1]):
                 g = vf_faces[s]
                 if ridx[g, 0] == a and ridx[g, 1] == b:
-                    ax, ay, az = _area(P, faces, g)
-                    rx += ax
-                    ry += ay
-                    rz += az
+                    rx += A[g, 0]
+                    ry += A[g, 1]
+                    rz += A[g, 2]
                 elif ridx[g, 0] == b and ridx[g, 1] == a:
-                    ax, ay, az = _area(P, faces, g)
-                    rx -= ax
-                    ry -= ay
-                    rz -= az
+                    rx -= A[g, 0]
+                    ry -= A[g, 1]
+                    rz -= A[g, 2]
         r = np.sqrt(rx * rx + ry * ry + rz * rz)
         if r > 0.0:
             out[f, 0] = rx / r
@@ -217,6 +219,37 @@ def open_edges(faces, regions, edge, bad):
                 s2[e] -= h2
     for e in range(len(bad)):
         bad[e] = s1[e] != 0 or s2[e] != 0
+
+
+@njit(cache=True, parallel=True)
+def open_pairs(faces, regions, edges, vf_off, vf_faces, corner, bad):
+    """
+    ``open_edges`` edge by edge (``bad``, (e,) bool, written): the same two
+    checksums, each edge's half-edges found among the slots of its smaller end
+    (``corner``: the corner of every slot's vertex in its face), in parallel and
+    without a sum array per checksum.
+    """
+    for e in prange(len(edges)):
+        i = min(edges[e, 0], edges[e, 1])
+        j = max(edges[e, 0], edges[e, 1])
+        s1 = 0
+        s2 = 0
+        for s in range(vf_off[i], vf_off[i + 1]):
+            f = vf_faces[s]
+            c = corner[s]
+            up = faces[f, (c + 1) % 3] == j  # the half-edge i -> j
+            if not (up or faces[f, (c + 2) % 3] == j):
+                continue
+            h1 = ((regions[f, 1] * 2654435761) % (1 << 30)
+                  - (regions[f, 0] * 2654435761) % (1 << 30))
+            h2 = (regions[f, 1] * 40503) % (1 << 30) - (regions[f, 0] * 40503) % (1 << 30)
+            if up:
+                s1 += h1
+                s2 += h2
+            else:
+                s1 -= h1
+                s2 -= h2
+        bad[e] = s1 != 0 or s2 != 0
 
 
 @njit(cache=True, inline="always")

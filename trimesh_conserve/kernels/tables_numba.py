@@ -8,7 +8,8 @@ problem it finds.
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["build_surface_tables", "build_region_tables", "edge_reach"]
+__all__ = ["build_surface_tables", "build_region_tables", "edge_reach", "edge_classes",
+           "box_planes"]
 
 
 @njit(cache=True)
@@ -299,3 +300,76 @@ def edge_reach(P, edges):
         for c in range(3):
             out[c] = max(out[c], part[k, c])
     return out
+
+
+@njit(cache=True, parallel=True)
+def edge_classes(edges, movable, rank, line_nb, line_edge, free3, pinned, vv_off, vv_idx,
+                 mixed_pairs):
+    """
+    The pair operations of the region sweeps, every edge read once: ``(interface,
+    triple, mixed, kind)`` as ``RegionGeometry`` documents them (``kind`` 0, 1 along
+    a line, 2 of two classes). ``pinned`` are the vertices held where a region
+    touches itself across an edge; a pair of two classes beside one is not taken.
+    """
+    n = len(movable)
+    beside = np.zeros(n, dtype=np.bool_)
+    for v in prange(n):
+        near = pinned[v]
+        for s in range(vv_off[v], vv_off[v + 1]):
+            near = near or pinned[vv_idx[s]]
+        beside[v] = near
+    m = len(edges)
+    interface = np.zeros(m, dtype=np.bool_)
+    triple = np.zeros(m, dtype=np.bool_)
+    mixed = np.zeros(m, dtype=np.bool_)
+    kind = np.zeros(m, dtype=np.int8)
+    for e in prange(m):
+        a = edges[e, 0]
+        b = edges[e, 1]
+        r1 = rank[a]
+        r2 = rank[b]
+        both = movable[a] and movable[b]
+        line = line_edge[e]
+        b_of_a = line_nb[a, 0] == b or line_nb[a, 1] == b
+        a_of_b = line_nb[b, 0] == a or line_nb[b, 1] == a
+        interface[e] = both and r1 == 1 and r2 == 1 and not line
+        tri = both and r1 == 2 and r2 == 2 and line and b_of_a and a_of_b
+        triple[e] = tri
+        line_a = movable[a] and r1 == 2
+        line_b = movable[b] and r2 == 2
+        mix = ((line and ((free3[a] and line_b and a_of_b) or (free3[b] and line_a and b_of_a)))
+               or (both and not line and ((r1 == 1 and r2 == 2) or (r1 == 2 and r2 == 1))))
+        mix = mix and not beside[a] and not beside[b] and mixed_pairs
+        mixed[e] = mix
+        kind[e] = 2 if mix else (1 if tri else 0)
+    return interface, triple, mixed, kind
+
+
+@njit(cache=True)
+def box_planes(P, faces, on_box, box):
+    """Mark in ``box`` (n, 3) the axis of every face on the outer box (``on_box``) at
+    its three corners: the largest component of its area vector (the first of equal
+    ones), as ``np.argmax`` of ``np.cross``."""
+    for f in range(len(faces)):
+        if not on_box[f]:
+            continue
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ux = P[b, 0] - P[a, 0]
+        uy = P[b, 1] - P[a, 1]
+        uz = P[b, 2] - P[a, 2]
+        vx = P[c, 0] - P[a, 0]
+        vy = P[c, 1] - P[a, 1]
+        vz = P[c, 2] - P[a, 2]
+        cx = abs(uy * vz - uz * vy)
+        cy = abs(uz * vx - ux * vz)
+        cz = abs(ux * vy - uy * vx)
+        axis = 0
+        if cy > cx:
+            axis = 1
+        if cz > max(cx, cy):
+            axis = 2
+        box[a, axis] = True
+        box[b, axis] = True
+        box[c, axis] = True

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..arrays import csr_offsets, triangle_edges, vertex_faces, vertex_neighbours
 
-__all__ = ["build_surface_tables", "build_region_tables", "edge_reach"]
+__all__ = ["build_surface_tables", "build_region_tables", "edge_reach", "edge_classes",
+           "box_planes"]
 
 
 def build_surface_tables(faces, n, pin=False):
@@ -144,3 +145,43 @@ def edge_reach(P, edges):
         if len(edges):
             out[c] = np.abs(x[edges[:, 0]] - x[edges[:, 1]]).max()
     return out
+
+
+def edge_classes(edges, movable, rank, line_nb, line_edge, free3, pinned, vv_off, vv_idx,
+                 mixed_pairs):
+    """The pair operations of every edge, ``(interface, triple, mixed, kind)``, as the
+    numba twin, by whole-array masks."""
+    a, b = edges[:, 0], edges[:, 1]
+    both = movable[a] & movable[b]
+    r1, r2 = rank[a], rank[b]
+    interface = both & (r1 == 1) & (r2 == 1) & ~line_edge
+    b_of_a = (line_nb[a, 0] == b) | (line_nb[a, 1] == b)  # b is a line neighbour of a
+    a_of_b = (line_nb[b, 0] == a) | (line_nb[b, 1] == a)
+    triple = both & (r1 == 2) & (r2 == 2) & line_edge & b_of_a & a_of_b
+    # pairs of two classes: a junction and a movable line vertex it ends, or a line
+    # vertex and a sheet neighbour
+    line_a, line_b = movable[a] & (r1 == 2), movable[b] & (r2 == 2)
+    mixed = ((line_edge & ((free3[a] & line_b & a_of_b) | (free3[b] & line_a & b_of_a)))
+             | (both & ~line_edge & (((r1 == 1) & (r2 == 2)) | ((r1 == 2) & (r2 == 1)))))
+    # not beside a vertex held where a region touches itself across an edge
+    beside = pinned.copy()
+    deg = np.diff(vv_off)
+    beside[np.repeat(np.arange(len(pinned)), deg)[pinned[vv_idx]]] = True
+    mixed &= ~beside[a] & ~beside[b]
+    if not mixed_pairs:
+        mixed[:] = False
+    kind = triple.astype(np.int8)
+    kind[mixed] = 2
+    return interface, triple, mixed, kind
+
+
+def box_planes(P, faces, on_box, box):
+    """Mark the box axis of every face on the outer box at its corners, as the numba
+    twin."""
+    bf = np.flatnonzero(on_box)
+    a = P[faces[bf, 0]]
+    u = P[faces[bf, 1]] - a
+    v = P[faces[bf, 2]] - a
+    axis = np.argmax(np.abs(np.cross(u, v)), axis=1)
+    for c in range(3):
+        box[faces[bf, c], axis] = True

@@ -32,23 +32,13 @@ from ..arrays import csr_offsets, triangle_edges, unique_rows
 from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
-from .measure import _closes, _open_edges, check_regions
+from .measure import check_regions
 
 __all__ = ["RegionGeometry", "MIXED_PAIRS"]
 
 #: pairs of two classes (a line vertex and a sheet neighbour or a junction) move
 #: together (off: line vertices pair only along their lines, junctions stay)
 MIXED_PAIRS = True
-
-
-def _area_vectors(P, faces):
-    a = P[faces[:, 0]]
-    u = P[faces[:, 1]]
-    u -= a
-    v = P[faces[:, 2]]
-    v -= a
-    del a
-    return np.cross(u, v)
 
 
 def _label_indices(r, outside):
@@ -155,20 +145,24 @@ class RegionGeometry:
         # a piece of a closed mesh (a chunk of a chunked run) may be open: its
         # vertices on edges that do not close are held
         rim = np.zeros(n, dtype=bool)
-        if len(faces) and piece:
-            rim[edges[_open_edges(faces, r, halfedge_edge)].ravel()] = True
-        elif len(faces) and not _closes(faces, r, halfedge_edge):
-            check_regions(mesh, regions)  # names the edge where a region does not close
+        if len(faces):
+            # the edges where some region's half-edges do not cancel (the checksums of
+            # ``measure._closes``, edge by edge from the slots)
+            bad = np.zeros(len(edges), dtype=bool)
+            layer("rows").open_pairs(faces, np.ascontiguousarray(r), edges, self.vf_offsets,
+                                     self.vf_faces, corner, bad)
+            if piece:
+                rim[edges[bad].ravel()] = True
+            elif bad.any():
+                check_regions(mesh, regions)  # names the edge where a region does not close
+            del bad
         self.edges = edges
         self.degree = np.diff(self.vv_offsets)
         L1 = len(self.labels) + 1
         # outer box planes: the axes of the vertex's faces that border `outside`
         on_box = (r[:, 0] == self.outside) | (r[:, 1] == self.outside)
         box = np.zeros((n, 3), dtype=bool)
-        bf = np.flatnonzero(on_box)
-        axis = np.argmax(np.abs(_area_vectors(self.positions, faces[bf])), axis=1)
-        for c in range(3):
-            box[faces[bf, c], axis] = True
+        layer("tables").box_planes(self.positions, faces, on_box, box)
         self.box_axes = box
         # labels around every edge: line edges have three or more; a label met more
         # than twice at an edge is a region touching itself there. An edge of two
@@ -176,7 +170,7 @@ class RegionGeometry:
         # more faces are counted, by one int64 key pass over their half-edges
         n_labels = np.full(len(edges), 2, dtype=np.int16)  # at most the faces of an edge
         contact = np.zeros(len(edges), dtype=bool)
-        busy = edge_faces[halfedge_edge] > 2
+        busy = (edge_faces > 2)[halfedge_edge]  # a gather of bytes, not of counts
         del edge_faces
         if busy.any():
             he_edge = halfedge_edge[busy].astype(np.int64)
@@ -247,33 +241,15 @@ class RegionGeometry:
         free3 = (self.rank == 3) & (box.sum(axis=1) < 3) & ~held
         del held
         # pair operations: both ends movable and of one class, along a line or not
-        a, b = edges[:, 0], edges[:, 1]
-        both = movable[a] & movable[b]
-        r1, r2 = self.rank[a], self.rank[b]
-        self.interface_edges = both & (r1 == 1) & (r2 == 1) & ~line_edge
-        b_of_a = (line_nb[a, 0] == b) | (line_nb[a, 1] == b)  # b is a line neighbour of a
-        a_of_b = (line_nb[b, 0] == a) | (line_nb[b, 1] == a)
-        self.triple_edges = both & (r1 == 2) & (r2 == 2) & line_edge & b_of_a & a_of_b
-        # pairs of two classes: a junction and a movable line vertex it ends, or a line
-        # vertex and a sheet neighbour
-        line_a, line_b = movable[a] & (r1 == 2), movable[b] & (r2 == 2)
-        self.mixed_edges = ((line_edge & ((free3[a] & line_b & a_of_b)
-                                          | (free3[b] & line_a & b_of_a)))
-                            | (both & ~line_edge & (((r1 == 1) & (r2 == 2))
-                                                    | ((r1 == 2) & (r2 == 1)))))
-        # not beside a vertex held where a region touches itself across an edge
-        pinned = self.contact_vertices
-        beside = pinned.copy()
-        beside[b[pinned[a]]] = True
-        beside[a[pinned[b]]] = True
-        self.mixed_edges &= ~beside[a] & ~beside[b]
-        del beside
-        if not MIXED_PAIRS:
-            self.mixed_edges[:] = False
-        del free3, line_a, line_b, b_of_a, a_of_b, r1, r2
-        # the kind of every pair operation: 1 along a line, 2 of two classes, 0 else
-        self.edge_kind = self.triple_edges.astype(np.int8)
-        self.edge_kind[self.mixed_edges] = 2
+        # (interface, triple), pairs of two classes (mixed: a junction and a movable
+        # line vertex it ends, or a line vertex and a sheet neighbour, not beside a
+        # vertex held where a region touches itself across an edge), and the kind of
+        # every pair operation: 1 along a line, 2 of two classes, 0 else
+        (self.interface_edges, self.triple_edges, self.mixed_edges,
+         self.edge_kind) = layer("tables").edge_classes(
+            edges, movable, self.rank, line_nb, line_edge, free3, self.contact_vertices,
+            self.vv_offsets, self.vv_indices, MIXED_PAIRS)
+        del free3
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
         self._sheet_tables(halfedge_edge, corner)
         del corner, halfedge_edge
