@@ -180,7 +180,7 @@ class RegionGeometry:
             el, el_count = np.unique(key, return_counts=True)
             del key
             el_edge = el // L1
-            many_edges = np.unique(el_edge)
+            many_edges = el_edge[np.r_[True, el_edge[1:] != el_edge[:-1]]]  # sorted: no sort
             n_labels[many_edges] = np.bincount(el_edge, minlength=len(edges))[many_edges]
             contact[el_edge[el_count > 2]] = True
             del el, el_count, el_edge
