@@ -353,14 +353,10 @@ def test_set_up_and_measure_twins_agree(case):
     relabelled = g.regions.copy()  # a few faces given another region on one side
     relabelled[[3, 50, 51, 400], 0] = relabelled[[9, 9, 700, 1], 1]
     for r in (g.regions, swapped, relabelled):
-        bad = [np.ones(len(g.edges), bool) for _ in range(4)]
+        bad = [np.ones(len(g.edges), bool), np.ones(len(g.edges), bool)]
         for k, out in zip((nb, npy), bad):
             k.open_edges(g.faces, r, he, out)
-        # edge by edge from the slots of the smaller end (the set-up's check)
-        for k, out in zip((nb, npy), bad[2:]):
-            k.open_pairs(g.faces, r, g.edges, g.vf_offsets, g.vf_faces, built[0][2], out)
-        for other in bad[1:]:
-            np.testing.assert_array_equal(bad[0], other)
+        np.testing.assert_array_equal(bad[0], bad[1])
         if r is g.regions:
             assert not bad[0].any()
         elif r is swapped:

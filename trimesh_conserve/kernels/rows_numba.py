@@ -23,7 +23,7 @@ from .guard_numba import _area, _cross, _face_edges
 from .tolerances import KMAX, TINY
 
 __all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral", "open_edges", "open_pairs", "coincident"]
+           "sheet_dihedral", "open_edges", "coincident"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -219,37 +219,6 @@ def open_edges(faces, regions, edge, bad):
                 s2[e] -= h2
     for e in range(len(bad)):
         bad[e] = s1[e] != 0 or s2[e] != 0
-
-
-@njit(cache=True, parallel=True)
-def open_pairs(faces, regions, edges, vf_off, vf_faces, corner, bad):
-    """
-    ``open_edges`` edge by edge (``bad``, (e,) bool, written): the same two
-    checksums, each edge's half-edges found among the slots of its smaller end
-    (``corner``: the corner of every slot's vertex in its face), in parallel and
-    without a sum array per checksum.
-    """
-    for e in prange(len(edges)):
-        i = min(edges[e, 0], edges[e, 1])
-        j = max(edges[e, 0], edges[e, 1])
-        s1 = 0
-        s2 = 0
-        for s in range(vf_off[i], vf_off[i + 1]):
-            f = vf_faces[s]
-            c = corner[s]
-            up = faces[f, (c + 1) % 3] == j  # the half-edge i -> j
-            if not (up or faces[f, (c + 2) % 3] == j):
-                continue
-            h1 = ((regions[f, 1] * 2654435761) % (1 << 30)
-                  - (regions[f, 0] * 2654435761) % (1 << 30))
-            h2 = (regions[f, 1] * 40503) % (1 << 30) - (regions[f, 0] * 40503) % (1 << 30)
-            if up:
-                s1 += h1
-                s2 += h2
-            else:
-                s1 -= h1
-                s2 -= h2
-        bad[e] = s1 != 0 or s2 != 0
 
 
 @njit(cache=True, inline="always")

@@ -12,7 +12,7 @@ from ..arrays import gather
 from .tolerances import KMAX, TINY
 
 __all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral", "open_edges", "open_pairs", "coincident"]
+           "sheet_dihedral", "open_edges", "coincident"]
 
 #: faces (sheet_references) and face pairs (sheet_dihedral) taken at once: bounds the
 #: memory of the (face, corner, slot) triples and of the normals
@@ -146,27 +146,6 @@ def open_edges(faces, regions, edge, bad):
         bad |= np.bincount(edge, weights=w, minlength=len(bad)) != 0
 
 
-def open_pairs(faces, regions, edges, vf_off, vf_faces, corner, bad):
-    """``open_edges`` edge by edge (``bad``, written), as the numba twin: every
-    half-edge from the slots of its smaller end, its edge by a search of the sorted
-    edge keys."""
-    n = len(vf_off) - 1
-    owner = np.repeat(np.arange(n), np.diff(vf_off))
-    f, c = vf_faces, corner.astype(np.int64)
-    nxt, prv = faces[f, (c + 1) % 3], faces[f, (c + 2) % 3]
-    lo = np.minimum(edges[:, 0], edges[:, 1]).astype(np.int64)
-    hi = np.maximum(edges[:, 0], edges[:, 1]).astype(np.int64)
-    key = lo * n + hi
-    order = np.argsort(key, kind="stable")
-    sums = np.zeros((2, len(bad)))  # the two checksums, exact in float64
-    for partner, sign in ((nxt, 1.0), (prv, -1.0)):
-        mine = partner > owner  # seen from the smaller end
-        at = order[np.searchsorted(key, owner[mine] * n + partner[mine], sorter=order)]
-        g = f[mine]
-        for k, mult in enumerate((2654435761, 40503)):
-            h = (regions[g, 1] * mult) % (1 << 30) - (regions[g, 0] * mult) % (1 << 30)
-            sums[k] += np.bincount(at, weights=sign * h, minlength=len(bad))
-    bad[:] = (sums[0] != 0) | (sums[1] != 0)
 def coincident(P, out):
     """Vertices at exactly the position of another vertex (``out``, set where so), as
     the numba twin: neighbours in lexicographic order."""

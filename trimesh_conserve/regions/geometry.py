@@ -32,7 +32,7 @@ from ..arrays import csr_offsets, triangle_edges, unique_rows
 from ..kernels import layer
 from ..kernels.tolerances import RANK_RTOL
 from ..options import check_indices, check_outside
-from .measure import check_regions
+from .measure import _closes, _open_edges, check_regions
 
 __all__ = ["RegionGeometry", "MIXED_PAIRS"]
 
@@ -145,17 +145,10 @@ class RegionGeometry:
         # a piece of a closed mesh (a chunk of a chunked run) may be open: its
         # vertices on edges that do not close are held
         rim = np.zeros(n, dtype=bool)
-        if len(faces):
-            # the edges where some region's half-edges do not cancel (the checksums of
-            # ``measure._closes``, edge by edge from the slots)
-            bad = np.zeros(len(edges), dtype=bool)
-            layer("rows").open_pairs(faces, np.ascontiguousarray(r), edges, self.vf_offsets,
-                                     self.vf_faces, corner, bad)
-            if piece:
-                rim[edges[bad].ravel()] = True
-            elif bad.any():
-                check_regions(mesh, regions)  # names the edge where a region does not close
-            del bad
+        if len(faces) and piece:
+            rim[edges[_open_edges(faces, r, halfedge_edge)].ravel()] = True
+        elif len(faces) and not _closes(faces, r, halfedge_edge):
+            check_regions(mesh, regions)  # names the edge where a region does not close
         self.edges = edges
         self.degree = np.diff(self.vv_offsets)
         L1 = len(self.labels) + 1
