@@ -8,6 +8,8 @@ problem it finds.
 import numpy as np
 from numba import njit, prange
 
+from .guard_numba import _area
+
 __all__ = ["build_surface_tables", "build_region_tables", "edge_reach", "edge_classes",
            "box_planes"]
 
@@ -353,23 +355,12 @@ def box_planes(P, faces, on_box, box):
     for f in range(len(faces)):
         if not on_box[f]:
             continue
-        a = faces[f, 0]
-        b = faces[f, 1]
-        c = faces[f, 2]
-        ux = P[b, 0] - P[a, 0]
-        uy = P[b, 1] - P[a, 1]
-        uz = P[b, 2] - P[a, 2]
-        vx = P[c, 0] - P[a, 0]
-        vy = P[c, 1] - P[a, 1]
-        vz = P[c, 2] - P[a, 2]
-        cx = abs(uy * vz - uz * vy)
-        cy = abs(uz * vx - ux * vz)
-        cz = abs(ux * vy - uy * vx)
+        cx, cy, cz = _area(P, faces, f)
+        cx, cy, cz = abs(cx), abs(cy), abs(cz)
         axis = 0
         if cy > cx:
             axis = 1
         if cz > max(cx, cy):
             axis = 2
-        box[a, axis] = True
-        box[b, axis] = True
-        box[c, axis] = True
+        for k in range(3):
+            box[faces[f, k], axis] = True
