@@ -1,6 +1,6 @@
 """
 Region ``volume-edge`` toward shared targets (``target_passes``): the pairs of a
-sweep move toward the positions after a few Gauss-Seidel passes of the region
+sweep move toward the positions after a few Jacobi passes of the region
 Laplacian, with the same exact shift. Every grain keeps its volume (measured on its
 own trimesh mesh), both backends give the same result and the same refused and
 skipped counts, the surfaces get smoother sooner than with each class's own
@@ -14,6 +14,7 @@ from scipy.spatial import cKDTree
 import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
 from trimesh_conserve.checks import _edges_through
+from trimesh_conserve.kernels import get_backend
 from trimesh_conserve.smoothers import regions as region_smoothers
 
 from _helpers import needs_numba
@@ -56,6 +57,48 @@ def test_the_backends_agree_toward_shared_targets(passes, weights, grains):
     assert np.abs(a.geometry.positions - a.geometry._initial).max() > 0.05
 
 
+def jacobi_loop(P, V, g, lamb, weighted):
+    """One pass of the region Laplacian, vertex by vertex, every step from ``P``."""
+    out = P.copy()
+    for v in V:
+        if g.rank[v] == 2:
+            t = 0.5 * (P[g.line_nb[v, 0]] + P[g.line_nb[v, 1]])
+        else:
+            nb = g.vv_indices[g.vv_offsets[v]:g.vv_offsets[v + 1]]
+            w = (1.0 / np.maximum(np.linalg.norm(P[nb] - P[v], axis=1), 1e-300)
+                 if weighted else np.ones(len(nb)))
+            t = (w[:, None] * P[nb]).sum(axis=0) / max(w.sum(), 1e-300)
+        d = np.where(g.box_axes[v], 0.0, lamb * (t - P[v]))
+        if np.isfinite(d).all():
+            out[v] = P[v] + d
+    return out
+
+
+@needs_numba
+@pytest.mark.parametrize("weighted", [False, True])
+def test_target_passes_are_jacobi_passes_in_both_twins(weighted):
+    """Every vertex steps from the positions before the pass, toward the centroid of
+    its ring (or the midpoint of its line neighbours), in its box planes: the same in
+    any order of the vertices. A vertex beside a position that is not finite stays."""
+    mesh, regions = tc.interfaces_from_labels(voronoi(10, 12, 3))
+    g = make_smoother(mesh, "volume-edge", regions=regions).geometry
+    rng = np.random.default_rng(1)
+    P = g.positions + np.where(g.box_axes, 0.0, rng.normal(scale=0.1, size=g.positions.shape))
+    V = np.flatnonzero(g.movable)
+    P[V[7]] = np.nan
+    expect = jacobi_loop(P, V, g, 0.9, weighted)
+    beside = g.vv_indices[g.vv_offsets[V[7]]:g.vv_offsets[V[7] + 1]]
+    assert np.array_equal(expect[beside], P[beside], equal_nan=True)
+    assert (g.rank[V] == 2).any() and g.box_axes[V].any()
+    for backend in ("numba", "numpy"):
+        for order in (V, V[::-1].copy(), rng.permutation(V)):
+            out = P.copy()
+            get_backend(backend).region_laplacian_pass(
+                P, out, order, g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb,
+                0.9, weighted)
+            np.testing.assert_allclose(out, expect, rtol=0, atol=1e-13)
+
+
 @needs_numba
 def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
     lab = voronoi(24, 30, 0)
@@ -64,7 +107,7 @@ def test_every_grain_keeps_its_volume_and_gets_smoother_sooner():
     own = make_smoother(mesh, "volume-edge", regions=regions, target_passes=0).run(sweeps)
     shared = make_smoother(mesh, "volume-edge", regions=regions).run(sweeps)  # 6 passes
     assert grain_drift(shared.to_trimesh(), regions, lab) < 1e-12 * sweeps
-    # the mean sheet dihedral after 10 sweeps: 2.48 against 2.83 degrees
+    # the mean sheet dihedral after 10 sweeps: 2.43 against 2.83 degrees
     assert shared.geometry.roughness() < 0.97 * own.geometry.roughness()
     # the box stays a box
     P0, P1 = np.asarray(mesh.vertices), shared.positions

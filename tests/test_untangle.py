@@ -352,33 +352,33 @@ def test_held_corners_stay_put_through_the_moves_back(method):
 
 @needs_numba
 def test_moves_back_that_stall_settle_in_shorter_steps(monkeypatch):
-    """On a Potts volume, the fourth sweep's crossings stay after 16 rounds of full
+    """On a Potts volume, the fifth sweep's crossings stay after 16 rounds of full
     steps back (every full step back of their cluster would turn a face), so the
     sweep runs again and holds corners; with the rounds of half and quarter steps
-    after them it settles, holds none, and stays exact and apart. The first three
+    after them it settles, holds none, and stays exact and apart. The first four
     sweeps settle within the full rounds and are the same, bit for bit."""
-    lab = tc.potts_grains((24,) * 3, seeds=40, sweeps=3, seed=3)
+    lab = tc.potts_grains((24,) * 3, seeds=40, sweeps=3, seed=5)
     mesh, regions = tc.interfaces_from_labels(lab)
     runs = {}
     for rounds in (untangling.HALVE, untangling.UNTANGLE_ROUNDS):
         monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", rounds)
         s = make_smoother(mesh, "volume-edge", regions=regions)
-        s.run(3)
-        three = s.geometry.positions.copy()
+        s.run(4)
+        four = s.geometry.positions.copy()
         s.run(1)
-        runs[rounds] = (three, s)
-    (full3, full), (short3, short) = runs[untangling.HALVE], runs[24]
-    np.testing.assert_array_equal(full3, short3)
-    assert not any(h["held"] for h in full.history[:3])
-    assert full.history[3]["held"] > 0 and not full.history[3]["undone"]
-    assert short.history[3]["held"] == 0 and not short.history[3]["undone"]
-    assert short.history[3]["crossings"] > 0
+        runs[rounds] = (four, s)
+    (full4, full), (short4, short) = runs[untangling.HALVE], runs[24]
+    np.testing.assert_array_equal(full4, short4)
+    assert not any(h["held"] for h in full.history[:4])
+    assert full.history[4]["held"] > 0 and not full.history[4]["undone"]
+    assert short.history[4]["held"] == 0 and not short.history[4]["undone"]
+    assert short.history[4]["crossings"] > 0
     out = short.to_trimesh()
     assert len(tc.checks.crossing_faces(out)) == 0
-    assert grain_drift(out, regions, lab) < 1e-12 * 4
-    assert np.abs(short.geometry.positions - short3).max() > 0.1
+    assert grain_drift(out, regions, lab) < 1e-12 * 5
+    assert np.abs(short.geometry.positions - short4).max() > 0.1
     # the numpy twins take the same shorter steps: the same counts, the same positions
-    twin = make_smoother(mesh, "volume-edge", regions=regions, backend="numpy").run(4)
+    twin = make_smoother(mesh, "volume-edge", regions=regions, backend="numpy").run(5)
     keys = ("held", "crossings", "rejected", "skipped")
     assert ([[h[k] for k in keys] for h in twin.history]
             == [[h[k] for k in keys] for h in short.history])

@@ -19,7 +19,7 @@ from .surface_numba import _NO_SHIFT, _joint_moves, _target_moves, _tsur_lift, _
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep"]
+           "region_laplacian_sweep", "region_laplacian_pass"]
 
 @njit(cache=True)
 def _ring(P, v, vv_off, vv_idx, weighted, skip):
@@ -89,12 +89,9 @@ def _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_
     dx -= p * ax
     dy -= p * ay
     dz -= p * az
-    if box[v, 0]:  # inside a face of the box: in its plane
-        dx = 0.0
-    if box[v, 1]:
-        dy = 0.0
-    if box[v, 2]:
-        dz = 0.0
+    dx = 0.0 if box[v, 0] else dx  # inside a face of the box: in its plane
+    dy = 0.0 if box[v, 1] else dy
+    dz = 0.0 if box[v, 2] else dz
     dn = np.sqrt(dx * dx + dy * dy + dz * dz)
     if dn <= TINY * sn:
         return
@@ -137,12 +134,9 @@ def _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
         tx, ty, tz = tx / tn, ty / tn, tz / tn
         p = dx * tx + dy * ty + dz * tz
         dx, dy, dz = p * tx, p * ty, p * tz
-    if box[v, 0]:
-        dx = 0.0
-    if box[v, 1]:
-        dy = 0.0
-    if box[v, 2]:
-        dz = 0.0
+    dx = 0.0 if box[v, 0] else dx
+    dy = 0.0 if box[v, 1] else dy
+    dz = 0.0 if box[v, 2] else dz
     # exact for every constraint, whatever the rank cut kept: a row that the move does
     # not keep (a nearly dependent constraint) skips it; allowed is the round-off of
     # the projection of the step s
@@ -207,6 +201,23 @@ def region_laplacian_sweep(P, order, offsets, stages, pieces, vv_off, vv_idx, bo
                     P[v, 1] += dy
                     P[v, 2] += dz
                     moved[t] = np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, parallel=True)
+def region_laplacian_pass(P, out, order, vv_off, vv_idx, box, rank, line_nb, lamb, weighted):
+    """One Jacobi pass of the region Laplacian from ``P`` into ``out`` at the vertices
+    ``order`` (the steps of ``region_laplacian_sweep``, ``lamb`` for every class): all
+    at once, in parallel and in memory order; a step that is not finite is not taken."""
+    for t in prange(len(order)):
+        v = order[t]
+        tx, ty, tz = _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted)
+        dx = 0.0 if box[v, 0] else lamb * (tx - P[v, 0])
+        dy = 0.0 if box[v, 1] else lamb * (ty - P[v, 1])
+        dz = 0.0 if box[v, 2] else lamb * (tz - P[v, 2])
+        ok = np.isfinite(dx + dy + dz)
+        out[v, 0] = P[v, 0] + dx if ok else P[v, 0]
+        out[v, 1] = P[v, 1] + dy if ok else P[v, 1]
+        out[v, 2] = P[v, 2] + dz if ok else P[v, 2]
 
 
 @njit(cache=True)
@@ -367,20 +378,12 @@ def _edge_move(P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_n
     # the size of the constraints' terms (g_R may cancel to round-off)
     size = s1n + s2n + np.sqrt(cx * cx + cy * cy + cz * cz)
     scale = gmax + cmax * size
-    d1x, d1y, d1z = s1x + cx, s1y + cy, s1z + cz
-    d2x, d2y, d2z = s2x + cx, s2y + cy, s2z + cz
-    if box[i, 0]:
-        d1x = 0.0
-    if box[i, 1]:
-        d1y = 0.0
-    if box[i, 2]:
-        d1z = 0.0
-    if box[j, 0]:
-        d2x = 0.0
-    if box[j, 1]:
-        d2y = 0.0
-    if box[j, 2]:
-        d2z = 0.0
+    d1x = 0.0 if box[i, 0] else s1x + cx
+    d1y = 0.0 if box[i, 1] else s1y + cy
+    d1z = 0.0 if box[i, 2] else s1z + cz
+    d2x = 0.0 if box[j, 0] else s2x + cx
+    d2y = 0.0 if box[j, 1] else s2y + cy
+    d2z = 0.0 if box[j, 2] else s2z + cz
     ok = not (lost or r > (3 if mixed else 2)
               or resid > RESIDUAL_RTOL * max(scale, 1e-300))
     # a pair of two classes, or any pair toward given targets, is taken only when its
@@ -423,12 +426,9 @@ def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, 
                             skipped[t] = 1
                         elif status == 0:
                             # inside a face of the box: in its plane (the shift is round-off)
-                            if box[i, 0]:
-                                d1x = d2x = 0.0
-                            if box[i, 1]:
-                                d1y = d2y = 0.0
-                            if box[i, 2]:
-                                d1z = d2z = 0.0
+                            d1x, d2x = (0.0, 0.0) if box[i, 0] else (d1x, d2x)
+                            d1y, d2y = (0.0, 0.0) if box[i, 1] else (d1y, d2y)
+                            d1z, d2z = (0.0, 0.0) if box[i, 2] else (d1z, d2z)
                             _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes,
                                        face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y, d1z,
                                        d2x, d2y, d2z, t, moved, rejected)

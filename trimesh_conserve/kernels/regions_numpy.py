@@ -22,7 +22,7 @@ from .rows_numpy import _area_vectors, _constraints, _orthonormal
 from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
-           "region_laplacian_sweep"]
+           "region_laplacian_sweep", "region_laplacian_pass"]
 
 
 def _batches(order, offsets):
@@ -156,6 +156,17 @@ def region_laplacian_sweep(P, order, offsets, stages, pieces, vv_off, vv_idx, bo
         ok = np.isfinite(new).all(axis=1)
         P[V[ok]] = new[ok]
         moved[lo:lo + len(V)] = np.where(ok, np.linalg.norm(d, axis=1), 0.0)
+
+
+def region_laplacian_pass(P, out, order, vv_off, vv_idx, box, rank, line_nb, lamb, weighted):
+    """One Jacobi pass of the region Laplacian from ``P`` into ``out`` at the vertices
+    ``order`` (the steps of ``region_laplacian_sweep``, ``lamb`` for every class); a
+    step that is not finite is not taken."""
+    V = order
+    d = lamb * (_targets(P, V, vv_off, vv_idx, rank, line_nb, weighted) - P[V])
+    d = np.where(box[V], 0.0, d)
+    ok = np.isfinite(d[:, 0] + d[:, 1] + d[:, 2])
+    out[V] = np.where(ok[:, None], P[V] + d, P[V])
 
 
 def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard, rows,

@@ -357,19 +357,22 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     :class:`RegionNodeSmoother` in the same sweep.
 
     By default (``target_passes=6``) every pair moves toward shared targets: the
-    positions after ``target_passes`` Gauss-Seidel passes of the region Laplacian
-    from the current ones (a step of ``PASS_STEP`` toward the ring centroid, along
-    its line for a line vertex, junctions and box corners held; what
-    :class:`RegionLaplacianSmoother` does), with the same least-norm shift, taken
-    only when it is at most ``SHIFT_TRUST`` times the longer move, in
-    ``PAIR_PASSES`` (2) passes of the pair operations toward the same targets. The
-    targets carry a stair several vertices along in one sweep, where the thesis's
-    targets reach only the ring; the second pass spreads what the first put back of
-    every region pair by pair. On a 128³ Voronoi volume with 300 grains, 2 sweeps
-    reach a mean sheet dihedral of 1.41 deg (1.5x what VTK's default smoothing
-    reaches is 1.47), where one pass toward 3 target passes took 4 sweeps and each
-    class's own targets (``target_passes=0``, one pass) 7; 3 target passes and 2
-    pair passes reach 1.59 deg in 2 sweeps. The guard undoes the crossings of faces
+    positions after ``target_passes`` Jacobi passes of the region Laplacian from the
+    current ones (a step of ``PASS_STEP`` toward the ring centroid, along its line for
+    a line vertex, junctions and box corners held; the steps of
+    :class:`RegionLaplacianSmoother`, every vertex from the last pass's positions),
+    with the same least-norm shift, taken only when it is at most ``SHIFT_TRUST``
+    times the longer move, in ``PAIR_PASSES`` (2) passes of the pair operations
+    toward the same targets. The targets carry a stair several vertices along in one
+    sweep, where the thesis's targets reach only the ring; the second pass spreads
+    what the first put back of every region pair by pair. On a 128³ Voronoi volume
+    with 300 grains, 2 sweeps reach a mean sheet dihedral of 1.42 deg (1.5x what
+    VTK's default smoothing reaches is 1.47), where each class's own targets
+    (``target_passes=0``, one pass) took 7. The Jacobi passes (in place of
+    Gauss-Seidel passes over the node batches) took 50-70 ms for all 6 there instead
+    of 190-470, and reached 1.42 deg against 1.41 in 2 sweeps; on two 96x96x64 crops
+    of a facies volume, 4.27 and 6.69 deg after 4 sweeps against 5.49 and 8.30, with
+    fewer faces crossed. The guard undoes the crossings of faces
     that share a vertex, and of faces near the copies of split corners that share
     none, after every sweep
     (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`); with it no face
@@ -397,8 +400,8 @@ class RegionEdgeSmoother(RegionNodeSmoother):
 
     def _plan(self):
         g = self.geometry
-        # the targets' passes visit every movable vertex: the node batches of all
-        self.pass_plan = self.schedule if self.target_passes else None
+        # the targets' passes visit every movable vertex, in memory order
+        self.pass_plan = np.flatnonzero(g.movable) if self.target_passes else None
         active = g.interface_edges | g.triple_edges | g.mixed_edges
         self.edge_plan = self._edges(active)
         covered = np.zeros(g.n_points, dtype=bool)
@@ -406,14 +409,18 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         self.schedule = self._nodes(g.movable & ~covered)
 
     def targets(self):
-        """The targets of the next sweep's pairs: ``target_passes`` Laplacian passes from
-        the current positions (an empty (0, 3) array with none: each class's own)."""
-        g, sch = self.geometry, self.pass_plan
+        """The targets of the next sweep's pairs: ``target_passes`` Jacobi passes of the
+        region Laplacian from the current positions (an empty (0, 3) array with none:
+        each class's own)."""
+        g, V = self.geometry, self.pass_plan
         if not self.target_passes:
             return np.zeros((0, 3))
-        T = g.positions.copy()
+        T, spare = g.positions.copy(), g.positions.copy()
         for _ in range(self.target_passes):
-            _laplacian_pass(self.kernels, g, T, sch, PASS_STEP, PASS_STEP, self._weighted)
+            self.kernels.region_laplacian_pass(T, spare, V, g.vv_offsets, g.vv_indices,
+                                               g.box_axes, g.rank, g.line_nb, PASS_STEP,
+                                               self._weighted)
+            T, spare = spare, T
         return T
 
     def _moves(self):
