@@ -65,7 +65,7 @@ PASS_STEP = 0.9
 #: region, so one pass leaves the targets' smooth shrinkage put back pair by pair,
 #: as noise: on a 128³ Voronoi volume one sweep reaches a mean sheet dihedral of
 #: 10.4 deg toward targets of 2.0. A second pass toward the same targets spreads
-#: it (3.4 deg after one sweep with 6 target passes, 1.41 after two, against 4
+#: it (3.46 deg after one sweep with 6 target passes, 1.42 after two, against 4
 #: sweeps of one pass to 1.46): each pass stays exact, and the targets, the node
 #: operations and the check for crossings are taken once per sweep
 PAIR_PASSES = 2
