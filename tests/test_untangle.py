@@ -47,14 +47,24 @@ def loop_star_crossings(P, faces):
     return sorted(found)
 
 
-def crumpled(seed, amount):
+def crumpled(seed, amount, geometry=False):
     """An extracted 5^3 three-label mesh with its vertices moved at random: many
-    faces through each other, some sharing a vertex."""
+    faces through each other, some sharing a vertex. With ``geometry`` also its
+    ``RegionGeometry`` (its sheet vertices and turned slots)."""
     lab = np.random.default_rng(seed).integers(1, 4, (5, 5, 5))
-    mesh, _ = tc.interfaces_from_labels(lab)
+    mesh, regions = tc.interfaces_from_labels(lab)
     rng = np.random.default_rng(seed + 100)
     P = np.asarray(mesh.vertices) + rng.normal(0, amount, mesh.vertices.shape)
-    return P, np.asarray(mesh.faces, dtype=np.int32)
+    faces = np.asarray(mesh.faces, dtype=np.int32)
+    if geometry:
+        return P, faces, tc.regions.RegionGeometry(mesh, regions)
+    return P, faces
+
+
+def no_disks(P, vf_faces):
+    """The last three arguments of ``star_crossings`` for stars taken as they are."""
+    slots = np.zeros(len(vf_faces), dtype=np.int32)
+    return np.zeros(len(P), dtype=bool), slots, slots
 
 
 def csr_stars(faces, n):
@@ -78,13 +88,15 @@ def test_star_crossings_agree_with_a_loop_on_both_backends(seed, amount):
         k = get_backend(name)
         flags = np.zeros(len(faces), dtype=np.int8)
         count = k.star_crossings(P, faces, vf_off, vf_faces,
-                                 np.arange(len(P), dtype=np.int64), flags)
+                                 np.arange(len(P), dtype=np.int64), flags,
+                                 *no_disks(P, vf_faces))
         assert count == len(pairs), name
         np.testing.assert_array_equal(np.flatnonzero(flags), flagged)
         # a part of the stars: only the pairs at those vertices
         some = np.arange(0, len(P), 3, dtype=np.int64)
         flags[:] = 0
-        part = k.star_crossings(P, faces, vf_off, vf_faces, some, flags)
+        part = k.star_crossings(P, faces, vf_off, vf_faces, some, flags,
+                                *no_disks(P, vf_faces))
         at = set(some.tolist())
         assert part == sum(1 for f, g in pairs if set(faces[f]) & set(faces[g]) & at)
 
@@ -282,11 +294,54 @@ def test_a_star_of_many_faces_is_checked_too():
     assert len(pairs) > 10
     for name in ["numpy"] + (["numba"] if tc.kernels.have_numba() else []):
         flags = np.zeros(len(faces), dtype=np.int8)
-        count = get_backend(name).star_crossings(P, faces, vf_off, vf_faces,
-                                                 np.arange(len(P), dtype=np.int64), flags)
+        # the centre's fan closes (each rim vertex once as a next and once as a prev
+        # corner), but winds twice: it is tested pair by pair
+        disk = np.zeros(len(P), dtype=bool)
+        disk[0] = True
+        count = get_backend(name).star_crossings(
+            P, faces, vf_off, vf_faces, np.arange(len(P), dtype=np.int64), flags, disk,
+            faces[vf_faces, 1], faces[vf_faces, 2])
         assert count == len(pairs), name
         np.testing.assert_array_equal(np.flatnonzero(flags),
                                       np.unique(np.array(pairs).ravel()))
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_stars_proved_embedded_have_no_crossing_pair(seed):
+    """The compiled check skips the stars of sheet vertices that ``_embedded`` proves
+    embedded (their fan, seen along its area vector, winds once with every face
+    turned the same way): on region meshes moved at random by several amounts, no
+    such star holds a crossing pair of the plain loop, most stars of a mesh moved a
+    little are proved, and the counts and flags with the proof are the ones without
+    it and the loop's."""
+    from trimesh_conserve.kernels.apart_numba import _embedded
+
+    proved_some = False
+    for amount in (0.02, 0.1, 0.3, 0.6):
+        P, faces, g = crumpled(seed, amount, geometry=True)
+        pairs = loop_star_crossings(P, faces)
+        crossed = set()
+        for f, h in pairs:
+            crossed |= set(faces[f].tolist()) & set(faces[h].tolist())
+        sheet = np.flatnonzero(g.sheet)
+        assert len(sheet) > 20
+        proved = [v for v in sheet.tolist() if _embedded(
+            P, v, g.vf_offsets[v], g.vf_offsets[v + 1], g.slot_next, g.slot_prev)]
+        assert not crossed & set(proved), amount
+        if amount == 0.02:
+            assert len(proved) > 0.8 * len(sheet)
+            proved_some = True
+        counts = []
+        for disk in (g.sheet, np.zeros(len(P), dtype=bool)):
+            flags = np.zeros(len(faces), dtype=np.int8)
+            counts.append((get_backend("numba").star_crossings(
+                P, g.faces, g.vf_offsets, g.vf_faces, np.arange(len(P), dtype=np.int64),
+                flags, disk, g.slot_next, g.slot_prev), np.flatnonzero(flags).tolist()))
+        assert counts[0] == counts[1]
+        assert counts[0][0] == len(pairs)
+        assert counts[0][1] == np.unique(np.array(pairs, dtype=np.int64).ravel()).tolist()
+    assert proved_some
 
 
 def test_the_pairs_near_the_crossings_are_every_pair_edge_within_the_rings():

@@ -42,11 +42,14 @@ def _pierces(P, p, q, a, b, c):
 
 
 @njit(cache=True, parallel=True)
-def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
+def star_crossings(P, faces, vf_off, vf_faces, vertices, flags, disk, s_next, s_prev):
     """
     Pairs of faces around the vertices ``vertices`` that share only that vertex and
     pass through each other (the edge opposite it in one crosses the inside of the
     other); sets ``flags[f] = 1`` for both faces of each and returns their number.
+    Where ``disk[v]``, the slots ``s_next, s_prev`` of v (its faces' other corners,
+    turned alike) close into one fan, and a star that ``_embedded`` finds embedded
+    has no such pair and is not tested pair by pair (the same decisions).
     Every pair of faces that share one vertex is in the star of that vertex, so the
     stars of all vertices hold every such crossing: a sheet folded onto itself at a
     vertex, or two sheets through each other at a triple line. The cheap test comes
@@ -64,18 +67,65 @@ def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
     count = 0
     for piece in prange(_PIECES):
         count += _stars(P, faces, vf_off, vf_faces, vertices, piece * n // _PIECES,
-                        (piece + 1) * n // _PIECES, flags, buf[piece], ids[piece])
+                        (piece + 1) * n // _PIECES, flags, buf[piece], ids[piece], disk,
+                        s_next, s_prev)
     return count
 
 
+@njit(cache=True, inline="always")
+def _embedded(P, v, lo, hi, s_next, s_prev):
+    """
+    True if the fan of v's slots ``lo:hi`` (faces ``v, s_next[s], s_prev[s]``, turned
+    alike, every neighbour once as a next and once as a prev corner) is embedded,
+    seen along its area vector N: every face turns the way of N (``n . N > 0``), and
+    the ray from v through the middle of the first face's sector lies in the sector
+    of no other face (``a . w > 0 > b . w``, ``w = u x N``). The fan's cycles then
+    wind once in all, so the faces' sectors do not overlap, and two faces that share
+    only v meet only at v. Every test has a relative margin of ``CROSS_EPS``: near a
+    tie it returns False, and the faces are tested pair by pair.
+    """
+    vx, vy, vz = P[v, 0], P[v, 1], P[v, 2]
+    nx = ny = nz = 0.0
+    for s in range(lo, hi):
+        a, b = s_next[s], s_prev[s]
+        cx, cy, cz = _cross(P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz,
+                            P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz)
+        nx, ny, nz = nx + cx, ny + cy, nz + cz
+    a, b = s_next[lo], s_prev[lo]
+    wx, wy, wz = _cross(P[a, 0] + P[b, 0] - 2.0 * vx, P[a, 1] + P[b, 1] - 2.0 * vy,
+                        P[a, 2] + P[b, 2] - 2.0 * vz, nx, ny, nz)
+    nn = nx * nx + ny * ny + nz * nz
+    ww = wx * wx + wy * wy + wz * wz
+    e2 = CROSS_EPS * CROSS_EPS
+    inside = 0
+    for s in range(lo, hi):
+        a, b = s_next[s], s_prev[s]
+        ax, ay, az = P[a, 0] - vx, P[a, 1] - vy, P[a, 2] - vz
+        bx, by, bz = P[b, 0] - vx, P[b, 1] - vy, P[b, 2] - vz
+        cx, cy, cz = _cross(ax, ay, az, bx, by, bz)
+        o = cx * nx + cy * ny + cz * nz
+        if not (o > 0.0 and o * o > e2 * (cx * cx + cy * cy + cz * cz) * nn):
+            return False
+        pa = ax * wx + ay * wy + az * wz
+        pb = bx * wx + by * wy + bz * wz
+        if (pa * pa <= e2 * (ax * ax + ay * ay + az * az) * ww
+                or pb * pb <= e2 * (bx * bx + by * by + bz * bz) * ww):
+            return False
+        if pa > 0.0 and pb < 0.0:
+            inside += 1
+    return inside == 1
+
+
 @njit(cache=True)
-def _stars(P, faces, vf_off, vf_faces, vertices, k0, k1, flags, B, ix):
+def _stars(P, faces, vf_off, vf_faces, vertices, k0, k1, flags, B, ix, disk, s_next, s_prev):
     """``star_crossings`` of the stars of ``vertices[k0:k1]``, with the blocks ``B``
     (coordinates) and ``ix`` (corners, face) for one star's faces."""
     count = 0
     for k in range(k0, k1):
         v = vertices[k]
         lo, hi = vf_off[v], vf_off[v + 1]
+        if disk[v] and hi - lo >= 3 and _embedded(P, v, lo, hi, s_next, s_prev):
+            continue
         if hi - lo > _STAR:  # a star beyond the blocks (rare): blocks of its own
             B, ix = np.zeros((hi - lo, 9)), np.zeros((hi - lo, 3), dtype=np.int64)
         count += _star(P, faces, vf_faces, v, lo, hi, flags, B, ix)

@@ -66,9 +66,11 @@ def _one_side(P, faces, s, t):
     return (above == 3) | (below == 3)
 
 
-def star_crossings(P, faces, vf_off, vf_faces, vertices, flags):
+def star_crossings(P, faces, vf_off, vf_faces, vertices, flags, disk, s_next, s_prev):
     """Crossing pairs of faces that share one vertex, in the stars of ``vertices``:
-    as the numba twin (the stars grouped by size, in pieces of about ``CHUNK`` pairs)."""
+    as the numba twin (the stars grouped by size, in pieces of about ``CHUNK`` pairs).
+    ``disk``, ``s_next`` and ``s_prev`` are not read: the numba twin skips only the
+    stars it proves have no such pair, so every star tested here gives the same."""
     vertices = np.asarray(vertices, dtype=np.int64)
     deg = vf_off[vertices + 1] - vf_off[vertices]
     count = 0

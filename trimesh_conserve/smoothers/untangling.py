@@ -135,7 +135,8 @@ def untangle(smoother, saved):
     g, k = smoother.geometry, smoother.kernels
     flags = np.zeros(len(g.faces), dtype=np.int8)
     found = k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces,
-                             np.arange(g.n_points, dtype=np.int64), flags)
+                             np.arange(g.n_points, dtype=np.int64), flags, g.sheet,
+                             g.slot_next, g.slot_prev)
     zone, in_zone = _zone_of(smoother)
     stale = np.zeros(len(g.faces), dtype=bool)  # the faces moved since the grid
     grid = None  # the faces' grid (zone_crossings), built once: the rounds reuse it
@@ -190,7 +191,8 @@ def _rounds(smoother, saved, T, corners, flags, grid, stale):
         mine = np.unique(around).astype(np.int64)
         in_mine = np.zeros(len(g.faces), dtype=bool)
         in_mine[mine] = True
-        if not (k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags)
+        if not (k.star_crossings(g.positions, g.faces, g.vf_offsets, g.vf_faces, check, flags,
+                                 g.sheet, g.slot_next, g.slot_prev)
                 + k.zone_crossings(g.positions, g.faces, mine, in_mine, flags, grid, stale)):
             return None
         corners = np.unique(g.faces[around[flags[around] == 1]])
