@@ -24,9 +24,10 @@ For a Voronoi volume (and a Potts volume) it reports:
   ``contour_labels`` runs), one thread, if vtk is installed: time, peak memory,
   per-grain volume change (median, worst, smallest grain) and mean sheet dihedral.
 
-Peak memory is the growth of the process's peak resident size over the run itself
-(extraction, set-up and one sweep for ours; VTK's run and its result as numpy
-arrays), not over the measures taken afterwards. VTK's grain volumes are the
+Peak memory is the process's peak resident size during the run itself over its size
+just before (extraction, set-up and one sweep for ours; VTK's run and its result as
+numpy arrays; on Linux the peak is reset before the run: ``start_peak``), not over
+the measures taken afterwards. VTK's grain volumes are the
 sigma-sum of its triangles, which face from their first boundary label to the
 second (equal to trimesh's volume of each grain's own mesh with its winding fixed).
 
@@ -45,12 +46,48 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-#: the target passes of the second volume-edge configuration (the default is 3)
+#: the target passes of the second volume-edge configuration (the default is 6)
 PASSES = 0
 sys.path.insert(0, os.path.join(HERE, ".."))
 
 
+def _status_mib(key):
+    """A size from ``/proc/self/status`` in MiB (``VmRSS``, ``VmHWM``), or None."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def start_peak():
+    """The base of a peak measure. Where the system allows it (Linux), the peak
+    resident size is reset to the present one (``/proc/self/clear_refs``) and the base
+    is the present size: the volume's construction before the run (400 MiB and more
+    at 256³ for the Voronoi query) must not hide the run's own peak. Elsewhere the
+    base is the process's peak so far (the growth of ``ru_maxrss``, a lower bound)."""
+    import gc
+
+    gc.collect()
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        rss = _status_mib("VmRSS")
+        if rss is not None:
+            return rss
+    except OSError:
+        pass
+    return peak_mib()
+
+
 def peak_mib():
+    """The peak resident size since the last reset (``VmHWM``), or of the process."""
+    hwm = _status_mib("VmHWM")
+    if hwm is not None:
+        return hwm
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
@@ -73,7 +110,7 @@ def run_ours(labels, sweeps, method, target, **options):
 
     small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
     tc.smooth(small, method, regions=small_regions, sweeps=1, **options)  # compile
-    base = peak_mib()
+    base = start_peak()
     t0 = time.perf_counter()
     mesh, regions = tc.interfaces_from_labels(labels)
     extract = time.perf_counter() - t0
@@ -215,7 +252,7 @@ def run_vtk(labels):
     vtk.vtkMultiThreader.SetGlobalMaximumNumberOfThreads(1)
     # a layer of background (0) around, so that the grains at the border close
     labels = np.pad(labels, 1)
-    base = peak_mib()
+    base = start_peak()
     t0 = time.perf_counter()
     img = vtk.vtkImageData()
     img.SetDimensions(*labels.shape)
