@@ -1,14 +1,18 @@
 """
 The surface guard's step budgets: the bound they rest on, the decisions they give
-(the same as checking every move exactly) and when they are taken again.
+(the same as checking every move exactly) and when they are taken again; and the
+faces the region guard checks for a pair move.
 """
 
 import numpy as np
 import pytest
 import trimesh
 
+import trimesh_conserve as tc
 from trimesh_conserve.api import make_smoother
-from trimesh_conserve.kernels import get_backend, have_numba
+from trimesh_conserve.kernels import get_backend, have_numba, regions_numpy
+from trimesh_conserve.kernels.tolerances import TINY
+from trimesh_conserve.regions import RegionGeometry
 from trimesh_conserve.samples import noisy_box
 
 from _helpers import needs_numba, noisy_sphere, open_hemisphere
@@ -265,3 +269,56 @@ def test_region_budgets_keep_every_face_past_the_exact_check(backend):
     worst = _worst_normals(P, f, ref, rho)
     o = _normals(P, f)
     assert np.all(_dot(worst, ref)[held] > 0.087 * _dot(o, ref)[held])  # the bound
+
+
+@needs_numba
+def test_region_pair_guard_checks_the_union_of_both_stars():
+    """The region guard of a pair move checks the faces of the two ends' stars, the
+    edge's wings once (around the first end): with no budget to skip on, it refuses
+    exactly the moves after which a face of either star, well turned before, is
+    turned past its reference (a loop over the union), also the moves that turn a
+    wing only; the numpy twin decides alike."""
+    from trimesh_conserve.kernels import guard_numba  # needs numba: here, not at the top
+
+    lab = np.ones((4, 4, 4), int)
+    lab[2:] = 2
+    lab[:, 2:, 2:] = 3
+    g = RegionGeometry(*tc.interfaces_from_labels(lab))
+    rng = np.random.default_rng(3)
+    edges = g.edges[g.interface_edges | g.triple_edges]
+    refused = wing_only = 0
+    for _ in range(400):
+        i, j = edges[rng.integers(len(edges))]
+        P = g.positions.copy()
+        new_i = P[i] + rng.normal(size=3) * rng.choice([0.05, 0.4, 1.0])
+        new_j = P[j] + rng.normal(size=3) * rng.choice([0.05, 0.4, 1.0])
+        X = P.copy()
+        X[i], X[j] = new_i, new_j
+        bad, bad_wing, bad_other = False, False, False
+        for f in np.unique(g.vf_faces[np.r_[g.vf_offsets[i]:g.vf_offsets[i + 1],
+                                             g.vf_offsets[j]:g.vf_offsets[j + 1]]]):
+            a, b, c = g.faces[f]
+            ref = g.face_ref[f].astype(np.float64)
+            old = np.cross(P[b] - P[a], P[c] - P[a])
+            now = np.cross(X[b] - X[a], X[c] - X[a])
+            if old @ ref > 0 and now @ ref <= TINY * np.linalg.norm(old):
+                bad = True
+                if i in (a, b, c) and j in (a, b, c):
+                    bad_wing = True
+                else:
+                    bad_other = True
+        G = np.zeros((g.n_points, 4))  # no budgets: every move checked exactly
+        allowed = guard_numba._allowed(P, G, g.vf_offsets, g.vf_faces, g.slot_next,
+                                       g.slot_prev, g.slot_codes, g.face_ref, g.vv_offsets,
+                                       g.vv_indices, i, *new_i, j, *new_j)
+        mv = [(np.array([i]), new_i[None]), (np.array([j]), new_j[None])]
+        plain = (regions_numpy._turned(P, np.array([i]), mv, g.faces, g.vf_offsets,
+                                       g.vf_faces, g.face_ref)
+                 | regions_numpy._turned(P, np.array([j]), mv, g.faces, g.vf_offsets,
+                                         g.vf_faces, g.face_ref, np.array([i])))[0]
+        assert allowed == (not bad)
+        assert plain == bad
+        refused += bad
+        wing_only += bad_wing and not bad_other
+    assert 40 < refused < 360
+    assert wing_only >= 3

@@ -471,7 +471,8 @@ def test_guard_twins_agree_on_a_face_collapsed_to_round_off():
             if np.cross(X[1] - X[0], X[2] - X[0]) @ ref < 0:
                 break
         compiled = guard_numba._turns(P, g.vf_offsets, g.vf_faces, g.slot_next, g.slot_prev,
-                                      g.slot_codes, g.face_ref, v, v, *new, -1, 0.0, 0.0, 0.0)
+                                      g.slot_codes, g.face_ref, v, v, *new, -1, 0.0, 0.0, 0.0,
+                                      -1)
         plain = regions_numpy._turned(P, np.array([v]), [(np.array([v]), new[None])],
                                       g.faces, g.vf_offsets, g.vf_faces, g.face_ref)[0]
         assert compiled == plain

@@ -339,13 +339,16 @@ def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
 
 @njit(cache=True)
 def _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, v, i, ix, iy, iz, j, jx, jy,
-           jz):
+           jz, done):
     """True if a face around v turns past its reference once i and j move to their
     new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)`` (each face as v's slot turns
-    it, its reference turned alike)."""
+    it, its reference turned alike); not the faces that also hold ``done`` (checked
+    around it already; -1: none)."""
     px, py, pz = P[v, 0], P[v, 1], P[v, 2]
     for s in range(vf_off[v], vf_off[v + 1]):
         a, b = s_next[s], s_prev[s]
+        if a == done or b == done:
+            continue
         ox, oy, oz = _cross(P[a, 0] - px, P[a, 1] - py, P[a, 2] - pz,
                             P[b, 0] - px, P[b, 1] - py, P[b, 2] - pz)
         f = vf_faces[s]
@@ -377,10 +380,11 @@ def _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv
     if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
         return True
     if _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, i, i, ix, iy, iz, j, jx,
-              jy, jz):
+              jy, jz, -1):
         return False
+    # the faces of both (the edge's wings) were checked around i
     if j >= 0 and _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, j, i, ix, iy,
-                         iz, j, jx, jy, jz):
+                         iz, j, jx, jy, jz, i):
         return False
     _spend(G, i, ix, iy, iz, vv_off, vv_idx)
     if j >= 0:

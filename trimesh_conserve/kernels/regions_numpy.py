@@ -62,11 +62,12 @@ def _targets(P, V, vv_off, vv_idx, rank, line_nb, weighted=False):
     return target
 
 
-def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
+def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref, done=None):
     """
     True where a face around V turns past its reference orientation (or collapses)
     once every ``(vertices, new positions)`` of ``moves`` is applied; faces already
-    turned may unfold.
+    turned may unfold. With ``done`` (a vertex per V), not the faces that also hold
+    it (checked around it already, as the numba twin skips them).
     """
     flat, seg, counts = gather(vf_off, V)
     f = vf_faces[flat]
@@ -75,6 +76,9 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref):
     # numba twin takes it from that vertex's slot (the same round-off, also on a
     # face collapsed to it)
     tri = faces[f]
+    if done is not None:
+        keep = ~(tri == done[owner][:, None]).any(axis=1)
+        f, owner, tri = f[keep], owner[keep], tri[keep]
     p = np.argmax(tri == V[owner][:, None], axis=1)
     tri = np.take_along_axis(tri, (p[:, None] + np.arange(3)) % 3, axis=1)
     X = P[tri]
@@ -176,8 +180,9 @@ def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, gu
     bad = np.zeros(len(E), dtype=bool)
     if guard and ok.any():
         mv = [(VI[ok], n1[ok]), (VJ[ok], n2[ok])]
+        # the faces of both (the edge's wings) are checked around VI only
         bad[ok] = (_turned(P, VI[ok], mv, faces, vf_off, vf_faces, face_ref)
-                   | _turned(P, VJ[ok], mv, faces, vf_off, vf_faces, face_ref))
+                   | _turned(P, VJ[ok], mv, faces, vf_off, vf_faces, face_ref, VI[ok]))
     apply = ok & ~bad
     P[VI[apply]] = n1[apply]
     P[VJ[apply]] = n2[apply]
