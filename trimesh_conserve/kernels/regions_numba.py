@@ -21,10 +21,12 @@ from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
            "region_laplacian_sweep", "region_laplacian_pass"]
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ring(P, v, vv_off, vv_idx, weighted, skip):
     """Total weight, weighted sums without ``skip``, and the weight of ``skip``: the
-    inverse-edge-length ring of the surface kernels, or unit weights."""
+    inverse-edge-length ring of the surface kernels, or unit weights. Inlined, as is
+    ``_targets``: called out of line, the Jacobi passes of the targets took 3x longer
+    (20 passes at 128³: 296 against 98 ms)."""
     if weighted:
         return _weighted_ring(P, v, vv_off, vv_idx, skip)
     sx = sy = sz = wskip = 0.0
@@ -39,7 +41,7 @@ def _ring(P, v, vv_off, vv_idx, weighted, skip):
     return float(vv_off[v + 1] - vv_off[v]), sx, sy, sz, wskip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
     if rank[v] == 2:
         a, b = line_nb[v, 0], line_nb[v, 1]
