@@ -322,3 +322,52 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
         wing_only += bad_wing and not bad_other
     assert 40 < refused < 360
     assert wing_only >= 3
+
+
+@needs_numba
+def test_surface_pair_guard_checks_the_union_of_both_stars():
+    """The surface guard of a pair move checks every face of the two ends' stars, the
+    edge's wings once (around the first end): with no budget to skip on, it refuses
+    exactly the moves after which a face of either star, well oriented before, flips
+    or collapses (a loop over the union), also the moves that flip a wing only; the
+    numpy twin decides alike."""
+    from trimesh_conserve.kernels import guard_numba, guard_numpy  # numba: not at the top
+
+    s = make_smoother(noisy_sphere(2, 0.2, seed=5), "volume-edge")
+    t, ref = s.geometry.table, s.vf_ref
+    P = s.geometry.positions.copy()
+    G = np.zeros((len(P), 4))  # no budgets: every move checked exactly
+    rng = np.random.default_rng(7)
+    refused = wing_only = 0
+    for _ in range(400):
+        i, j = t.edges[rng.integers(len(t.edges))]
+        new_i = P[i] + rng.normal(size=3) * rng.choice([0.02, 0.1, 0.3])
+        new_j = P[j] + rng.normal(size=3) * rng.choice([0.02, 0.1, 0.3])
+        X = P.copy()
+        X[i], X[j] = new_i, new_j
+        slots = np.r_[t.vf_offsets[i]:t.vf_offsets[i + 1], t.vf_offsets[j]:t.vf_offsets[j + 1]]
+        bad = bad_wing = bad_other = False
+        for f, s_ in zip(*np.unique(t.vf_faces[slots], return_index=True)):
+            a, b, c = t.faces[f]
+            r = ref[slots[s_]].astype(np.float64)
+            old = np.cross(P[b] - P[a], P[c] - P[a])
+            now = np.cross(X[b] - X[a], X[c] - X[a])
+            if old @ r > 0 and (now @ old <= 0 or now @ r <= 0):
+                bad = True
+                if i in (a, b, c) and j in (a, b, c):
+                    bad_wing = True
+                else:
+                    bad_other = True
+        allowed = guard_numba._pair_allowed(P, G, i, j, *new_i, *new_j, True, t.vf_offsets,
+                                            t.vf_next, t.vf_prev, ref)
+        ii, jj = np.array([i]), np.array([j])
+        plain = (guard_numpy._faces_flip(P, ii, new_i[None], jj, new_j[None], t.vf_offsets,
+                                         t.vf_next, t.vf_prev, ref)
+                 | guard_numpy._faces_flip(P, jj, new_j[None], ii, new_i[None], t.vf_offsets,
+                                           t.vf_next, t.vf_prev, ref, True))[0]
+        assert allowed == (not bad)
+        assert plain == bad
+        refused += bad
+        wing_only += bad_wing and not bad_other
+    assert 40 < refused < 360
+    assert wing_only >= 3

@@ -124,9 +124,12 @@ def _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
 
 @njit(cache=True, inline="always")
 def _faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
-                newjx, newjy, newjz):
-    """True if the move of i (and j) would flip or collapse any face around i."""
+                newjx, newjy, newjz, done=-1):
+    """True if the move of i (and j) would flip or collapse any face around i; not
+    the faces that also hold ``done`` (checked around it already; -1: none)."""
     for s in range(vf_off[i], vf_off[i + 1]):
+        if vf_next[s] == done or vf_prev[s] == done:
+            continue
         if _slot_flips(P, i, s, vf_next, vf_prev, vf_ref, j, newix, newiy, newiz,
                        newjx, newjy, newjz):
             return True
@@ -194,7 +197,7 @@ def _pair_allowed(P, G, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard, v
     """
     The guard for a joint move of vertices i and j: True if it may be applied. Inside
     both budgets nothing is checked; otherwise every face around either end is
-    checked exactly with both new positions.
+    checked exactly with both new positions, once: the edge's wings around i.
     """
     if not guard or (_within(G, i, new1x, new1y, new1z)
                      and _within(G, j, new2x, new2y, new2z)):
@@ -202,7 +205,7 @@ def _pair_allowed(P, G, i, j, new1x, new1y, new1z, new2x, new2y, new2z, guard, v
     if (_faces_flip(P, i, vf_off, vf_next, vf_prev, vf_ref, j,
                     new1x, new1y, new1z, new2x, new2y, new2z)
             or _faces_flip(P, j, vf_off, vf_next, vf_prev, vf_ref, i,
-                           new2x, new2y, new2z, new1x, new1y, new1z)):
+                           new2x, new2y, new2z, new1x, new1y, new1z, i)):
         return False
     _spend(G, i, new1x, new1y, new1z, vf_off, vf_next)
     _spend(G, j, new2x, new2y, new2z, vf_off, vf_next)

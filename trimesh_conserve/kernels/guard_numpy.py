@@ -22,10 +22,12 @@ def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
     c = np.cross(Pb - X, P[vf_prev[flat]] - X)
     return np.add.reduceat(c, seg, axis=0), np.add.reduceat(Pb, seg, axis=0), counts
 
-def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref):
+def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev, vf_ref,
+                skip_other=False):
     """
     Per item: would moving it (and ``other``, or -1) flip or collapse a face that is
-    well oriented with respect to its reference? See the numba twin for the rule.
+    well oriented with respect to its reference? With ``skip_other``, not the faces
+    that hold ``other`` too (checked around it). See the numba twin for the rule.
     """
     flat, seg, counts = _gather(vf_off, items)
     R = vf_ref[flat]
@@ -36,13 +38,15 @@ def _faces_flip(P, items, new_items, other, new_other, vf_off, vf_next, vf_prev,
     Pb = P[b]
     Pc = P[c]
     old = np.cross(Pb - X, Pc - X)
+    good = _dot(old, R) > 0.0
     if other is not None:
         o = np.repeat(other, counts)
         on = np.repeat(new_other, counts, axis=0)
         Pb = np.where((b == o)[:, None], on, Pb)
         Pc = np.where((c == o)[:, None], on, Pc)
+        if skip_other:
+            good &= (b != o) & (c != o)
     new = np.cross(Pb - Xn, Pc - Xn)
-    good = _dot(old, R) > 0.0
     bad = good & ((_dot(new, old) <= 0.0) | (_dot(new, R) <= 0.0))
     return np.logical_or.reduceat(bad, seg)
 

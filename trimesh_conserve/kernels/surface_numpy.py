@@ -81,7 +81,8 @@ def _edge_common(P, order, offsets, edges, vf_off, vf_next, vf_prev, vf_ref, gua
         bad = np.zeros(len(Es), dtype=bool)
         if guard:
             bad = (_faces_flip(P, i, n1, j, n2, vf_off, vf_next, vf_prev, vf_ref)
-                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_next, vf_prev, vf_ref)) & ok
+                   | _faces_flip(P, j, n2, i, n1, vf_off, vf_next, vf_prev, vf_ref,
+                                 True)) & ok
         apply = ok & ~bad
         P[i[apply]] = n1[apply]
         P[j[apply]] = n2[apply]
