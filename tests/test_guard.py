@@ -253,9 +253,9 @@ def test_region_budgets_keep_every_face_past_the_exact_check(backend):
     g = s.geometry
     P = g.positions.copy()
     G = np.zeros((len(P), 4))
-    s.kernels.guard_budgets(P, g.faces, g.face_ref, g.vf_offsets, g.vf_faces, G, _FLOOR,
-                            BUDGET)
-    f, ref = g.faces, g.face_ref.astype(np.float64)
+    s.kernels.slot_budgets(P, g.vf_offsets, g.slot_next, g.slot_prev, g.slot_ref, G, _FLOOR,
+                           BUDGET)
+    f, ref = g.faces, g.face_references()
     rho = np.sqrt(np.where(np.isfinite(G[:, 3]), G[:, 3], 0.0))
     held = (rho[f] > 0).all(axis=1)  # faces whose corners all move unchecked
     assert held.mean() > 0.5
@@ -287,6 +287,7 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
     rng = np.random.default_rng(3)
     edges = g.edges[g.interface_edges | g.triple_edges]
     refused = wing_only = 0
+    refs = g.face_references()
     for _ in range(400):
         i, j = edges[rng.integers(len(edges))]
         P = g.positions.copy()
@@ -298,7 +299,7 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
         for f in np.unique(g.vf_faces[np.r_[g.vf_offsets[i]:g.vf_offsets[i + 1],
                                              g.vf_offsets[j]:g.vf_offsets[j + 1]]]):
             a, b, c = g.faces[f]
-            ref = g.face_ref[f].astype(np.float64)
+            ref = refs[f]
             old = np.cross(P[b] - P[a], P[c] - P[a])
             now = np.cross(X[b] - X[a], X[c] - X[a])
             if old @ ref > 0 and now @ ref <= TINY * np.linalg.norm(old):
@@ -308,14 +309,14 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
                 else:
                     bad_other = True
         G = np.zeros((g.n_points, 4))  # no budgets: every move checked exactly
-        allowed = guard_numba._allowed(P, G, g.vf_offsets, g.vf_faces, g.slot_next,
-                                       g.slot_prev, g.slot_codes, g.face_ref, g.vv_offsets,
-                                       g.vv_indices, i, *new_i, j, *new_j)
+        allowed = guard_numba._allowed(P, G, g.vf_offsets, g.slot_next, g.slot_prev,
+                                       g.slot_ref, g.vv_offsets, g.vv_indices, i, *new_i, j,
+                                       *new_j)
         mv = [(np.array([i]), new_i[None]), (np.array([j]), new_j[None])]
-        plain = (regions_numpy._turned(P, np.array([i]), mv, g.faces, g.vf_offsets,
-                                       g.vf_faces, g.face_ref)
-                 | regions_numpy._turned(P, np.array([j]), mv, g.faces, g.vf_offsets,
-                                         g.vf_faces, g.face_ref, np.array([i])))[0]
+        plain = (regions_numpy._turned(P, np.array([i]), mv, g.vf_offsets, g.slot_next,
+                                       g.slot_prev, g.slot_ref)
+                 | regions_numpy._turned(P, np.array([j]), mv, g.vf_offsets, g.slot_next,
+                                         g.slot_prev, g.slot_ref, np.array([i])))[0]
         assert allowed == (not bad)
         assert plain == bad
         refused += bad

@@ -12,6 +12,7 @@ from trimesh_conserve import samples
 from trimesh_conserve.arrays import triangle_edges
 from trimesh_conserve.regions import RegionGeometry
 from trimesh_conserve.kernels import have_numba
+from trimesh_conserve.kernels.tolerances import REF_SCALE
 from trimesh_conserve.smoothers.regions import RegionEdgeSmoother
 
 from _helpers import needs_numba, sheet_reference
@@ -344,7 +345,14 @@ def test_set_up_and_measure_twins_agree(case):
             refs.append(out)
     np.testing.assert_allclose(refs[0], refs[1], atol=1e-6)
     np.testing.assert_allclose(refs[2], refs[3], atol=1e-6)
-    np.testing.assert_array_equal(refs[0], g.face_ref)
+    sign = np.where(g.slot_codes[:, 2] != 0, -REF_SCALE, REF_SCALE)[:, None]
+    stored = np.rint(sign * refs[0][g.vf_faces]).astype(np.int16)
+    np.testing.assert_array_equal(g.slot_ref, stored)
+    for k in (nb, npy):  # the turned references of both twins, bit for bit
+        out = np.zeros((len(g.vf_faces), 3), dtype=np.int16)
+        k.turned_references(refs[0], g.vf_faces, g.slot_codes, out)
+        np.testing.assert_array_equal(out, stored)
+    np.testing.assert_allclose(g.face_references(), refs[0], rtol=0, atol=2e-5)
     assert not np.allclose(refs[0], refs[2], atol=1e-3)  # the positions are read
     # the closing checksums, on the regions and with one face's sides swapped
     _, he, _, _ = triangle_edges(g.faces, g.n_points)
@@ -458,7 +466,7 @@ def test_guard_twins_agree_on_a_face_collapsed_to_round_off():
         P = g.positions.copy()
         o0, o1 = [x for x in (a, b, c) if x != v]
         P[v] = P[o0] + rng.uniform(-1, 2) * (P[o1] - P[o0]) + rng.normal(size=3) * 1e-17
-        ref = g.face_ref[f].astype(np.float64)
+        ref = g.face_references()[f]
         at_a = np.cross(P[b] - P[a], P[c] - P[a]) @ ref
         at_v = np.cross(P[g.slot_next[s]] - P[v], P[g.slot_prev[s]] - P[v]) @ (
             -ref if g.slot_codes[s, 2] else ref)
@@ -470,11 +478,10 @@ def test_guard_twins_agree_on_a_face_collapsed_to_round_off():
             X = np.array([new if x == v else P[x] for x in (a, b, c)])
             if np.cross(X[1] - X[0], X[2] - X[0]) @ ref < 0:
                 break
-        compiled = guard_numba._turns(P, g.vf_offsets, g.vf_faces, g.slot_next, g.slot_prev,
-                                      g.slot_codes, g.face_ref, v, v, *new, -1, 0.0, 0.0, 0.0,
-                                      -1)
+        compiled = guard_numba._turns(P, g.vf_offsets, g.slot_next, g.slot_prev, g.slot_ref,
+                                      v, v, *new, -1, 0.0, 0.0, 0.0, -1)
         plain = regions_numpy._turned(P, np.array([v]), [(np.array([v]), new[None])],
-                                      g.faces, g.vf_offsets, g.vf_faces, g.face_ref)[0]
+                                      g.vf_offsets, g.slot_next, g.slot_prev, g.slot_ref)[0]
         assert compiled == plain
         cases += 1
         if cases == 5:

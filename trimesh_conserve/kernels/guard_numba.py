@@ -25,12 +25,14 @@ every move exactly and makes the same decisions.
 import numpy as np
 from numba import njit, prange
 
-from .tolerances import TINY
+from .tolerances import REF_SCALE, TINY
 
-__all__ = ["slot_references", "guard_budgets", "guard_state"]
+__all__ = ["slot_references", "guard_budgets", "slot_budgets", "guard_state"]
 
 # step budget factor (see guard_budgets)
 _BUDGET = 0.49
+# a region reference's fixed point, read as q * _INV_REF (the same in the twin)
+_INV_REF = 1.0 / REF_SCALE
 
 
 @njit(cache=True, inline="always")
@@ -243,7 +245,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
 
 
 @njit(cache=True, parallel=True)
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_BUDGET):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, factor=_BUDGET):
     """
     Take the guard's step budgets: for every vertex, its position now (``G[:, :3]``)
     and its squared budget (``G[:, 3]``). While every vertex stays within the square
@@ -262,15 +264,10 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_B
     (``o . r <= 0``) may change freely and set no budget; a vertex's budget is the
     least of its faces'.
 
-    With ``floor >= 0`` (the region sweeps, whose exact check refuses ``new . r <=
-    TINY |o|``), a face with ``o . r <= floor |o|``, folded ones included, gives its
-    corners no budget: every move of theirs is checked exactly.
-
     ``factor`` is the 0.49 above. In general, with ``rho = factor (o . r) /
     perimeter`` the change of ``o`` is at most ``(factor + factor^2 / (2 sqrt 3))
-    (o . r)``: below ``o . r`` for any factor up to 0.8. The region sweeps, whose
-    exact check compares with the reference only (not with the old normal), take
-    0.75 (``smoothers/regions.py``).
+    (o . r)``: below ``o . r`` for any factor up to 0.8. The region sweeps take
+    their budgets slot by slot (``slot_budgets``).
     """
     m = len(faces)
     q = np.zeros(m)
@@ -278,9 +275,6 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_B
         ux, uy, uz, wx, wy, wz = _face_edges(P, faces, f)
         ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
         orr = ox * face_ref[f, 0] + oy * face_ref[f, 1] + oz * face_ref[f, 2]
-        if floor >= 0.0 and orr <= floor * np.sqrt(ox * ox + oy * oy + oz * oz):
-            q[f] = 0.0
-            continue
         if orr <= 0.0:
             q[f] = np.inf
             continue
@@ -299,6 +293,41 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_B
         for s in range(vf_off[i], vf_off[i + 1]):
             best = min(best, q[vf_faces[s]])
         G[i, 3] = best
+
+
+@njit(cache=True, parallel=True)
+def slot_budgets(P, vf_off, s_next, s_prev, slot_ref, G, floor, factor):
+    """
+    The step budgets of the region sweeps (``guard_budgets``' bound, ``factor`` as
+    there), from every vertex's slots: its faces as its slots turn them, with their
+    turned references ``slot_ref`` (int16 of ``REF_SCALE``, the values the exact
+    check reads), so the faces of a vertex are read in the order of its slots. Their
+    exact check compares a face with its reference only (``new . r > TINY |o|``), so
+    a face with ``o . r <= floor |o|`` (``floor >= 0``), folded ones included, gives
+    its corner no budget: every move of it is checked exactly.
+    """
+    n = len(vf_off) - 1
+    for v in prange(n):
+        px, py, pz = P[v, 0], P[v, 1], P[v, 2]
+        G[v, 0] = px
+        G[v, 1] = py
+        G[v, 2] = pz
+        best = np.inf
+        for s in range(vf_off[v], vf_off[v + 1]):
+            a, b = s_next[s], s_prev[s]
+            ux, uy, uz = P[a, 0] - px, P[a, 1] - py, P[a, 2] - pz
+            wx, wy, wz = P[b, 0] - px, P[b, 1] - py, P[b, 2] - pz
+            ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
+            orr = (ox * (slot_ref[s, 0] * _INV_REF) + oy * (slot_ref[s, 1] * _INV_REF)
+                   + oz * (slot_ref[s, 2] * _INV_REF))
+            if orr <= floor * np.sqrt(ox * ox + oy * oy + oz * oz):
+                best = 0.0
+                break
+            vx, vy, vz = wx - ux, wy - uy, wz - uz
+            per2 = 3.0 * (ux * ux + uy * uy + uz * uz + wx * wx + wy * wy + wz * wz
+                          + vx * vx + vy * vy + vz * vz)
+            best = min(best, factor * factor * orr * orr / per2)
+        G[v, 3] = best
 
 
 @njit(cache=True, parallel=True)
@@ -328,8 +357,8 @@ def _area(P, faces, f):
 
 
 # -- the guard of the region sweeps (regions_numba.py): faces by the turned slots of
-# their corners (RegionGeometry.slot_next, slot_prev; slot_codes[:, 2] = 1 where a
-# slot's face is turned), one reference per face (RegionGeometry.face_ref)
+# their corners (RegionGeometry.slot_next, slot_prev), with the references turned
+# alike, slot by slot (RegionGeometry.slot_ref)
 
 @njit(cache=True, inline="always")
 def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
@@ -341,11 +370,10 @@ def _at(P, w, i, ix, iy, iz, j, jx, jy, jz):
 
 
 @njit(cache=True)
-def _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, v, i, ix, iy, iz, j, jx, jy,
-           jz, done):
+def _turns(P, vf_off, s_next, s_prev, slot_ref, v, i, ix, iy, iz, j, jx, jy, jz, done):
     """True if a face around v turns past its reference once i and j move to their
     new positions ``(ix, iy, iz)`` and ``(jx, jy, jz)`` (each face as v's slot turns
-    it, its reference turned alike); not the faces that also hold ``done`` (checked
+    it, with the slot's reference); not the faces that also hold ``done`` (checked
     around it already; -1: none)."""
     px, py, pz = P[v, 0], P[v, 1], P[v, 2]
     for s in range(vf_off[v], vf_off[v + 1]):
@@ -354,10 +382,9 @@ def _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, v, i, ix, iy, i
             continue
         ox, oy, oz = _cross(P[a, 0] - px, P[a, 1] - py, P[a, 2] - pz,
                             P[b, 0] - px, P[b, 1] - py, P[b, 2] - pz)
-        f = vf_faces[s]
-        rx, ry, rz = face_ref[f, 0], face_ref[f, 1], face_ref[f, 2]
-        if codes[s, 2]:
-            rx, ry, rz = -rx, -ry, -rz
+        rx = slot_ref[s, 0] * _INV_REF
+        ry = slot_ref[s, 1] * _INV_REF
+        rz = slot_ref[s, 2] * _INV_REF
         if ox * rx + oy * ry + oz * rz <= 0.0:
             continue  # already turned: may unfold
         x0, y0, z0 = _at(P, v, i, ix, iy, iz, j, jx, jy, jz)
@@ -371,23 +398,22 @@ def _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, v, i, ix, iy, i
 
 
 @njit(cache=True, inline="always")
-def _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx, i, ix,
-             iy, iz, j, jx, jy, jz):
+def _allowed(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, i, ix, iy, iz, j, jx, jy,
+             jz):
     """
     The guard for a move of i (and of j, or -1) to the given positions: True if it may
-    be applied. Inside the step budgets (``guard_budgets`` with a floor, so that every
+    be applied. Inside the step budgets (``slot_budgets`` with a floor, so that every
     face of a budgeted vertex is well oriented with a margin) the check would pass and
     is not made; otherwise every face around the moved vertices is checked exactly and
     a taken move spends their budgets and their neighbours' (``guard_numba._spend``).
     """
     if _within(G, i, ix, iy, iz) and (j < 0 or _within(G, j, jx, jy, jz)):
         return True
-    if _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, i, i, ix, iy, iz, j, jx,
-              jy, jz, -1):
+    if _turns(P, vf_off, s_next, s_prev, slot_ref, i, i, ix, iy, iz, j, jx, jy, jz, -1):
         return False
     # the faces of both (the edge's wings) were checked around i
-    if j >= 0 and _turns(P, vf_off, vf_faces, s_next, s_prev, codes, face_ref, j, i, ix, iy,
-                         iz, j, jx, jy, jz, i):
+    if j >= 0 and _turns(P, vf_off, s_next, s_prev, slot_ref, j, i, ix, iy, iz, j, jx, jy, jz,
+                         i):
         return False
     _spend(G, i, ix, iy, iz, vv_off, vv_idx)
     if j >= 0:
@@ -396,13 +422,13 @@ def _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv
 
 
 @njit(cache=True, inline="always")
-def _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off, vv_idx, guard,
-               i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved, rejected):
+def _move_pair(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, guard, i, j, d1x, d1y,
+               d1z, d2x, d2y, d2z, t, moved, rejected):
     """Move i by d1 and j by d2 unless the guard refuses; record the operation t."""
     ix, iy, iz = P[i, 0] + d1x, P[i, 1] + d1y, P[i, 2] + d1z
     jx, jy, jz = P[j, 0] + d2x, P[j, 1] + d2y, P[j, 2] + d2z
-    if guard and not _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
-                              vv_idx, i, ix, iy, iz, j, jx, jy, jz):
+    if guard and not _allowed(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, i, ix, iy,
+                              iz, j, jx, jy, jz):
         rejected[t] = 1
         return
     P[i, 0], P[i, 1], P[i, 2] = ix, iy, iz

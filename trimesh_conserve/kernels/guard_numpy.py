@@ -7,11 +7,14 @@ guard references. Same rules, same results up to round-off.
 import numpy as np
 
 from ._batch import CHUNK, dot as _dot, gather as _gather
+from .tolerances import REF_SCALE
 
-__all__ = ["slot_references", "guard_budgets", "guard_state"]
+__all__ = ["slot_references", "guard_budgets", "slot_budgets", "guard_state"]
 
 # step budget factor (see guard_numba.guard_budgets)
 _BUDGET = 0.49
+# a region reference's fixed point, read as in the numba twin
+_INV_REF = 1.0 / REF_SCALE
 
 
 def _area_and_ring(P, items, vf_off, vf_next, vf_prev):
@@ -65,7 +68,7 @@ def slot_references(P, faces, vf_off, vf_faces, vf_next, vf_prev):
     return np.ascontiguousarray(ref.astype(np.float32)[vf_faces])
 
 
-def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_BUDGET):
+def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, factor=_BUDGET):
     """
     The guard's step budgets, as the numba twin (which explains the bound): the
     numpy sweeps check every move exactly and do not read them, but the budgets
@@ -81,14 +84,39 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, floor=-1.0, factor=_B
     good = orr > 0.0
     q = np.full(len(faces), np.inf)
     q[good] = factor * factor * orr[good] * orr[good] / per2[good]
-    if floor >= 0.0:
-        q[orr <= floor * np.sqrt(_dot(o, o))] = 0.0
     G[:, :3] = P
     G[:, 3] = np.inf
     counts = np.diff(vf_off)
     nz = counts > 0
     if nz.any():
         G[nz, 3] = np.minimum.reduceat(q[vf_faces], vf_off[:-1][nz])
+
+
+def slot_budgets(P, vf_off, s_next, s_prev, slot_ref, G, floor, factor):
+    """The region sweeps' step budgets from every vertex's slots, as the numba twin
+    (the same arithmetic, in chunks of slots)."""
+    n = len(vf_off) - 1
+    G[:, :3] = P
+    q = np.zeros(len(s_next))
+    owner = np.repeat(np.arange(n), np.diff(vf_off))
+    for lo in range(0, len(s_next), 8 * CHUNK):
+        part = slice(lo, lo + 8 * CHUNK)
+        X = P[owner[part]]
+        u = P[s_next[part]] - X
+        w = P[s_prev[part]] - X
+        o = np.cross(u, w)
+        r = slot_ref[part].astype(np.float64) * _INV_REF
+        orr = o[:, 0] * r[:, 0] + o[:, 1] * r[:, 1] + o[:, 2] * r[:, 2]
+        v = w - u
+        per2 = 3.0 * (u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1] + u[:, 2] * u[:, 2]
+                      + w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1] + w[:, 2] * w[:, 2]
+                      + v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
+        low = orr <= floor * np.sqrt(o[:, 0] * o[:, 0] + o[:, 1] * o[:, 1] + o[:, 2] * o[:, 2])
+        q[part] = np.where(low, 0.0, factor * factor * orr * orr / np.where(low, 1.0, per2))
+    G[:, 3] = np.inf
+    nz = np.flatnonzero(vf_off[1:] > vf_off[:-1])
+    if len(nz):
+        G[nz, 3] = np.minimum.reduceat(q, vf_off[:-1][nz])
 
 
 def guard_state(P, G):

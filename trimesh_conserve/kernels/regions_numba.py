@@ -53,16 +53,16 @@ def _targets(P, v, vv_off, vv_idx, rank, line_nb, weighted):
 
 
 @njit(cache=True, inline="always")
-def _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
-               vv_off, vv_idx, guard, moved, rejected, skipped):
+def _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped):
     """Move v by d (of length dn) unless it is not finite (skipped) or the guard
     refuses (rejected); record the operation t."""
     if not np.isfinite(dx + dy + dz):
         skipped[t] = 1
         return
     nx, ny, nz = P[v, 0] + dx, P[v, 1] + dy, P[v, 2] + dz
-    if guard and not _allowed(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
-                              vv_off, vv_idx, v, nx, ny, nz, -1, nx, ny, nz):
+    if guard and not _allowed(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, v, nx,
+                              ny, nz, -1, nx, ny, nz):
         rejected[t] = 1
         return
     P[v, 0], P[v, 1], P[v, 2] = nx, ny, nz
@@ -71,7 +71,7 @@ def _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, cod
 
 @njit(cache=True, inline="always")
 def _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_prev, codes,
-                   face_ref, relax, weighted, guard, moved, rejected, skipped):
+                   slot_ref, relax, weighted, guard, moved, rejected, skipped):
     """The node operation of a sheet vertex (one constraint, ``N_A`` from its turned
     slots): the single-surface node move, checked as every other."""
     ax, ay, az, sx, sy, sz = _area_and_ring(P, v, vf_off, s_next, s_prev)
@@ -100,13 +100,13 @@ def _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, s_next, s_
     if abs(dx * ax + dy * ay + dz * az) > (EXACT_RTOL * dn + ROUNDOFF * sn) * np.sqrt(aa):
         skipped[t] = 1
         return
-    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
-               vv_off, vv_idx, guard, moved, rejected, skipped)
+    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped)
 
 
 @njit(cache=True)
 def _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
-             face_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard, moved,
+             slot_ref, vr_off, s_next, s_prev, codes, relax, weighted, rtol, guard, moved,
              rejected, skipped, S):
     """The node operation t of vertex v: a move in the null space of its constraints."""
     q0 = _ROWS - 4
@@ -150,13 +150,13 @@ def _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb,
         if abs(S[k, 0] * dx + S[k, 1] * dy + S[k, 2] * dz) > allowed:
             skipped[t] = 1
             return
-    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, vf_faces, s_next, s_prev, codes, face_ref,
-               vv_off, vv_idx, guard, moved, rejected, skipped)
+    _take_node(P, G, t, v, dx, dy, dz, dn, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx,
+               guard, moved, rejected, skipped)
 
 
 @njit(cache=True, parallel=True)
 def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet,
+                      vv_off, vv_idx, box, rank, line_nb, slot_ref, vr_off, vr_lab, sheet,
                       s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
@@ -171,11 +171,11 @@ def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off,
                         rejected[t] = 0
                         skipped[t] = 0
                         _sheet_node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box,
-                                       s_next, s_prev, codes, face_ref, relax, weighted, guard,
+                                       s_next, s_prev, codes, slot_ref, relax, weighted, guard,
                                        moved, rejected, skipped)
                         continue
                     _node_op(P, G, t, v, vf_off, vf_faces, vv_off, vv_idx, box, rank,
-                             line_nb, face_ref, vr_off, s_next, s_prev, codes, relax, weighted,
+                             line_nb, slot_ref, vr_off, s_next, s_prev, codes, relax, weighted,
                              rtol, guard, moved, rejected, skipped, scratch[c])
 
 
@@ -398,7 +398,7 @@ def _edge_move(P, T, i, j, kind, e, L, vf_off, vv_off, vv_idx, box, rank, line_n
 
 @njit(cache=True, parallel=True)
 def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, ridx, L,
-                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off,
+                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, slot_ref, vr_off,
                       vr_lab, sheet_edges, wings, s_next, s_prev, codes, relax, weighted, rtol,
                       guard, G, moved, rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
@@ -431,9 +431,9 @@ def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, 
                             d1x, d2x = (0.0, 0.0) if box[i, 0] else (d1x, d2x)
                             d1y, d2y = (0.0, 0.0) if box[i, 1] else (d1y, d2y)
                             d1z, d2z = (0.0, 0.0) if box[i, 2] else (d1z, d2z)
-                            _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes,
-                                       face_ref, vv_off, vv_idx, guard, i, j, d1x, d1y, d1z,
-                                       d2x, d2y, d2z, t, moved, rejected)
+                            _move_pair(P, G, vf_off, s_next, s_prev, slot_ref, vv_off,
+                                       vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t,
+                                       moved, rejected)
                         continue
                     if vr_off[i + 1] - vr_off[i] > KMAX or vr_off[j + 1] - vr_off[j] > KMAX:
                         skipped[t] = 1
@@ -444,9 +444,8 @@ def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, 
                     if not ok:
                         skipped[t] = 1
                         continue
-                    _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
-                               vv_idx, guard, i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved,
-                               rejected)
+                    _move_pair(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, guard,
+                               i, j, d1x, d1y, d1z, d2x, d2y, d2z, t, moved, rejected)
 
 
 @njit(cache=True, inline="always")
@@ -464,7 +463,7 @@ def _side_normal(P, faces, ridx, vf_off, vf_faces, v, lab):
 
 @njit(cache=True, parallel=True)
 def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, faces, ridx,
-                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref,
+                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, slot_ref,
                       relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for st in range(len(stages) - 1):
@@ -488,6 +487,6 @@ def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, face
                     if not ok:
                         skipped[t] = 1
                         continue
-                    _move_pair(P, G, vf_off, vf_faces, s_next, s_prev, codes, face_ref, vv_off,
-                               vv_idx, guard, i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny,
-                               s2 * nz, t, moved, rejected)
+                    _move_pair(P, G, vf_off, s_next, s_prev, slot_ref, vv_off, vv_idx, guard,
+                               i, j, s1 * nx, s1 * ny, s1 * nz, s2 * nx, s2 * ny, s2 * nz, t,
+                               moved, rejected)

@@ -19,7 +19,11 @@ import numpy as np
 
 from ..arrays import gather
 from .rows_numpy import _area_vectors, _constraints, _orthonormal
-from .tolerances import EXACT_RTOL, KMAX, RESIDUAL_RTOL, ROUNDOFF, SHIFT_TRUST, TINY
+from .tolerances import (EXACT_RTOL, KMAX, REF_SCALE, RESIDUAL_RTOL, ROUNDOFF,
+                         SHIFT_TRUST, TINY)
+
+#: a reference's fixed point, read as in the numba twin (``guard_numba._INV_REF``)
+_INV_REF = 1.0 / REF_SCALE
 
 __all__ = ["region_node_sweep", "region_edge_sweep", "region_tsur_sweep",
            "region_laplacian_sweep", "region_laplacian_pass"]
@@ -62,31 +66,27 @@ def _targets(P, V, vv_off, vv_idx, rank, line_nb, weighted=False):
     return target
 
 
-def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref, done=None):
+def _turned(P, V, moves, vf_off, s_next, s_prev, slot_ref, done=None):
     """
     True where a face around V turns past its reference orientation (or collapses)
     once every ``(vertices, new positions)`` of ``moves`` is applied; faces already
-    turned may unfold. With ``done`` (a vertex per V), not the faces that also hold
-    it (checked around it already, as the numba twin skips them).
+    turned may unfold. Every face as V's slot turns it, with the slot's reference
+    (the numba twin's arithmetic). With ``done`` (a vertex per V), not the faces that
+    also hold it (checked around it already, as the numba twin skips them).
     """
     flat, seg, counts = gather(vf_off, V)
-    f = vf_faces[flat]
     owner = np.repeat(np.arange(len(V)), counts)
-    # every face from the corner of the vertex around which it is checked, as the
-    # numba twin takes it from that vertex's slot (the same round-off, also on a
-    # face collapsed to it)
-    tri = faces[f]
+    a, b = s_next[flat], s_prev[flat]
     if done is not None:
-        keep = ~(tri == done[owner][:, None]).any(axis=1)
-        f, owner, tri = f[keep], owner[keep], tri[keep]
-    p = np.argmax(tri == V[owner][:, None], axis=1)
-    tri = np.take_along_axis(tri, (p[:, None] + np.arange(3)) % 3, axis=1)
+        keep = (a != done[owner]) & (b != done[owner])
+        flat, owner, a, b = flat[keep], owner[keep], a[keep], b[keep]
+    tri = np.stack([V[owner], a, b], axis=1)
     X = P[tri]
     old = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
     for W, new in moves:
         X = np.where((tri == W[owner][:, None])[..., None], new[owner][:, None, :], X)
     A = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-    ref = face_ref[f].astype(np.float64)
+    ref = slot_ref[flat].astype(np.float64) * _INV_REF
 
     def dot(u, w):  # in the numba twin's order
         return u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1] + u[:, 2] * w[:, 2]
@@ -99,7 +99,7 @@ def _turned(P, V, moves, faces, vf_off, vf_faces, face_ref, done=None):
 
 
 def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off, vf_faces,
-                      vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off, vr_lab, sheet,
+                      vv_off, vv_idx, box, rank, line_nb, slot_ref, vr_off, vr_lab, sheet,
                       s_next, s_prev, codes, relax, weighted, rtol, guard, G, moved, rejected,
                       skipped):
     """Node operations: every move in the null space of the vertex's constraints."""
@@ -136,8 +136,8 @@ def region_node_sweep(P, order, offsets, stages, pieces, faces, ridx, L, vf_off,
         ok &= np.isfinite(new).all(axis=1)
         bad = np.zeros(len(V), dtype=bool)
         if guard and ok.any():
-            bad[ok] = _turned(P, V[ok], [(V[ok], new[ok])], faces, vf_off, vf_faces,
-                              face_ref)
+            bad[ok] = _turned(P, V[ok], [(V[ok], new[ok])], vf_off, s_next, s_prev,
+                              slot_ref)
         apply = ok & ~bad
         P[V[apply]] = new[apply]
         moved[rows] = np.where(apply, np.linalg.norm(d, axis=1), 0.0)
@@ -173,7 +173,7 @@ def region_laplacian_pass(P, out, order, vv_off, vv_idx, box, rank, line_nb, lam
     out[V] = np.where(ok[:, None], P[V] + d, P[V])
 
 
-def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard, rows,
+def _apply_pairs(P, E, VI, VJ, d1, d2, ok, vf_off, s_next, s_prev, slot_ref, guard, rows,
                  moved, rejected, skipped):
     n1, n2 = P[VI] + d1, P[VJ] + d2
     ok = ok & np.isfinite(n1).all(axis=1) & np.isfinite(n2).all(axis=1)
@@ -181,8 +181,8 @@ def _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, gu
     if guard and ok.any():
         mv = [(VI[ok], n1[ok]), (VJ[ok], n2[ok])]
         # the faces of both (the edge's wings) are checked around VI only
-        bad[ok] = (_turned(P, VI[ok], mv, faces, vf_off, vf_faces, face_ref)
-                   | _turned(P, VJ[ok], mv, faces, vf_off, vf_faces, face_ref, VI[ok]))
+        bad[ok] = (_turned(P, VI[ok], mv, vf_off, s_next, s_prev, slot_ref)
+                   | _turned(P, VJ[ok], mv, vf_off, s_next, s_prev, slot_ref, VI[ok]))
     apply = ok & ~bad
     P[VI[apply]] = n1[apply]
     P[VJ[apply]] = n2[apply]
@@ -348,7 +348,7 @@ def _pair_moves(P, T, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces, vv_off,
 
 
 def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, ridx, L,
-                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, face_ref, vr_off,
+                      vf_off, vf_faces, vv_off, vv_idx, box, rank, line_nb, slot_ref, vr_off,
                       vr_lab, sheet_edges, wings, s_next, s_prev, codes, relax, weighted, rtol,
                       guard, G, moved, rejected, skipped):
     """Pair operations on interface, triple-line and two-class edges (``kind`` 0, 1, 2
@@ -360,7 +360,7 @@ def region_edge_sweep(P, T, order, offsets, stages, pieces, edges, kind, faces, 
         d1, d2, ok = _pair_moves(P, T, E, VI, VJ, kind, faces, ridx, L, vf_off, vf_faces,
                                  vv_off, vv_idx, box, rank, line_nb, vr_off, relax, weighted,
                                  rtol)
-        _apply_pairs(P, E, VI, VJ, d1, d2, ok, faces, vf_off, vf_faces, face_ref, guard,
+        _apply_pairs(P, E, VI, VJ, d1, d2, ok, vf_off, s_next, s_prev, slot_ref, guard,
                      slice(lo, lo + len(E)), moved, rejected, skipped)
 
 
@@ -374,7 +374,7 @@ def _side_normal(P, V, lab, faces, ridx, vf_off, vf_faces):
 
 
 def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, faces, ridx,
-                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, face_ref,
+                      vf_off, vf_faces, vv_off, vv_idx, sheet, s_next, s_prev, codes, slot_ref,
                       relax, guard, G, moved, rejected, skipped):
     """TSUR undulation removal on interface edges between two regions."""
     for b, E in _batches(order, offsets):
@@ -399,6 +399,6 @@ def region_tsur_sweep(P, order, offsets, stages, pieces, edges, tsur_label, face
         h = (h1 * g1 + h2 * g2) / np.where(ok, den, 1.0)
         s1 = relax * (h - h1)
         s2 = relax * (h - h2)
-        _apply_pairs(P, E, VI, VJ, s1[:, None] * n, s2[:, None] * n, ok, faces, vf_off,
-                     vf_faces, face_ref, guard, slice(lo, lo + len(E)), moved, rejected,
+        _apply_pairs(P, E, VI, VJ, s1[:, None] * n, s2[:, None] * n, ok, vf_off, s_next,
+                     s_prev, slot_ref, guard, slice(lo, lo + len(E)), moved, rejected,
                      skipped)

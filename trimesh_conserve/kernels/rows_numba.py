@@ -20,10 +20,10 @@ import numpy as np
 from numba import njit, prange
 
 from .guard_numba import _area, _cross, _face_edges
-from .tolerances import KMAX, TINY
+from .tolerances import KMAX, REF_SCALE, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral", "open_edges", "coincident"]
+__all__ = ["region_ranks", "sheet_references", "turned_references", "face_cones",
+           "turned_slots", "sheet_slots", "sheet_dihedral", "open_edges", "coincident"]
 
 #: scratch rows per piece: the rows of both ends of an edge, then its merged rows
 #: (regions and six box rows), then three kept rows as they are and four orthonormal
@@ -194,6 +194,19 @@ def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
             out[f, 2] = rz / r
         else:
             out[f, 0] = out[f, 1] = out[f, 2] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def turned_references(face_ref, vf_faces, codes, out):
+    """The reference of every vertex-face slot's face (``sheet_references``), turned
+    as the slot turns the face (negated where ``codes[s, 2]``), in the fixed point of
+    ``REF_SCALE`` (``out``, (3F, 3) int16, written): the guard reads it slot by slot,
+    in the order of the slots."""
+    for s in prange(len(vf_faces)):
+        f = vf_faces[s]
+        sign = -REF_SCALE if codes[s, 2] else REF_SCALE
+        for k in range(3):
+            out[s, k] = np.int16(np.rint(sign * face_ref[f, k]))
 
 
 @njit(cache=True)

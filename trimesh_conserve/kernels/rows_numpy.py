@@ -9,10 +9,10 @@ products).
 import numpy as np
 
 from ..arrays import gather
-from .tolerances import KMAX, TINY
+from .tolerances import KMAX, REF_SCALE, TINY
 
-__all__ = ["region_ranks", "sheet_references", "face_cones", "turned_slots", "sheet_slots",
-           "sheet_dihedral", "open_edges", "coincident"]
+__all__ = ["region_ranks", "sheet_references", "turned_references", "face_cones",
+           "turned_slots", "sheet_slots", "sheet_dihedral", "open_edges", "coincident"]
 
 #: faces (sheet_references) and face pairs (sheet_dihedral) taken at once: bounds the
 #: memory of the (face, corner, slot) triples and of the normals
@@ -128,6 +128,15 @@ def sheet_references(P, faces, ridx, vf_off, vf_faces, out):
                       for k in range(3)], axis=1)
         norm = np.sqrt(np.einsum("ij,ij->i", r, r))
         out[F] = np.where(norm[:, None] > 0, r / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
+
+
+def turned_references(face_ref, vf_faces, codes, out):
+    """Every slot's reference, turned as the slot turns its face, in the fixed point
+    of ``REF_SCALE`` (``out``, written), as the numba twin."""
+    sign = np.where(codes[:, 2] != 0, -REF_SCALE, REF_SCALE)
+    for lo in range(0, len(vf_faces), 3 * _FACE_CHUNK):
+        part = slice(lo, lo + 3 * _FACE_CHUNK)
+        out[part] = np.rint(sign[part, None] * face_ref[vf_faces[part]]).astype(np.int16)
 
 
 def open_edges(faces, regions, edge, bad):

@@ -7,7 +7,7 @@ this file too).
 """
 
 __all__ = ["TINY", "RANK_RTOL", "KMAX", "RESIDUAL_RTOL", "EXACT_RTOL", "ROUNDOFF",
-           "SHIFT_TRUST", "CROSS_EPS"]
+           "SHIFT_TRUST", "CROSS_EPS", "REF_SCALE"]
 
 #: relative size below which a length, an area vector or a denominator is taken as
 #: zero (an operation is skipped, a face counts as collapsed)
@@ -37,3 +37,8 @@ SHIFT_TRUST = 2.0
 #: margin on the barycentric and segment parameters of the crossing test of faces
 #: that share a vertex (touching is not crossing); ``checks.crossing_faces``' default
 CROSS_EPS = 1e-9
+#: the fixed point of the region guard's references (``RegionGeometry.slot_ref``: a
+#: unit vector per vertex-face slot as int16 components times this; the kernels read
+#: ``q * (1 / REF_SCALE)``, within 2.7e-5 of unit length, and budgets and exact
+#: checks read the same values)
+REF_SCALE = 32767.0

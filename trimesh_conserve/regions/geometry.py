@@ -30,7 +30,7 @@ import trimesh
 
 from ..arrays import csr_offsets, triangle_edges, unique_rows
 from ..kernels import layer
-from ..kernels.tolerances import RANK_RTOL
+from ..kernels.tolerances import RANK_RTOL, REF_SCALE
 from ..options import check_indices, check_outside
 from .measure import _closes, _open_edges, check_regions
 
@@ -95,6 +95,10 @@ class RegionGeometry:
       Vertices at exactly the position of another (the copies of a corner split
       where a region touches itself); ``copy_vertices``, ``copy_offsets`` list them
       by corner. They move; the guard keeps the faces near them apart.
+    slot_ref : (3F, 3) int16
+      The guard's reference of every vertex-face slot's face (the orientation of the
+      sheet around it), turned as the slot turns it, in units of ``1 / REF_SCALE``
+      (``face_references`` gives one per face).
     """
 
     kind = "regions"
@@ -246,14 +250,31 @@ class RegionGeometry:
         any_box = box[:, 0] | box[:, 1] | box[:, 2]
         self._sheet_tables(halfedge_edge, corner)
         del corner, halfedge_edge
-        # the guard's reference: the orientation of the sheet around every face
-        self.face_ref = np.zeros((len(faces), 3), dtype=np.float32)
+        # the guard's reference: the orientation of the sheet around every face, per
+        # vertex-face slot as the slot turns the face (int16 of REF_SCALE): the guard
+        # reads it slot by slot. At 128³ the first pair pass of a sweep took 0.41
+        # against 0.49 s with a float32 reference per face, gathered by face (least
+        # of 5, twice); 18 bytes per face against 12
+        face_ref = np.zeros((len(faces), 3), dtype=np.float32)
         layer("rows").sheet_references(self.positions, faces, self.ridx, self.vf_offsets,
-                                       self.vf_faces, self.face_ref)
+                                       self.vf_faces, face_ref)
+        self.slot_ref = np.zeros((len(self.vf_faces), 3), dtype=np.int16)
+        layer("rows").turned_references(face_ref, self.vf_faces, self.slot_codes,
+                                        self.slot_ref)
+        del face_ref
         self.quadruple_points = int(np.count_nonzero(
             np.diff(self.vr_offsets) + any_box >= 4))
         self.stuck = int(np.count_nonzero((self.rank == 2) & ~two))
         self.mean_edge_length = float(layer("surface").mean_edge_length(self.positions, edges))
+
+    def face_references(self):
+        """(F, 3) float64: the guard's reference of every face in the face's own
+        orientation (``slot_ref``, int16 of ``REF_SCALE`` per vertex-face slot, as one
+        of its slots turns it, turned back; made when asked for)."""
+        out = np.zeros((len(self.faces), 3))
+        sign = np.where(self.slot_codes[:, 2] != 0, -1.0, 1.0) / REF_SCALE
+        out[self.vf_faces] = self.slot_ref * sign[:, None]
+        return out
 
     @functools.cached_property
     def tsur_edges(self):

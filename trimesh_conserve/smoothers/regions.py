@@ -45,7 +45,7 @@ __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
            "RegionLaplacianSmoother", "RegionTaubinSmoother"]
 
 
-#: the guard's budget factor for region sweeps (``guard_numba.guard_budgets``): their
+#: the guard's budget factor for region sweeps (``guard_numba.slot_budgets``): their
 #: exact check compares a face with its reference only, so the budgets need only keep
 #: ``o . r`` positive: the change of ``o`` inside them is at most
 #: ``(0.75 + 0.75^2 / (2 sqrt 3)) (o . r) = 0.913 (o . r)`` (0.49, the surfaces'
@@ -137,9 +137,9 @@ class _RegionSmoother(Smoother):
 
     def _budgets(self):
         """
-        The guard's step budgets for this sweep (``guard_numba.guard_budgets``): the
+        The guard's step budgets for this sweep (``guard_numba.slot_budgets``): the
         compiled sweeps take a move whose vertices stay inside them unchecked. The
-        floor ``4.5 TINY`` keeps a budget only where the exact check
+        floor ``_FLOOR`` keeps a budget only where the exact check
         (``new . r > TINY |o|``) must pass. As for single surfaces, they are taken
         again only when the positions changed since the last sweep (set from
         outside) or more than ``RETAKE`` of them are spent: every kernel keeps each
@@ -149,8 +149,8 @@ class _RegionSmoother(Smoother):
             g = self.geometry
             mark, spent = self.kernels.guard_state(g.positions, self._G)
             if mark != self._mark or spent > RETAKE * len(g.positions):
-                self.kernels.guard_budgets(g.positions, g.faces, g.face_ref, g.vf_offsets,
-                                           g.vf_faces, self._G, _FLOOR, BUDGET)
+                self.kernels.slot_budgets(g.positions, g.vf_offsets, g.slot_next, g.slot_prev,
+                                          g.slot_ref, self._G, _FLOOR, BUDGET)
         return self._G
 
     def _swept(self):
@@ -172,7 +172,7 @@ class _RegionSmoother(Smoother):
         self.kernels.region_node_sweep(
             g.positions, sch.order, sch.offsets, sch.stages, sch.pieces, g.faces, g.ridx,
             len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices, g.box_axes,
-            g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
+            g.rank, g.line_nb, g.slot_ref, g.vr_offsets, g.vr_labels, g.sheet, g.slot_next,
             g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard,
             self._G, moved, rej, skip)
         return _summary(moved, rej, skip)
@@ -438,7 +438,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
             self.kernels.region_edge_sweep(
                 g.positions, T, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
                 g.edge_kind, g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces,
-                g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.face_ref,
+                g.vv_offsets, g.vv_indices, g.box_axes, g.rank, g.line_nb, g.slot_ref,
                 g.vr_offsets, g.vr_labels, g.sheet_edges, g.wings, g.slot_next,
                 g.slot_prev, g.slot_codes, self.relax, self._weighted, RANK_RTOL, self.guard,
                 self._G, moved, rej, skip)
@@ -476,7 +476,7 @@ class RegionTsurSmoother(RegionNodeSmoother):
         self.kernels.region_tsur_sweep(
             g.positions, sch.order, sch.offsets, sch.stages, sch.pieces, g.edges,
             g.tsur_label, g.faces, g.ridx, g.vf_offsets, g.vf_faces, g.vv_offsets,
-            g.vv_indices, g.sheet, g.slot_next, g.slot_prev, g.slot_codes, g.face_ref,
+            g.vv_indices, g.sheet, g.slot_next, g.slot_prev, g.slot_codes, g.slot_ref,
             self.relax, self.guard, self._G, moved, rej, skip)
         m2, r2, s2 = _summary(moved, rej, skip)
         self._swept()

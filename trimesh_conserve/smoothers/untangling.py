@@ -213,7 +213,7 @@ def _moves_back(smoother, T, ops, step):
     smoother.kernels.region_edge_sweep(
         g.positions, T, one.order, one.offsets, one.stages, one.pieces, e, g.edge_kind,
         g.faces, g.ridx, len(g.labels), g.vf_offsets, g.vf_faces, g.vv_offsets, g.vv_indices,
-        g.box_axes, g.rank, g.line_nb, g.face_ref, g.vr_offsets, g.vr_labels, g.sheet_edges,
+        g.box_axes, g.rank, g.line_nb, g.slot_ref, g.vr_offsets, g.vr_labels, g.sheet_edges,
         g.wings, g.slot_next, g.slot_prev, g.slot_codes, step, smoother._weighted, RANK_RTOL,
         True, smoother._G, moved, rej, skip)
 
