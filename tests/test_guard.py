@@ -372,3 +372,29 @@ def test_surface_pair_guard_checks_the_union_of_both_stars():
         wing_only += bad_wing and not bad_other
     assert 40 < refused < 360
     assert wing_only >= 3
+
+
+@needs_numba
+def test_region_slot_budgets_agree_between_backends():
+    """The region budgets (``slot_budgets``) of both twins, bit for bit, on the
+    extracted staircase and after sweeps (the numpy sweeps do not read them, so
+    only this compares them)."""
+    import trimesh_conserve as tc
+    from trimesh_conserve.kernels import layer
+    from trimesh_conserve.smoothers.regions import _FLOOR, BUDGET
+
+    labels = np.random.default_rng(6).integers(1, 5, (8, 8, 8))
+    mesh, regions = tc.interfaces_from_labels(labels)
+    s = make_smoother(mesh, "volume-edge", regions=regions)
+    g = s.geometry
+    for sweeps in (0, 2):
+        s.run(sweeps)
+        out = []
+        for b in ("numba", "numpy"):
+            G = np.zeros((g.n_points, 4))
+            layer("guard", b).slot_budgets(g.positions, g.vf_offsets, g.slot_next,
+                                           g.slot_prev, g.slot_ref, G, _FLOOR, BUDGET)
+            out.append(G)
+        np.testing.assert_array_equal(out[0], out[1])
+        budget = out[0][:, 3]
+        assert (budget == 0).any() and (budget > 0).mean() > 0.3  # both kinds present

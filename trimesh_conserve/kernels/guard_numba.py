@@ -1,6 +1,7 @@
 """
 Compiled ring primitives and the guard, shared by the surface sweeps (and, at the
-end, the guard of the region sweeps: faces by their corners, a reference per face).
+end, the guard of the region sweeps: faces by their corners' turned slots, a
+reference per slot).
 
 The area vector of vertex i, ``A_i = sum over its faces (i, b, c) of (b - i) x (c - i)``
 (twice the sum of the incident face area vectors), and the sum of its ring come
@@ -304,7 +305,9 @@ def slot_budgets(P, vf_off, s_next, s_prev, slot_ref, G, floor, factor):
     check reads), so the faces of a vertex are read in the order of its slots. Their
     exact check compares a face with its reference only (``new . r > TINY |o|``), so
     a face with ``o . r <= floor |o|`` (``floor >= 0``), folded ones included, gives
-    its corner no budget: every move of it is checked exactly.
+    its corner no budget: every move of it is checked exactly. ``floor`` must be
+    >= 0: below, a folded face would give its corners a budget and fold back
+    unchecked.
     """
     n = len(vf_off) - 1
     for v in prange(n):

@@ -10,7 +10,9 @@ Labels are indices ``0 .. L - 1`` of the real regions and ``L`` for ``outside``
 The compiled twin runs the operations of sheet vertices and edges (``sheet``,
 ``sheet_edges``, ``wings``, ``s_next``, ``s_prev``: one constraint) through the
 single-surface moves; here every operation takes the general rows, which give the
-same moves to round-off, so those arguments are accepted and not read. ``G``, the
+same moves to round-off, so ``sheet``, ``sheet_edges`` and ``wings`` are accepted and
+not read (the guard reads ``s_next``, ``s_prev``: its faces as the slots turn them,
+as the compiled guard takes them). ``G``, the
 guard's step budgets of the compiled sweeps, is not read either: here every move is
 checked exactly, which gives the same decisions.
 """

@@ -54,7 +54,8 @@ __all__ = ["RegionNodeSmoother", "RegionEdgeSmoother", "RegionTsurSmoother",
 BUDGET = 0.75
 #: budgets only for faces with ``o . r > _FLOOR |o|``: inside the budgets a face's
 #: ``o . r`` keeps more than 0.087 of its value and ``|o|`` grows by at most 1.92x,
-#: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 22 TINY |o|``
+#: so the exact check's ``new . r > TINY |o|`` holds when ``o . r > 22.1 TINY |o|``
+#: (the references' fixed point, within 2.7e-5 of unit length, included)
 _FLOOR = 25.0 * TINY
 
 
