@@ -62,6 +62,23 @@ def _meshes():
             "open hemisphere": open_hemisphere(3, 0.3)}
 
 
+def _union_verdict(faces, P, X, i, j, star, turned):
+    """A loop over the faces of both ends' stars (``star``: (face, reference) pairs)
+    from positions P to X: (any face ``turned(old, new, ref)``, only wings of the
+    edge (i, j) so)."""
+    wing = other = False
+    for f, ref in star:
+        a, b, c = faces[f]
+        old = np.cross(P[b] - P[a], P[c] - P[a])
+        now = np.cross(X[b] - X[a], X[c] - X[a])
+        if turned(old, now, ref):
+            if i in (a, b, c) and j in (a, b, c):
+                wing = True
+            else:
+                other = True
+    return wing or other, wing and not other
+
+
 @pytest.mark.parametrize("name", ["noisy sphere", "noisy box", "open hemisphere"])
 def test_budgets_agree_between_backends(name):
     mesh = _meshes()[name]
@@ -295,19 +312,11 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
         new_j = P[j] + rng.normal(size=3) * rng.choice([0.05, 0.4, 1.0])
         X = P.copy()
         X[i], X[j] = new_i, new_j
-        bad, bad_wing, bad_other = False, False, False
-        for f in np.unique(g.vf_faces[np.r_[g.vf_offsets[i]:g.vf_offsets[i + 1],
-                                             g.vf_offsets[j]:g.vf_offsets[j + 1]]]):
-            a, b, c = g.faces[f]
-            ref = refs[f]
-            old = np.cross(P[b] - P[a], P[c] - P[a])
-            now = np.cross(X[b] - X[a], X[c] - X[a])
-            if old @ ref > 0 and now @ ref <= TINY * np.linalg.norm(old):
-                bad = True
-                if i in (a, b, c) and j in (a, b, c):
-                    bad_wing = True
-                else:
-                    bad_other = True
+        star = np.unique(g.vf_faces[np.r_[g.vf_offsets[i]:g.vf_offsets[i + 1],
+                                          g.vf_offsets[j]:g.vf_offsets[j + 1]]])
+        bad, only_wings = _union_verdict(
+            g.faces, P, X, i, j, [(f, refs[f]) for f in star],
+            lambda old, now, r: old @ r > 0 and now @ r <= TINY * np.linalg.norm(old))
         G = np.zeros((g.n_points, 4))  # no budgets: every move checked exactly
         allowed = guard_numba._allowed(P, G, g.vf_offsets, g.slot_next, g.slot_prev,
                                        g.slot_ref, g.vv_offsets, g.vv_indices, i, *new_i, j,
@@ -320,7 +329,7 @@ def test_region_pair_guard_checks_the_union_of_both_stars():
         assert allowed == (not bad)
         assert plain == bad
         refused += bad
-        wing_only += bad_wing and not bad_other
+        wing_only += only_wings
     assert 40 < refused < 360
     assert wing_only >= 3
 
@@ -347,18 +356,10 @@ def test_surface_pair_guard_checks_the_union_of_both_stars():
         X = P.copy()
         X[i], X[j] = new_i, new_j
         slots = np.r_[t.vf_offsets[i]:t.vf_offsets[i + 1], t.vf_offsets[j]:t.vf_offsets[j + 1]]
-        bad = bad_wing = bad_other = False
-        for f, s_ in zip(*np.unique(t.vf_faces[slots], return_index=True)):
-            a, b, c = t.faces[f]
-            r = ref[slots[s_]].astype(np.float64)
-            old = np.cross(P[b] - P[a], P[c] - P[a])
-            now = np.cross(X[b] - X[a], X[c] - X[a])
-            if old @ r > 0 and (now @ old <= 0 or now @ r <= 0):
-                bad = True
-                if i in (a, b, c) and j in (a, b, c):
-                    bad_wing = True
-                else:
-                    bad_other = True
+        star = zip(*np.unique(t.vf_faces[slots], return_index=True))
+        bad, only_wings = _union_verdict(
+            t.faces, P, X, i, j, [(f, ref[slots[k]].astype(np.float64)) for f, k in star],
+            lambda old, now, r: old @ r > 0 and (now @ old <= 0 or now @ r <= 0))
         allowed = guard_numba._pair_allowed(P, G, i, j, *new_i, *new_j, True, t.vf_offsets,
                                             t.vf_next, t.vf_prev, ref)
         ii, jj = np.array([i]), np.array([j])
@@ -369,7 +370,7 @@ def test_surface_pair_guard_checks_the_union_of_both_stars():
         assert allowed == (not bad)
         assert plain == bad
         refused += bad
-        wing_only += bad_wing and not bad_other
+        wing_only += only_wings
     assert 40 < refused < 360
     assert wing_only >= 3
 
