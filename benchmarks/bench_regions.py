@@ -104,12 +104,25 @@ def volume(size, grains, potts):
     return cKDTree(seeds).query(c.reshape(-1, 3))[1].reshape((size,) * 3) + 1
 
 
+def warm_up(labels, method, **options):
+    """Compile (or load) every kernel a timed run calls: one sweep on a corner of the
+    volume, and one on a checkerboard, whose regions touch themselves across voxel
+    edges, so that the check of the faces near the copies of split corners
+    (``zone_crossings``, ``face_grid``) is compiled too (a corner of a Voronoi volume
+    has no copies: on a cold cache its first timed sweep took about 15 s more)."""
+    import trimesh_conserve as tc
+    from trimesh_conserve.samples import checkerboard
+
+    for lab in (labels[:12, :12, :12], np.kron(checkerboard() + 1, np.ones((3, 3, 3), int))):
+        small, small_regions = tc.interfaces_from_labels(lab)
+        tc.smooth(small, method, regions=small_regions, sweeps=1, **options)
+
+
 def run_ours(labels, sweeps, method, target, **options):
     import trimesh_conserve as tc
     from trimesh_conserve.api import make_smoother
 
-    small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
-    tc.smooth(small, method, regions=small_regions, sweeps=1, **options)  # compile
+    warm_up(labels, method, **options)
     base = start_peak()
     t0 = time.perf_counter()
     mesh, regions = tc.interfaces_from_labels(labels)
@@ -195,8 +208,7 @@ def run_timing(labels, sweeps, method):
     import trimesh_conserve as tc
     from trimesh_conserve.api import make_smoother
 
-    small, small_regions = tc.interfaces_from_labels(labels[:12, :12, :12])
-    tc.smooth(small, method, regions=small_regions, sweeps=1)  # load the compiled kernels
+    warm_up(labels, method)
     mesh, regions = tc.interfaces_from_labels(labels)
     s = make_smoother(mesh, method, regions=regions)
     s.run(sweeps)

@@ -97,7 +97,8 @@ def test_no_face_turns_while_every_vertex_stays_in_its_budget(name):
     rho = np.where(np.isfinite(rho), rho, 0.0)  # a vertex of folded faces only: keep it
     o = _normals(P, f)
     good = _dot(o, ref) > 0
-    assert good.mean() > 0.8 and (rho > 0).mean() > 0.8
+    # the corners of folded faces have none (at this noise, 17 % of the faces)
+    assert good.mean() > 0.8 and (rho > 0).mean() > 0.3
     rng = np.random.default_rng(1)
     previous = o
     for _ in range(30):  # random moves to the edge of every budget at once
@@ -112,6 +113,33 @@ def test_no_face_turns_while_every_vertex_stays_in_its_budget(name):
     # and the bound is not loose by orders of magnitude: the worst case uses a good
     # part of the margin somewhere
     assert np.min((_dot(worst, ref) / _dot(o, ref))[good]) < 0.7
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_a_folded_face_gives_its_corners_no_budget(seed):
+    # without a budget every move of a corner is checked exactly: an unchecked move
+    # could unfold the face and a second fold it back, which the exact check refuses
+    for backend in BACKENDS:
+        s, P, f, ref, G = _budgets(noisy_sphere(3, 0.5, seed=seed), backend)
+        folded = _dot(_normals(P, f), ref) <= 0
+        assert folded.any()
+        assert np.all(G[f[folded].ravel(), 3] == 0)
+        assert np.all(G[np.setdiff1d(np.arange(len(P)), f[folded]), 3] > 0)
+
+
+@needs_numba
+def test_the_twins_decide_alike_from_the_same_positions():
+    # each sweep from the numba run's positions: on this sphere the budgets once gave a
+    # folded face none of its checks, and the compiled sweep took a move (sweep 6) that
+    # folded it back, which the numpy twin refused
+    runs = [make_smoother(noisy_sphere(3, 0.5, seed=2), "bilateral", backend=b)
+            for b in ("numpy", "numba")]
+    for _ in range(7):
+        runs[0].geometry.positions[...] = runs[1].geometry.positions
+        h = [r.sweep() for r in runs]
+        assert h[0]["rejected"] == h[1]["rejected"]
+        np.testing.assert_allclose(runs[1].geometry.positions, runs[0].geometry.positions,
+                                   rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -261,9 +261,11 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, factor=_BUDGET):
     (a triangle's ``|o|`` is at most ``perimeter^2 / (6 sqrt 3)``), so ``new . r > 0`` and
     the normal stays within 34 degrees of o: any two positions inside the budgets are
     within 68 degrees of each other, so ``new . old > 0``. The perimeter is bounded by
-    ``sqrt(3 (|ab|^2 + |bc|^2 + |ca|^2))``, which needs no square root. Folded faces
-    (``o . r <= 0``) may change freely and set no budget; a vertex's budget is the
-    least of its faces'.
+    ``sqrt(3 (|ab|^2 + |bc|^2 + |ca|^2))``, which needs no square root. A folded face
+    (``o . r <= 0``) gives its corners a budget of 0, so that every move of them is
+    checked exactly: with no budget, an unchecked move could unfold it and a second
+    one fold it back, which the exact check refuses. A vertex's budget is the least
+    of its faces'.
 
     ``factor`` is the 0.49 above. In general, with ``rho = factor (o . r) /
     perimeter`` the change of ``o`` is at most ``(factor + factor^2 / (2 sqrt 3))
@@ -276,8 +278,8 @@ def guard_budgets(P, faces, face_ref, vf_off, vf_faces, G, factor=_BUDGET):
         ux, uy, uz, wx, wy, wz = _face_edges(P, faces, f)
         ox, oy, oz = _cross(ux, uy, uz, wx, wy, wz)
         orr = ox * face_ref[f, 0] + oy * face_ref[f, 1] + oz * face_ref[f, 2]
-        if orr <= 0.0:
-            q[f] = np.inf
+        if orr <= 0.0:  # folded: its corners get no budget
+            q[f] = 0.0
             continue
         vx = wx - ux
         vy = wy - uy
