@@ -438,3 +438,40 @@ def test_moves_back_that_stall_settle_in_shorter_steps(monkeypatch):
     assert ([[h[k] for k in keys] for h in twin.history]
             == [[h[k] for k in keys] for h in short.history])
     np.testing.assert_allclose(twin.geometry.positions, short.geometry.positions, atol=1e-9)
+
+
+@needs_numba
+def test_after_an_undone_sweep_the_targets_take_half_the_passes(monkeypatch):
+    # no moves back and no second try: a sweep that crosses faces is undone
+    monkeypatch.setattr(untangling, "UNTANGLE_ROUNDS", 0)
+    monkeypatch.setattr(untangling, "REDO", 0)
+    mesh, regions = tc.interfaces_from_labels(voronoi(24, 30, 0))
+    s = make_smoother(mesh, "volume-edge", regions=regions)
+    s.run(8)
+    passes = [h["target_passes"] for h in s.history]
+    undone = [h["undone"] for h in s.history]
+    assert any(undone) and passes[0] == 6
+    for k in range(1, len(passes)):  # halved after each undone sweep, to 1 at least
+        assert passes[k] == (max(1, passes[k - 1] // 2) if undone[k - 1] else passes[k - 1])
+    assert min(passes) < 6
+    v = tc.region_volumes(s.to_trimesh(), regions)
+    before = tc.region_volumes(mesh, regions)
+    assert max(abs(v[k] / before[k] - 1) for k in before) < 1e-11
+    # a sweep undone with nothing put on hold ends the run only when its passes
+    # cannot be halved any more
+    t = make_smoother(mesh, "volume-edge", regions=regions)
+    t.passes = 2
+    t._eased = True
+    assert not t._stuck({"undone": True, "held": 0})
+    t._eased = False
+    assert t._stuck({"undone": True, "held": 0}) and not t._stuck({"undone": False})
+
+
+def test_without_undone_sweeps_the_targets_keep_their_passes():
+    mesh, regions = tc.interfaces_from_labels(voronoi(16, 8, 1))
+    s = make_smoother(mesh, "volume-edge", regions=regions, target_passes=4)
+    s.run(4)
+    assert not any(h["undone"] for h in s.history)
+    assert [h["target_passes"] for h in s.history] == [4] * 4
+    own = make_smoother(mesh, "volume-edge", regions=regions, target_passes=0).run(1)
+    assert "target_passes" not in own.history[0]

@@ -93,6 +93,11 @@ class Smoother:
         """Current positions (welded vertices or curve points) in world coordinates."""
         return self.geometry.absolute()
 
+    def _stuck(self, entry):
+        """Whether a run ends after the sweep of ``entry``: it was undone and put
+        nothing on hold, so the next sweep would be the same."""
+        return bool(entry.get("undone")) and not entry.get("held")
+
     def sweep(self):
         """
         One sweep: every operation once.
@@ -194,8 +199,8 @@ class Smoother:
                 if self.converged:
                     break
                 entry = self.sweep()
-                if entry.get("undone") and not entry.get("held"):
-                    break  # the next sweep would be the same (nothing was put on hold)
+                if self._stuck(entry):
+                    break
                 if target is not None:
                     entry["displacement"] = self.normal_displacement()
                 if tol is not None:

@@ -53,7 +53,8 @@ def sweep_apart(smoother):
     split corner for ``HOLD`` sweeps); where crossings still remain, the sweep is
     undone, bit for bit (``history``: ``undone``), and their corners are held too,
     so that the next sweep is another one (``history``: ``held``, the vertices the
-    sweep put on hold; a run stops at an undone sweep that held none). Returns
+    sweep put on hold; a run stops at an undone sweep that held none, unless the
+    smoother eases its next sweep: ``volume-edge`` halves its target passes). Returns
     (max move, rejected) as ``_moves``.
     """
     g = smoother.geometry
