@@ -369,17 +369,13 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     what the first put back of every region pair by pair. On a 128³ Voronoi volume
     with 300 grains, 2 sweeps reach a mean sheet dihedral of 1.42 deg (1.5x what
     VTK's default smoothing reaches is 1.47), where each class's own targets
-    (``target_passes=0``, one pass) took 7. The Jacobi passes (in place of
-    Gauss-Seidel passes over the node batches) took 50-70 ms for all 6 there instead
-    of 190-470, and reached 1.42 deg against 1.41 in 2 sweeps; on two 96x96x64 crops
-    of a facies volume, 4.27 and 6.69 deg after 4 sweeps against 5.49 and 8.30, with
-    fewer faces crossed. The guard undoes the crossings of faces
-    that share a vertex, and of faces near the copies of split corners that share
-    none, after every sweep
-    (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`); with it no face
-    crossed another on Voronoi and Potts volumes of 20³ to 128³, on random
-    fragmented volumes and on grains that touch themselves across an edge or at
-    a corner (:func:`~trimesh_conserve.checks.crossing_faces` over every face).
+    (``target_passes=0``, one pass) took 7 (the measures of the Jacobi passes: the
+    docs' performance page). The guard undoes the crossings of faces that share a
+    vertex, and of faces near the copies of split corners that share none, after
+    every sweep (:func:`~trimesh_conserve.smoothers.untangling.sweep_apart`); with
+    it no face crossed another on Voronoi and Potts volumes of 20³ to 128³, on
+    random fragmented volumes and on grains that touch themselves across an edge or
+    at a corner (:func:`~trimesh_conserve.checks.crossing_faces` over every face).
 
     Parameters
     ----------
@@ -396,9 +392,7 @@ class RegionEdgeSmoother(RegionNodeSmoother):
     def __init__(self, geometry, *, regions=None, outside=-1, fixed=None, relax=1.0,
                  weights="umbrella", guard=True, target_passes=6, backend="auto"):
         self.target_passes = _check_passes(target_passes)
-        #: the passes of the next sweep's targets: ``target_passes``, halved after
-        #: every sweep that was undone (at least 1)
-        self.passes = self.target_passes
+        self.passes = self.target_passes  #: the next sweep's (halved when one is undone)
         self._eased = False
         self.pair_passes = PAIR_PASSES
         super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
@@ -430,24 +424,18 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         return T
 
     def sweep(self):
-        """One sweep (as :class:`RegionNodeSmoother`); ``history`` also records the
-        sweep's ``target_passes``. After a sweep that was undone, the later sweeps take
-        half as many passes for their targets (at least one): where the targets asked
-        more than the pairs could take without faces crossing, gentler targets follow.
-        On a crop of thin facies channels (``[120:216, 100:196, 30:94]``) the fourth
-        and every later sweep had been undone, bit for bit, with the run stuck at
-        6.54 deg; with 3 passes from the fifth on it reaches 5.93, then 5.82 after 8."""
+        """One sweep, its ``target_passes`` in ``history``; after an undone sweep the
+        later ones take half the passes (at least 1): gentler targets, where the pairs
+        could not take these without faces crossing (docs: performance)."""
         used = self.passes
         entry = super().sweep()
         if self.target_passes:
             entry["target_passes"] = used
         self._eased = bool(entry.get("undone")) and self.passes > 1
-        if self._eased:
-            self.passes = max(1, self.passes // 2)
+        self.passes //= 2 if self._eased else 1
         return entry
 
-    def _stuck(self, entry):
-        # with fewer passes for its targets the next sweep is another one
+    def _stuck(self, entry):  # with fewer passes the next sweep is another one
         return super()._stuck(entry) and not self._eased
 
     def _moves(self):
