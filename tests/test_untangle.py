@@ -460,11 +460,10 @@ def test_after_an_undone_sweep_the_targets_take_half_the_passes(monkeypatch):
     # a sweep undone with nothing put on hold ends the run only when its passes
     # cannot be halved any more
     t = make_smoother(mesh, "volume-edge", regions=regions)
-    t.passes = 2
-    t._eased = True
-    assert not t._stuck({"undone": True, "held": 0})
-    t._eased = False
-    assert t._stuck({"undone": True, "held": 0}) and not t._stuck({"undone": False})
+    t.passes = 1  # as after a sweep of 2 passes, undone
+    assert not t._stuck({"undone": True, "held": 0, "target_passes": 2})
+    assert t._stuck({"undone": True, "held": 0, "target_passes": 1})
+    assert not t._stuck({"undone": False, "target_passes": 1})
 
 
 def test_without_undone_sweeps_the_targets_keep_their_passes():

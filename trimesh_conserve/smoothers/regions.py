@@ -393,7 +393,6 @@ class RegionEdgeSmoother(RegionNodeSmoother):
                  weights="umbrella", guard=True, target_passes=6, backend="auto"):
         self.target_passes = _check_passes(target_passes)
         self.passes = self.target_passes  #: the next sweep's (halved when one is undone)
-        self._eased = False
         self.pair_passes = PAIR_PASSES
         super().__init__(geometry, regions=regions, outside=outside, fixed=fixed, relax=relax,
                          weights=weights, guard=guard, backend=backend)
@@ -431,12 +430,12 @@ class RegionEdgeSmoother(RegionNodeSmoother):
         entry = super().sweep()
         if self.target_passes:
             entry["target_passes"] = used
-        self._eased = bool(entry.get("undone")) and self.passes > 1
-        self.passes //= 2 if self._eased else 1
+        if entry.get("undone") and self.passes > 1:
+            self.passes //= 2
         return entry
 
     def _stuck(self, entry):  # with fewer passes the next sweep is another one
-        return super()._stuck(entry) and not self._eased
+        return super()._stuck(entry) and not entry.get("target_passes", 0) > self.passes
 
     def _moves(self):
         self._budgets()
